@@ -1,0 +1,605 @@
+"""Fused numba kernels of the R-UAV model: one step of E environments.
+
+Every function here works on one environment (``*_env``) and is composed into
+batch kernels that loop over the environments with ``prange``; the public
+pure functions in :mod:`rewards` and :mod:`observations` and the stateful
+:class:`~rruav_bench.sim.simulator.Sim` all call these, so the model exists
+once. The order of one step is DESIGN §1's: (1) switch, (2) executed
+commands, (3) move with hard obstacles and walls, (4) dock, (5) rewards,
+collisions and observations of the new state.
+
+Scalars come in a :class:`KernelParams` named tuple built from a
+:class:`~rruav_bench.sim.config.SimConfig` by :func:`kernel_params`; no
+constant of the model is written here.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from .config import SimConfig
+from .formation import slot_offsets
+
+# --- accumulator layout of per-episode statistics (one float64 row per env) ----
+ACC_REACHED = 0  # 1.0 once the leader has reached the goal
+ACC_TIME_TO_GOAL = 1  # step (1-based) of the first reach, -1 before
+ACC_FIRST_CONTACT = 2  # step of the first module-obstacle contact, -1 before
+ACC_OBSTACLE_STEPS = 3  # steps with a module-obstacle contact
+ACC_MODULE_STEPS = 4  # steps with an overlap of modules not docked together
+ACC_ASSEMBLED_STEPS = 5  # steps fully assembled
+ACC_DOCKED_SUM = 6  # sum over steps of docked aux / (N-1)
+ACC_PATH = 7  # distance flown by all modules until the first reach
+ACC_SPLITS = 8  # steps at which at least one docked aux was released
+ACC_MERGES = 9  # steps at which at least one aux docked
+ACC_CONFLICT_SUM = 10  # sum of the command spread inside the combination
+ACC_CONFLICT_STEPS = 11  # steps with at least two members in the combination
+N_ACC = 12
+
+# --- flags written by the step kernel (int8 per env) ------------------------------
+FLAG_TERMINATED = 0
+FLAG_TRUNCATED = 1
+FLAG_OBSTACLE_CONTACT = 2
+FLAG_MODULE_CONTACT = 3
+N_FLAGS = 4
+
+
+class KernelParams(NamedTuple):
+    """Scalars of the model in the form the kernels take (see SimConfig)."""
+
+    n: int
+    r_u: float
+    r_o: float
+    sigma: float
+    lam1: float
+    lam2: float
+    lam3: float
+    w_dr: float
+    w_pr: float
+    w_or_aux: float
+    w_goal: float
+    w_or_leader: float
+    dr_assignment: bool
+    pr_near_leader: bool
+    leader_pays: bool
+    aux_step: float
+    leader_step: float
+    hard: bool
+    contact_tol: float
+    switch_on: bool
+    cosine: bool
+    dock_dist: float
+    release_dist: float
+    dock_cos: float
+    release_cos: float
+    hover_eps: float
+    dock_tol: float
+    conflict_gain: float
+    magnet_hold: float
+    goal_tol: float
+    max_steps: int
+    terminate_on_collision: bool
+    tail_window: int
+    arena_lo: float
+    arena_hi: float
+
+
+def kernel_params(cfg: SimConfig) -> KernelParams:
+    """The kernels' view of a config."""
+    return KernelParams(
+        n=cfg.n_modules,
+        r_u=float(cfg.module_radius),
+        r_o=float(cfg.obstacle_radius),
+        sigma=float(cfg.sigma),
+        lam1=float(cfg.lambda1),
+        lam2=float(cfg.lambda2),
+        lam3=float(cfg.lambda3),
+        w_dr=float(cfg.w_dr),
+        w_pr=float(cfg.w_pr),
+        w_or_aux=float(cfg.w_or_aux),
+        w_goal=float(cfg.w_goal),
+        w_or_leader=float(cfg.w_or_leader),
+        dr_assignment=cfg.dr_mode == "assignment",
+        pr_near_leader=cfg.pr_cancel == "near_leader",
+        leader_pays=bool(cfg.leader_pays_combination),
+        aux_step=float(cfg.aux_step),
+        leader_step=float(cfg.leader_step),
+        hard=bool(cfg.hard_obstacles),
+        contact_tol=float(cfg.contact_tol),
+        switch_on=bool(cfg.leader_switch),
+        cosine=cfg.switch_rule == "cosine",
+        dock_dist=float(cfg.dock_distance),
+        release_dist=float(cfg.release_distance),
+        dock_cos=float(cfg.k),
+        release_cos=float(cfg.release_cosine),
+        hover_eps=float(cfg.hover_eps),
+        dock_tol=float(cfg.dock_tolerance),
+        conflict_gain=float(cfg.conflict_gain),
+        magnet_hold=float(cfg.magnet_hold),
+        goal_tol=float(cfg.goal_tolerance),
+        max_steps=int(cfg.max_steps),
+        terminate_on_collision=bool(cfg.terminate_on_collision),
+        tail_window=int(cfg.tail_window),
+        arena_lo=-1.0 + float(cfg.module_radius),
+        arena_hi=1.0 - float(cfg.module_radius),
+    )
+
+
+def model_arrays(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Slot offsets ``(N-1, 2)`` and the table of all aux-to-slot permutations
+    ``(P, N-1)`` used by the assignment form of dr."""
+    offsets = slot_offsets(cfg.formation, cfg.module_radius)
+    perms = np.array(list(itertools.permutations(range(cfg.n_aux))), dtype=np.int64)
+    return offsets, perms
+
+
+_JIT = dict(cache=True)
+
+
+# ----------------------------------------------------------------------------------
+# small helpers
+# ----------------------------------------------------------------------------------
+@nb.njit(inline="always", **_JIT)
+def _clip0(x):
+    return x if x > 0.0 else 0.0
+
+
+@nb.njit(inline="always", **_JIT)
+def _dist(ax, ay, bx, by):
+    return math.sqrt((ax - bx) ** 2 + (ay - by) ** 2)
+
+
+@nb.njit(**_JIT)
+def _similar(ax, ay, bx, by, cosine, dist_thr, cos_thr, hover_eps):
+    """The switch's obey test of command a against the leader's command b."""
+    if not cosine:
+        return _dist(ax, ay, bx, by) <= dist_thr
+    na = math.sqrt(ax * ax + ay * ay)
+    nb_ = math.sqrt(bx * bx + by * by)
+    a_hover = na < hover_eps
+    b_hover = nb_ < hover_eps
+    if a_hover and b_hover:
+        return True
+    if a_hover or b_hover:
+        return False
+    return (ax * bx + ay * by) / (na * nb_) > cos_thr
+
+
+@nb.njit(**_JIT)
+def _move_fraction(px, py, dx, dy, obstacles, p):
+    """Largest t in [0, 1] such that p + t·d keeps the module inside the arena
+    and (hard obstacles) no closer than r_o + r_u to any obstacle centre."""
+    t = 1.0
+    if dx > 0.0:
+        t = min(t, (p.arena_hi - px) / dx)
+    elif dx < 0.0:
+        t = min(t, (p.arena_lo - px) / dx)
+    if dy > 0.0:
+        t = min(t, (p.arena_hi - py) / dy)
+    elif dy < 0.0:
+        t = min(t, (p.arena_lo - py) / dy)
+    if t < 0.0:
+        t = 0.0
+    if not p.hard:
+        return t
+    rr = (p.r_o + p.r_u) ** 2
+    a = dx * dx + dy * dy
+    if a == 0.0:
+        return t
+    for k in range(obstacles.shape[0]):
+        cx = px - obstacles[k, 0]
+        cy = py - obstacles[k, 1]
+        b = cx * dx + cy * dy
+        if b >= 0.0:  # moving away from (or tangent to) this obstacle
+            continue
+        c = cx * cx + cy * cy - rr
+        if c <= 0.0:  # already touching and moving inward
+            return 0.0
+        disc = b * b - a * c
+        if disc <= 0.0:
+            continue
+        t0 = (-b - math.sqrt(disc)) / a
+        if t0 < t:
+            t = t0
+    return t if t > 0.0 else 0.0
+
+
+@nb.njit(**_JIT)
+def _slot_valid(sx, sy, obstacles, p):
+    """A slot can take a module: inside the arena and (hard obstacles) not
+    inside a cylinder."""
+    eps = p.contact_tol
+    if sx < p.arena_lo - eps or sx > p.arena_hi + eps or sy < p.arena_lo - eps or sy > p.arena_hi + eps:
+        return False
+    if p.hard:
+        rmin = p.r_o + p.r_u - eps
+        for k in range(obstacles.shape[0]):
+            if _dist(sx, sy, obstacles[k, 0], obstacles[k, 1]) < rmin:
+                return False
+    return True
+
+
+# ----------------------------------------------------------------------------------
+# rewards (DESIGN §2)
+# ----------------------------------------------------------------------------------
+@nb.njit(**_JIT)
+def terms_env(pos, slot_of, obstacles, goal, offsets, perms, p, or_out, pr_out):
+    """Raw reward terms of one env.
+
+    Writes ``or_out[m]`` (each module's own obstacle term, leader first) and
+    ``pr_out[i]`` (aux i's pseudo-collision term); returns ``(dr, goal_dist)``.
+    """
+    n = pos.shape[0]
+    n_aux = n - 1
+    r_ob = p.r_o + p.r_u + p.sigma
+    for m in range(n):
+        s = 0.0
+        for k in range(obstacles.shape[0]):
+            s += _clip0(r_ob - _dist(pos[m, 0], pos[m, 1], obstacles[k, 0], obstacles[k, 1]))
+        or_out[m] = s
+    lx = pos[0, 0]
+    ly = pos[0, 1]
+    # dr: aux-to-slot distances
+    if p.dr_assignment:
+        best = np.inf
+        for q in range(perms.shape[0]):
+            s = 0.0
+            for i in range(n_aux):
+                f = perms[q, i]
+                s += _dist(pos[i + 1, 0], pos[i + 1, 1], lx + offsets[f, 0], ly + offsets[f, 1])
+            if s < best:
+                best = s
+        dr = best
+    else:
+        dr = 0.0
+        for f in range(n_aux):
+            m = np.inf
+            for i in range(n_aux):
+                d = _dist(pos[i + 1, 0], pos[i + 1, 1], lx + offsets[f, 0], ly + offsets[f, 1])
+                if d < m:
+                    m = d
+            dr += m
+    # pr: pseudo-collision
+    r_pc = 2.0 * p.r_u + p.sigma
+    r_near = 4.0 * p.r_u + p.sigma
+    for i in range(n_aux):
+        xi = pos[i + 1, 0]
+        yi = pos[i + 1, 1]
+        d_lead = _dist(xi, yi, lx, ly)
+        s = 0.0
+        if p.pr_near_leader:
+            if d_lead > r_near:
+                for j in range(n_aux):
+                    if j != i:
+                        s += _clip0(r_pc - _dist(xi, yi, pos[j + 1, 0], pos[j + 1, 1]))
+        else:
+            for j in range(n_aux):
+                if j != i and not (slot_of[i] >= 0 and slot_of[j] >= 0):
+                    s += _clip0(r_pc - _dist(xi, yi, pos[j + 1, 0], pos[j + 1, 1]))
+            if slot_of[i] < 0:
+                s += _clip0(2.0 * p.r_u - d_lead)
+        pr_out[i] = s
+    return dr, _dist(lx, ly, goal[0], goal[1])
+
+
+@nb.njit(**_JIT)
+def combine_env(dr, goal_dist, or_mod, pr, slot_of, p, rew_out):
+    """Weighted rewards of one env from its raw terms (eqs. 7-8, corrected)."""
+    n_aux = slot_of.shape[0]
+    comb = 0.0
+    if p.leader_pays:
+        for i in range(n_aux):
+            if slot_of[i] >= 0:
+                comb += or_mod[i + 1]
+    rew_out[0] = -(p.lam1 * p.w_goal * goal_dist + p.lam3 * p.w_or_leader * (or_mod[0] + comb))
+    for i in range(n_aux):
+        rew_out[i + 1] = -(
+            p.lam1 * p.w_dr * dr + p.lam2 * p.w_pr * pr[i] + p.lam3 * p.w_or_aux * or_mod[i + 1]
+        )
+
+
+@nb.njit(parallel=True, **_JIT)
+def rewards_batch(pos, slot_of, obstacles, goal, offsets, perms, p, rew, dr, goal_dist, or_mod, pr):
+    """Rewards ``rew (E, N)`` and terms of every env (pure: reads state only)."""
+    for e in nb.prange(pos.shape[0]):
+        d, g = terms_env(pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e])
+        dr[e] = d
+        goal_dist[e] = g
+        combine_env(d, g, or_mod[e], pr[e], slot_of[e], p, rew[e])
+
+
+# ----------------------------------------------------------------------------------
+# observations (DESIGN §3)
+# ----------------------------------------------------------------------------------
+@nb.njit(**_JIT)
+def obs_env(pos, vel, obstacles, goal, offsets, lead_out, aux_out):
+    """Leader observation ``(2+4N+2K+2,)`` and aux observations
+    ``(N-1, 2+4N+2K+2(N-1))`` of one env, float32."""
+    n = pos.shape[0]
+    kk = obstacles.shape[0]
+    lx = pos[0, 0]
+    ly = pos[0, 1]
+    for a in range(n):  # a = observing module (0: leader)
+        out = lead_out if a == 0 else aux_out[a - 1]
+        ax = pos[a, 0]
+        ay = pos[a, 1]
+        out[0] = vel[a, 0]
+        out[1] = vel[a, 1]
+        c = 2
+        for j in range(n):
+            out[c] = ax - pos[j, 0]
+            out[c + 1] = ay - pos[j, 1]
+            out[c + 2] = vel[j, 0]
+            out[c + 3] = vel[j, 1]
+            c += 4
+        for k in range(kk):
+            out[c] = ax - obstacles[k, 0]
+            out[c + 1] = ay - obstacles[k, 1]
+            c += 2
+        if a == 0:
+            out[c] = ax - goal[0]
+            out[c + 1] = ay - goal[1]
+        else:
+            for f in range(offsets.shape[0]):
+                out[c] = ax - (lx + offsets[f, 0])
+                out[c + 1] = ay - (ly + offsets[f, 1])
+                c += 2
+
+
+@nb.njit(parallel=True, **_JIT)
+def obs_batch(pos, vel, obstacles, goal, offsets, lead_obs, aux_obs):
+    for e in nb.prange(pos.shape[0]):
+        obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
+
+
+@nb.njit(**_JIT)
+def obs_rows(rows, pos, vel, obstacles, goal, offsets, lead_obs, aux_obs):
+    """Observations of the envs listed in ``rows`` only (after a partial reset)."""
+    for r in range(rows.shape[0]):
+        e = rows[r]
+        obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
+
+
+# ----------------------------------------------------------------------------------
+# collisions
+# ----------------------------------------------------------------------------------
+@nb.njit(**_JIT)
+def contacts_env(pos, slot_of, obstacles, p):
+    """(module-obstacle contact, overlap of modules not docked together)."""
+    n = pos.shape[0]
+    r_c = p.r_o + p.r_u + p.contact_tol
+    obstacle = False
+    for m in range(n):
+        for k in range(obstacles.shape[0]):
+            if _dist(pos[m, 0], pos[m, 1], obstacles[k, 0], obstacles[k, 1]) <= r_c:
+                obstacle = True
+    r_m = 2.0 * p.r_u - p.contact_tol
+    module = False
+    for a in range(n):
+        for b in range(a + 1, n):
+            together = slot_of[b - 1] >= 0 and (a == 0 or slot_of[a - 1] >= 0)
+            if not together and _dist(pos[a, 0], pos[a, 1], pos[b, 0], pos[b, 1]) < r_m:
+                module = True
+    return obstacle, module
+
+
+# ----------------------------------------------------------------------------------
+# one step
+# ----------------------------------------------------------------------------------
+@nb.njit(**_JIT)
+def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets, cmd, old, p):
+    """Steps (1)-(4) of DESIGN §1 for one env, in place.
+
+    Switch off, an aux that broke away is disarmed: it cannot dock again until
+    it has been outside the capture radius of every slot (``armed``), else it
+    would be snapped straight back (docs/model.md).
+
+    Returns ``(released, docked, spread, n_members)``: whether any aux was
+    released / docked this step, the spread of the commands of the members
+    that stayed in the combination, and their number (leader included).
+    """
+    n = pos.shape[0]
+    n_aux = n - 1
+    # norm-clip the commands
+    for m in range(n):
+        ax = action[m, 0]
+        ay = action[m, 1]
+        nrm = math.sqrt(ax * ax + ay * ay)
+        s = 1.0 / nrm if nrm > 1.0 else 1.0
+        cmd[m, 0] = ax * s
+        cmd[m, 1] = ay * s
+    lead_x = cmd[0, 0]
+    lead_y = cmd[0, 1]
+
+    # (1) the switch / the magnets
+    released = False
+    if p.switch_on:
+        for i in range(n_aux):
+            if slot_of[i] >= 0 and not _similar(
+                cmd[i + 1, 0], cmd[i + 1, 1], lead_x, lead_y, p.cosine, p.release_dist, p.release_cos,
+                p.hover_eps,
+            ):
+                slot_of[i] = -1
+                released = True
+    else:
+        mx = lead_x
+        my = lead_y
+        cnt = 1
+        for i in range(n_aux):
+            if slot_of[i] >= 0:
+                mx += cmd[i + 1, 0]
+                my += cmd[i + 1, 1]
+                cnt += 1
+        mx /= cnt
+        my /= cnt
+        for i in range(n_aux):
+            if slot_of[i] >= 0 and _dist(cmd[i + 1, 0], cmd[i + 1, 1], mx, my) > p.magnet_hold:
+                slot_of[i] = -1
+                armed[i] = False
+                released = True
+    # members that stay: their mean command and spread
+    mx = lead_x
+    my = lead_y
+    cnt = 1
+    for i in range(n_aux):
+        if slot_of[i] >= 0:
+            mx += cmd[i + 1, 0]
+            my += cmd[i + 1, 1]
+            cnt += 1
+    mx /= cnt
+    my /= cnt
+    var = (lead_x - mx) ** 2 + (lead_y - my) ** 2
+    for i in range(n_aux):
+        if slot_of[i] >= 0:
+            var += (cmd[i + 1, 0] - mx) ** 2 + (cmd[i + 1, 1] - my) ** 2
+    spread = math.sqrt(var / cnt)
+
+    # (2) executed command of the combination
+    if p.switch_on:
+        dx = p.leader_step * lead_x
+        dy = p.leader_step * lead_y
+    else:
+        sd = p.conflict_gain * spread * p.aux_step
+        dx = p.leader_step * mx + sd * noise[0]
+        dy = p.leader_step * my + sd * noise[1]
+
+    # (3) move: the combination as a whole, then each free aux
+    for m in range(n):
+        old[m, 0] = pos[m, 0]
+        old[m, 1] = pos[m, 1]
+    t = _move_fraction(pos[0, 0], pos[0, 1], dx, dy, obstacles, p)
+    for i in range(n_aux):
+        if slot_of[i] >= 0:
+            ti = _move_fraction(pos[i + 1, 0], pos[i + 1, 1], dx, dy, obstacles, p)
+            if ti < t:
+                t = ti
+    pos[0, 0] += t * dx
+    pos[0, 1] += t * dy
+    for i in range(n_aux):
+        f = slot_of[i]
+        if f >= 0:
+            pos[i + 1, 0] = pos[0, 0] + offsets[f, 0]
+            pos[i + 1, 1] = pos[0, 1] + offsets[f, 1]
+        else:
+            ax = p.aux_step * cmd[i + 1, 0]
+            ay = p.aux_step * cmd[i + 1, 1]
+            ti = _move_fraction(pos[i + 1, 0], pos[i + 1, 1], ax, ay, obstacles, p)
+            pos[i + 1, 0] += ti * ax
+            pos[i + 1, 1] += ti * ay
+    for m in range(n):
+        vel[m, 0] = (pos[m, 0] - old[m, 0]) / p.aux_step
+        vel[m, 1] = (pos[m, 1] - old[m, 1]) / p.aux_step
+
+    # (4) dock: greedy by distance; ties go to the lowest aux, then the lowest slot
+    docked = False
+    while True:
+        best_d = np.inf
+        best_i = -1
+        best_f = -1
+        for i in range(n_aux):
+            if slot_of[i] >= 0 or not armed[i]:
+                continue
+            if p.switch_on and not _similar(
+                cmd[i + 1, 0], cmd[i + 1, 1], lead_x, lead_y, p.cosine, p.dock_dist, p.dock_cos,
+                p.hover_eps,
+            ):
+                continue
+            for f in range(n_aux):
+                taken = False
+                for j in range(n_aux):
+                    if slot_of[j] == f:
+                        taken = True
+                if taken:
+                    continue
+                sx = pos[0, 0] + offsets[f, 0]
+                sy = pos[0, 1] + offsets[f, 1]
+                d = _dist(pos[i + 1, 0], pos[i + 1, 1], sx, sy)
+                if d <= p.dock_tol and d < best_d and _slot_valid(sx, sy, obstacles, p):
+                    best_d = d
+                    best_i = i
+                    best_f = f
+        if best_i < 0:
+            break
+        slot_of[best_i] = best_f
+        pos[best_i + 1, 0] = pos[0, 0] + offsets[best_f, 0]
+        pos[best_i + 1, 1] = pos[0, 1] + offsets[best_f, 1]
+        docked = True
+    # re-arm the magnets of aux that are clear of every slot
+    for i in range(n_aux):
+        if not armed[i]:
+            clear = True
+            for f in range(n_aux):
+                sx = pos[0, 0] + offsets[f, 0]
+                sy = pos[0, 1] + offsets[f, 1]
+                if _dist(pos[i + 1, 0], pos[i + 1, 1], sx, sy) <= p.dock_tol:
+                    clear = False
+            armed[i] = clear
+    return released, docked, spread, cnt
+
+
+@nb.njit(parallel=True, **_JIT)
+def step_batch(
+    pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
+    acc, ret, tail, cmd, old, or_mod, pr, lead_obs, aux_obs, rew, flags,
+):
+    """One step of every env: state in place, outputs into preallocated arrays.
+
+    ``acc (E, N_ACC)``, ``ret (E, N)`` and ``tail (E,)`` accumulate the episode
+    statistics; ``flags (E, N_FLAGS)`` receives this step's flags.
+    """
+    n = pos.shape[1]
+    n_aux = n - 1
+    tail_mask = np.uint64(0xFFFFFFFFFFFFFFFF) >> np.uint64(64 - min(p.tail_window, 64))
+    for e in nb.prange(pos.shape[0]):
+        released, docked, spread, members = _step_env(
+            pos[e], vel[e], slot_of[e], armed[e], obstacles[e], goal[e], actions[e], noise[e], offsets,
+            cmd[e], old[e], p,
+        )
+        t[e] += 1
+        step = t[e]
+        # (5) rewards, collisions, observations of the new state
+        dr, gd = terms_env(pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e])
+        combine_env(dr, gd, or_mod[e], pr[e], slot_of[e], p, rew[e])
+        hit_obstacle, hit_module = contacts_env(pos[e], slot_of[e], obstacles[e], p)
+        obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
+
+        # episode statistics
+        a = acc[e]
+        for m in range(n):
+            ret[e, m] += rew[e, m]
+        if a[ACC_REACHED] == 0.0:
+            for m in range(n):
+                a[ACC_PATH] += _dist(pos[e, m, 0], pos[e, m, 1], old[e, m, 0], old[e, m, 1])
+            if gd <= p.goal_tol:
+                a[ACC_REACHED] = 1.0
+                a[ACC_TIME_TO_GOAL] = step
+        if hit_obstacle:
+            a[ACC_OBSTACLE_STEPS] += 1.0
+            if a[ACC_FIRST_CONTACT] < 0.0:
+                a[ACC_FIRST_CONTACT] = step
+        if hit_module:
+            a[ACC_MODULE_STEPS] += 1.0
+        n_docked = 0
+        for i in range(n_aux):
+            if slot_of[e, i] >= 0:
+                n_docked += 1
+        a[ACC_DOCKED_SUM] += n_docked / n_aux
+        full = n_docked == n_aux
+        if full:
+            a[ACC_ASSEMBLED_STEPS] += 1.0
+        tail[e] = ((tail[e] << np.uint64(1)) | np.uint64(1 if full else 0)) & tail_mask
+        if released:
+            a[ACC_SPLITS] += 1.0
+        if docked:
+            a[ACC_MERGES] += 1.0
+        if members >= 2:
+            a[ACC_CONFLICT_SUM] += spread
+            a[ACC_CONFLICT_STEPS] += 1.0
+        flags[e, FLAG_OBSTACLE_CONTACT] = hit_obstacle
+        flags[e, FLAG_MODULE_CONTACT] = hit_module
+        flags[e, FLAG_TERMINATED] = p.terminate_on_collision and hit_obstacle
+        flags[e, FLAG_TRUNCATED] = (step >= p.max_steps) and not flags[e, FLAG_TERMINATED]

@@ -1,0 +1,937 @@
+"""Seeded task layouts (DESIGN §4): ``(task, seed, geometry) -> obstacles, goal, starts``.
+
+A layout is a pure function of the task name, the seed and the geometry fields of
+the :class:`~rruav_bench.sim.config.SimConfig` (``n_modules``, ``formation``,
+``module_radius``, ``obstacle_radius``, ``sigma``, ``dock_tolerance``,
+``goal_tolerance``); no other field changes it. All randomness comes from
+``Generator(PCG64(SeedSequence([task_stream, seed])))`` with a fixed integer per task
+(:data:`TASK_STREAMS`), so layouts are identical across processes and machines with
+the same NumPy version. An invalid or infeasible draw is redrawn from the same
+generator (at most :data:`MAX_DRAWS` times, then :class:`RuntimeError`).
+
+Every layout satisfies, with r_u, r_o, σ the module radius, obstacle radius and
+warning margin:
+
+* obstacle centres inside the arena (a random field keeps whole cylinders inside:
+  centres in ``[-1 + r_o, 1 - r_o]^2``);
+* starts inside ``[-1 + r_u, 1 - r_u]^2``, pairwise at least ``2 r_u + σ`` apart,
+  each at least ``r_o + r_u + σ`` from every obstacle, and undocked: no aux within
+  ``dock_tolerance`` of any slot of the leader;
+* the goal inside ``[-1 + r_u, 1 - r_u]^2``, at least ``r_o + r_u + σ`` from every
+  obstacle and farther than ``goal_tolerance`` from the leader's start;
+* a single module can fly from the leader's start to the goal **and to every aux
+  start** (so no aux is walled in): :func:`is_feasible`-style grid search, sound.
+
+Choices the design leaves open (copied to docs/model.md):
+
+* ``paper`` (N=5 ``plus``, K=12) and ``forest`` (N=5, K=24): obstacle centres
+  uniform in ``[-1 + r_o, 1 - r_o]^2``, non-overlapping (centre distance
+  ``>= 2 r_o``; sequential rejection, i.e. random sequential adsorption); leader
+  start and goal uniform over the free part of ``[-1 + r_u, 1 - r_u]^2`` with the
+  goal at least :data:`GOAL_MIN_DISTANCE` (1.0) from the leader's start; aux starts
+  uniform in the disc of radius :data:`AUX_START_RADIUS` (0.5) around the leader
+  (about 25 aux steps, assembly by t ≈ 50 as in the paper's Fig. 6(b)), drawn
+  one after the other with rejection. Feasibility on a grid of
+  :data:`RANDOM_RESOLUTION` (0.02): a layout whose only passages are narrower than
+  that grid resolves is redrawn, a slight bias against very narrow passages.
+* ``open`` (N=5, K=0): the same starts and goal, no obstacles.
+* ``lab`` (N=4 ``square``, K=7): the practical experiment. Seven non-overlapping
+  cylinders uniform in the vertical band ``|x| <= LAB_BAND_HALF_WIDTH`` (0.25)
+  across the middle of the arena; the start side (left or right) is random; the
+  leader starts at ``|x| >= LAB_START_MIN_X`` (0.55) on that side, the aux on that
+  side at ``|x| >= LAB_AUX_MIN_X`` (0.45) within the 0.5 disc, the goal at
+  ``|x| >= 0.55`` on the other side. Whether the square fits through the band is
+  left to chance (it is not forced to split).
+* ``gate`` (N=5, K=12): a straight wall of 12 cylinders through ``(x0, 0)`` with
+  ``x0`` uniform in ``[-0.2, 0.2]`` and tilt uniform in ``[-10°, 10°]`` from
+  vertical. Along the wall, 2 or 3 (equally likely) of the 11 gaps, at random
+  places, are wide, surface-to-surface uniform in :data:`GATE_WIDE_GAP`
+  (0.13–0.27, inside the design's 0.12–0.28 with a margin: a module, 0.10 wide,
+  passes with room for a coarse grid; the ``+``, 0.30 wide, is blocked for every
+  tilt up to 10°, which holds for gaps up to 0.4 cos 10° − 0.1 ≈ 0.294); the two edge gaps
+  (vertical distance from the end cylinder's surface to y = ±1) are uniform in
+  ``[0, GATE_NARROW_GAP_MAX]`` (0.08) and the other gaps share the remaining
+  length in proportion to uniform weights, each at most 0.08 (< 0.09, so no
+  module passes them). Cylinders are listed bottom to top. Leader start on a
+  random side at least :data:`GATE_LEADER_MIN_DISTANCE` (0.35) from the wall line,
+  aux at least :data:`GATE_AUX_MIN_DISTANCE` (0.2) on the same side, goal at least
+  0.35 on the other side. Each draw must pass :func:`crossing_blocked` for the
+  formation (True) and for a module (False), and the module grid search at
+  :data:`GATE_RESOLUTION` (0.01).
+
+Seed streams: :func:`training_seed` draws seeds in ``[0, 2**31)``; the held-out
+seeds of :func:`heldout_seeds` are ``2**31, 2**31 + 1, …`` (at most ``2**31`` of
+them): disjoint by construction. The held-out seed numbers are the same for
+every task; the layouts differ because the task stream enters the seed sequence.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from .config import SimConfig
+from .formation import footprint_offsets, slot_offsets
+
+__all__ = [
+    "TASKS",
+    "Layout",
+    "TaskSpec",
+    "crossing_blocked",
+    "heldout_seeds",
+    "is_feasible",
+    "make_layout",
+    "task_config",
+    "task_spec",
+    "training_seed",
+]
+
+# --- seeds -------------------------------------------------------------------------
+TASK_STREAMS: dict[str, int] = {"paper": 0, "gate": 1, "open": 2, "forest": 3, "lab": 4}
+"""Fixed integer per task, the first word of the layout seed sequence."""
+TRAINING_SEED_END = 2**31
+"""Training seeds lie in ``[0, TRAINING_SEED_END)``."""
+HELDOUT_SEED_BASE = 2**31
+"""Held-out seeds are ``HELDOUT_SEED_BASE + i``, ``0 <= i < MAX_HELDOUT``."""
+MAX_HELDOUT = 2**31
+MAX_DRAWS = 1000
+"""Redraws of one layout before :func:`make_layout` gives up."""
+
+# --- random fields (paper, forest, open, and the starts of every task) ---------
+GOAL_MIN_DISTANCE = 1.0
+"""Random fields: the goal is at least this far from the leader's start."""
+AUX_START_RADIUS = 0.5
+"""Aux starts are uniform in the disc of this radius around the leader's start."""
+RANDOM_RESOLUTION = 0.02
+"""Grid of the feasibility check of the random tasks (paper, forest, open, lab)."""
+POSITION_CANDIDATES = 32
+"""Candidates drawn at once for the leader start and for the goal."""
+AUX_CANDIDATES_PER_MODULE = 8
+"""Candidates drawn at once per aux start."""
+OBSTACLE_CANDIDATES_PER_CYLINDER = 3
+"""Candidates drawn at once per random obstacle."""
+
+# --- lab -----------------------------------------------------------------------------
+LAB_BAND_HALF_WIDTH = 0.25
+"""Lab cylinders have ``|x| <= LAB_BAND_HALF_WIDTH``."""
+LAB_START_MIN_X = 0.55
+"""Lab: leader start and goal have ``|x| >= LAB_START_MIN_X`` on opposite sides."""
+LAB_AUX_MIN_X = 0.45
+"""Lab: aux starts have ``|x| >= LAB_AUX_MIN_X`` on the leader's side."""
+
+# --- gate ----------------------------------------------------------------------------
+GATE_MAX_TILT_DEG = 10.0
+"""Gate wall tilt from vertical, uniform in ``[-GATE_MAX_TILT_DEG, GATE_MAX_TILT_DEG]``."""
+GATE_X_JITTER = 0.2
+"""Gate wall passes through ``(x0, 0)``, ``x0`` uniform in ``[-GATE_X_JITTER, GATE_X_JITTER]``."""
+GATE_N_WIDE = (2, 3)
+"""Number of wide gaps (inclusive range, uniform)."""
+GATE_WIDE_GAP = (0.13, 0.27)
+"""Surface-to-surface width of a wide gap along the wall (uniform)."""
+GATE_NARROW_GAP_MAX = 0.08
+"""Upper bound of every other gap, the two edge gaps included."""
+GATE_LEADER_MIN_DISTANCE = 0.35
+"""Leader start and goal: distance from the wall line, on opposite sides."""
+GATE_AUX_MIN_DISTANCE = 0.2
+"""Aux starts: distance from the wall line, on the leader's side."""
+GATE_CANDIDATES = 16
+"""Wall parameter sets drawn at once."""
+GATE_RESOLUTION = 0.01
+"""Grid of the gate's module feasibility check (resolves its narrowest wide gap)."""
+
+# --- feasibility ---------------------------------------------------------------------
+FEASIBILITY_RESOLUTIONS = (0.02, 0.01, 0.005)
+""":func:`is_feasible` with ``resolution=None`` tries these grids in turn."""
+CLEARANCE_SLACK = 1e-5
+"""Extra clearance of every certified path (above the simulator's contact tolerance 1e-6)."""
+
+FOOTPRINTS = ("module", "formation")
+
+
+# =====================================================================================
+# Tasks
+# =====================================================================================
+@dataclass(frozen=True)
+class TaskSpec:
+    """One task of DESIGN §4.
+
+    Attributes:
+        name: Task name, a key of :data:`TASKS`.
+        n_modules: N, the leader and N-1 aux.
+        formation: Slot layout (a key of ``formation.FORMATIONS``).
+        n_obstacles: K, the number of cylinders of every layout.
+        description: One line on what the task tests.
+    """
+
+    name: str
+    n_modules: int
+    formation: str
+    n_obstacles: int
+    description: str
+
+
+TASKS: dict[str, TaskSpec] = {
+    spec.name: spec
+    for spec in (
+        TaskSpec("paper", 5, "plus", 12, "the paper's random dense layouts"),
+        TaskSpec(
+            "gate", 5, "plus", 12,
+            "a near-vertical wall of cylinders whose gaps pass one module but not the '+'",
+        ),
+        TaskSpec("open", 5, "plus", 0, "no obstacles: assembly and combined flight only"),
+        TaskSpec("forest", 5, "plus", 24, "a denser random field"),
+        TaskSpec("lab", 4, "square", 7, "the practical experiment: 7 cylinders in a band"),
+    )
+}
+
+
+def task_spec(task: str) -> TaskSpec:
+    """The :class:`TaskSpec` of ``task``.
+
+    Raises:
+        ValueError: ``task`` is not one of :data:`TASKS`.
+    """
+    try:
+        return TASKS[task]
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"unknown task {task!r}; allowed: {', '.join(TASKS)}"
+        ) from None
+
+
+def task_config(task: str, base: SimConfig | None = None, **overrides: object) -> SimConfig:
+    """The :class:`SimConfig` of ``task``.
+
+    ``n_modules`` and ``formation`` come from the task (unless overridden); every other
+    field from ``base`` (default ``SimConfig()``), then ``overrides``.
+
+    Raises:
+        ValueError: unknown task, unknown override key or invalid value.
+    """
+    spec = task_spec(task)
+    base = SimConfig() if base is None else base
+    if not isinstance(base, SimConfig):
+        raise TypeError(f"task_config: base must be a SimConfig, got {type(base).__name__}")
+    data = {
+        **base.to_dict(),
+        "n_modules": spec.n_modules,
+        "formation": spec.formation,
+        **overrides,
+    }
+    return SimConfig.from_dict(data)
+
+
+@functools.lru_cache(maxsize=None)
+def _default_config(task: str) -> SimConfig:
+    return task_config(task)
+
+
+# =====================================================================================
+# Layout
+# =====================================================================================
+@dataclass(frozen=True, eq=False)
+class Layout:
+    """One layout. The arrays are read-only; ``==`` compares them exactly.
+
+    Attributes:
+        task: Task name.
+        seed: Layout seed.
+        obstacles: Cylinder centres, ``(K, 2)`` float64.
+        goal: Goal of the leader, ``(2,)`` float64.
+        starts: Start positions, ``(N, 2)`` float64, leader first, then aux in order.
+    """
+
+    task: str
+    seed: int
+    obstacles: np.ndarray
+    goal: np.ndarray
+    starts: np.ndarray
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Layout):
+            return NotImplemented
+        return (
+            self.task == other.task
+            and self.seed == other.seed
+            and all(
+                np.array_equal(getattr(self, f), getattr(other, f))
+                for f in ("obstacles", "goal", "starts")
+            )
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+class _Geometry(NamedTuple):
+    """Everything a layout depends on, derived once per geometry."""
+
+    r_u: float
+    r_o: float
+    sigma: float
+    dock_tol: float
+    goal_tol: float
+    slots: np.ndarray  # (N-1, 2)
+    footprint: np.ndarray  # (N, 2)
+    module_rect: np.ndarray  # (4,) xlo, xhi, ylo, yhi of a module centre
+    formation_rect: np.ndarray  # (4,) the same for the leader of the assembled vehicle
+
+
+def _geometry(cfg: SimConfig) -> _Geometry:
+    if not isinstance(cfg, SimConfig):
+        raise TypeError(f"expected a SimConfig, got {type(cfg).__name__}")
+    return _geometry_of(
+        cfg.formation, cfg.module_radius, cfg.obstacle_radius, cfg.sigma,
+        cfg.dock_tolerance, cfg.goal_tolerance,
+    )
+
+
+@functools.lru_cache(maxsize=64)
+def _geometry_of(
+    formation: str, r_u: float, r_o: float, sigma: float, dock_tol: float, goal_tol: float
+) -> _Geometry:
+    foot = footprint_offsets(formation, r_u)
+    lim = 1.0 - r_u
+    module_rect = np.array([-lim, lim, -lim, lim])
+    formation_rect = np.array(
+        [-lim - foot[:, 0].min(), lim - foot[:, 0].max(),
+         -lim - foot[:, 1].min(), lim - foot[:, 1].max()]
+    )
+    slots = slot_offsets(formation, r_u)
+    for a in (slots, foot, module_rect, formation_rect):
+        a.setflags(write=False)
+    return _Geometry(r_u, r_o, sigma, dock_tol, goal_tol, slots, foot, module_rect, formation_rect)
+
+
+def make_layout(task: str, seed: int, cfg: SimConfig | None = None) -> Layout:
+    """The layout of ``task`` for ``seed``: pure and deterministic.
+
+    Args:
+        task: A key of :data:`TASKS`.
+        seed: A non-negative integer (training seeds ``< 2**31``, held-out seeds above).
+        cfg: Geometry (only the fields listed in the module docstring matter); defaults
+            to ``task_config(task)``. ``cfg.n_modules`` sets the number of starts.
+
+    Returns:
+        The :class:`Layout`; same ``(task, seed, geometry)`` gives bit-identical arrays.
+
+    Raises:
+        ValueError: unknown task or invalid seed.
+        RuntimeError: no valid layout in :data:`MAX_DRAWS` draws (never for the defaults).
+    """
+    spec = task_spec(task)
+    seed = _check_seed(seed)
+    geom = _geometry(_default_config(task) if cfg is None else cfg)
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([TASK_STREAMS[task], seed])))
+    draw = _DRAWERS[task]
+    for _ in range(MAX_DRAWS):
+        drawn = draw(rng, spec, geom)
+        if drawn is not None:
+            obstacles, goal, starts = drawn
+            for a in drawn:
+                a.setflags(write=False)
+            return Layout(task, seed, obstacles, goal, starts)
+    raise RuntimeError(
+        f"make_layout: no valid layout for task {task!r}, seed {seed} in {MAX_DRAWS} draws "
+        f"(geometry: {geom.footprint.shape[0]} modules, r_u={geom.r_u}, "
+        f"r_o={geom.r_o}, sigma={geom.sigma})"
+    )
+
+
+def _check_seed(seed: object) -> int:
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"layout seed must be a non-negative integer, got {seed!r}")
+    if seed < 0:
+        raise ValueError(f"layout seed must be a non-negative integer, got {seed!r}")
+    return int(seed)
+
+
+# --- drawers: one attempt each, None when the draw is rejected ---------------------------
+_Drawn = tuple[np.ndarray, np.ndarray, np.ndarray]
+_NO_PLANES = np.array([[0.0, 0.0, -1.0]] * 3)  # 0·x + 0·y >= -1: no constraint
+
+
+def _draw_field(rng: np.random.Generator, spec: TaskSpec, geom: _Geometry) -> _Drawn | None:
+    """paper / forest / open: uniform non-overlapping cylinders, random starts and goal."""
+    lim = 1.0 - geom.r_o
+    obstacles = _random_cylinders(rng, spec.n_obstacles, geom, (-lim, lim), (-lim, lim))
+    if obstacles is None:
+        return None
+    return _finish(rng, geom, obstacles, _NO_PLANES, GOAL_MIN_DISTANCE, RANDOM_RESOLUTION)
+
+
+def _draw_lab(rng: np.random.Generator, spec: TaskSpec, geom: _Geometry) -> _Drawn | None:
+    """lab: cylinders in a vertical band, start on one side, goal on the other."""
+    lim = 1.0 - geom.r_o
+    band = (-LAB_BAND_HALF_WIDTH, LAB_BAND_HALF_WIDTH)
+    obstacles = _random_cylinders(rng, spec.n_obstacles, geom, band, (-lim, lim))
+    if obstacles is None:
+        return None
+    side = 1.0 if rng.random() < 0.5 else -1.0
+    planes = np.array(
+        [[side, 0.0, LAB_START_MIN_X], [side, 0.0, LAB_AUX_MIN_X], [-side, 0.0, LAB_START_MIN_X]]
+    )
+    return _finish(rng, geom, obstacles, planes, 0.0, RANDOM_RESOLUTION)
+
+
+def _draw_gate(rng: np.random.Generator, spec: TaskSpec, geom: _Geometry) -> _Drawn | None:
+    """gate: a tilted wall with 2-3 module-wide gaps, start and goal on opposite sides."""
+    wall = _gate_wall(rng, spec.n_obstacles, geom)
+    if wall is None:
+        return None
+    obstacles, x0, theta = wall
+    if not _blocked(obstacles, geom, "formation") or _blocked(obstacles, geom, "module"):
+        return None
+    side = 1.0 if rng.random() < 0.5 else -1.0
+    nx, ny = side * math.cos(theta), -side * math.sin(theta)  # unit normal towards the start
+    offset = nx * x0  # signed distance of p from the wall line: nx·p_x + ny·p_y − offset
+    planes = np.array(
+        [
+            [nx, ny, offset + GATE_LEADER_MIN_DISTANCE],
+            [nx, ny, offset + GATE_AUX_MIN_DISTANCE],
+            [-nx, -ny, -offset + GATE_LEADER_MIN_DISTANCE],
+        ]
+    )
+    return _finish(rng, geom, obstacles, planes, 0.0, GATE_RESOLUTION)
+
+
+_DRAWERS = {"paper": _draw_field, "forest": _draw_field, "open": _draw_field,
+            "lab": _draw_lab, "gate": _draw_gate}
+
+
+def _random_cylinders(
+    rng: np.random.Generator,
+    k: int,
+    geom: _Geometry,
+    x_range: tuple[float, float],
+    y_range: tuple[float, float],
+) -> np.ndarray | None:
+    """``k`` uniform centres in the box, pairwise ``>= 2 r_o`` apart: ``(k, 2)`` or None."""
+    if k == 0:
+        return np.zeros((0, 2))
+    lo = np.array([x_range[0], y_range[0]])
+    cands = lo + (np.array([x_range[1], y_range[1]]) - lo) * rng.random(
+        (OBSTACLE_CANDIDATES_PER_CYLINDER * k, 2)
+    )
+    keep = _greedy_separated(cands, k, 2.0 * geom.r_o)
+    return cands[keep] if keep.shape[0] == k else None
+
+
+def _finish(
+    rng: np.random.Generator,
+    geom: _Geometry,
+    obstacles: np.ndarray,
+    planes: np.ndarray,
+    goal_min_distance: float,
+    resolution: float,
+) -> _Drawn | None:
+    """Draw starts and goal for ``obstacles`` and check reachability; None if rejected.
+
+    ``planes`` (3, 3): half-planes ``a x + b y >= c`` for the leader, the aux and the goal.
+    """
+    n_aux = geom.slots.shape[0]
+    n_aux_cands = AUX_CANDIDATES_PER_MODULE * n_aux
+    u = rng.random((2 * POSITION_CANDIDATES + n_aux_cands, 2))
+    lim = 1.0 - geom.r_u
+    leader_c = (2.0 * u[:POSITION_CANDIDATES] - 1.0) * lim
+    goal_c = (2.0 * u[POSITION_CANDIDATES:2 * POSITION_CANDIDATES] - 1.0) * lim
+    aux_u = u[2 * POSITION_CANDIDATES:]
+    radius = AUX_START_RADIUS * np.sqrt(aux_u[:, 0])
+    angle = 2.0 * np.pi * aux_u[:, 1]
+    aux_off = np.column_stack((radius * np.cos(angle), radius * np.sin(angle)))
+    ok, starts, goal = _place_modules(
+        obstacles, leader_c, goal_c, aux_off, geom.slots, planes, lim,
+        geom.r_o + geom.r_u + geom.sigma, 2.0 * geom.r_u + geom.sigma, geom.dock_tol,
+        goal_min_distance, geom.goal_tol,
+    )
+    if not ok:
+        return None
+    targets = np.vstack((goal[None], starts[1:]))
+    if not _connected(obstacles, starts[0], targets, geom, "module", resolution):
+        return None
+    return obstacles, goal, starts
+
+
+def _gate_wall(
+    rng: np.random.Generator, k: int, geom: _Geometry
+) -> tuple[np.ndarray, float, float] | None:
+    """Draw :data:`GATE_CANDIDATES` wall parameter sets, build the first valid one.
+
+    Returns:
+        ``(centres (k, 2) bottom to top, x0, tilt in radians)``, or None.
+    """
+    b, n_gaps, r_o = GATE_CANDIDATES, k - 1, geom.r_o
+    theta = np.deg2rad(GATE_MAX_TILT_DEG) * (2.0 * rng.random(b) - 1.0)
+    x0 = GATE_X_JITTER * (2.0 * rng.random(b) - 1.0)
+    edge = GATE_NARROW_GAP_MAX * rng.random((b, 2))
+    n_wide = rng.integers(GATE_N_WIDE[0], GATE_N_WIDE[1] + 1, size=b)
+    rank = np.argsort(np.argsort(rng.random((b, n_gaps)), axis=1), axis=1)
+    is_wide = rank < n_wide[:, None]
+    wide = GATE_WIDE_GAP[0] + (GATE_WIDE_GAP[1] - GATE_WIDE_GAP[0]) * rng.random((b, n_gaps))
+    weight = np.where(is_wide, 0.0, rng.random((b, n_gaps)))
+    # centre-to-centre length of the wall along its line, from the two edge gaps
+    span = (2.0 * (1.0 - r_o) - edge.sum(axis=1)) / np.cos(theta)
+    narrow_total = span - n_gaps * 2.0 * r_o - np.where(is_wide, wide, 0.0).sum(axis=1)
+    narrow = narrow_total[:, None] * weight / weight.sum(axis=1, keepdims=True)
+    gaps = np.where(is_wide, wide, narrow)
+    ok = (narrow_total >= 0.0) & (narrow.max(axis=1) <= GATE_NARROW_GAP_MAX)
+    valid = np.flatnonzero(ok)
+    if valid.size == 0:
+        return None
+    i = valid[0]
+    s0 = -(1.0 - r_o - edge[i, 0]) / np.cos(theta[i])
+    s = s0 + np.concatenate(([0.0], np.cumsum(gaps[i] + 2.0 * r_o)))
+    centres = np.column_stack((x0[i] + s * np.sin(theta[i]), s * np.cos(theta[i])))
+    return centres, float(x0[i]), float(theta[i])
+
+
+# =====================================================================================
+# Feasibility
+# =====================================================================================
+def _check_footprint(footprint: str) -> None:
+    if footprint not in FOOTPRINTS:
+        raise ValueError(f"footprint {footprint!r} is not allowed; allowed: {', '.join(FOOTPRINTS)}")
+
+
+def _cspace(obstacles: np.ndarray, geom: _Geometry, footprint: str) -> tuple[np.ndarray, np.ndarray]:
+    """Configuration-space discs of the leader's centre and its allowed rectangle.
+
+    Returns:
+        ``(centres (K·M, 2), rect (4,))``: every obstacle minus every member offset
+        (M = 1 for a module, N for the formation), and ``xlo, xhi, ylo, yhi``.
+    """
+    _check_footprint(footprint)
+    obstacles = np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 2)
+    if footprint == "module":
+        return obstacles, geom.module_rect
+    discs = (obstacles[:, None, :] - geom.footprint[None, :, :]).reshape(-1, 2)
+    return discs, geom.formation_rect
+
+
+def _connected(
+    obstacles: np.ndarray,
+    start: np.ndarray,
+    targets: np.ndarray,
+    geom: _Geometry,
+    footprint: str,
+    resolution: float,
+) -> bool:
+    """Sound grid search from ``start`` (2,) to every row of ``targets`` (T, 2)."""
+    discs, rect = _cspace(obstacles, geom, footprint)
+    start = np.ascontiguousarray(start, dtype=np.float64).reshape(2)
+    targets = np.ascontiguousarray(targets, dtype=np.float64).reshape(-1, 2)
+    radius = geom.r_o + geom.r_u
+    if discs.shape[0] == 0:  # the rectangle is convex: straight lines
+        pts = np.vstack((start[None], targets))
+        return bool(_all_inside(pts, rect))
+    n = max(1, math.ceil(2.0 / resolution - 1e-9))
+    return bool(_grid_connected(discs, radius, rect, n, start, targets))
+
+
+def is_feasible(
+    obstacles: np.ndarray,
+    start: np.ndarray,
+    goal: np.ndarray,
+    cfg: SimConfig,
+    footprint: str = "module",
+    resolution: float | None = None,
+) -> bool:
+    """Whether a module, or the assembled vehicle, can fly from ``start`` to ``goal``.
+
+    Grid search in the configuration space of the leader's centre. Footprint
+    ``"module"``: one module; ``"formation"``: every member at ``leader +
+    footprint_offsets(cfg.formation, r_u)``, translating only (the formation does not
+    rotate). Obstacle ``o`` and member offset ``d`` give the forbidden disc of radius
+    ``R = r_o + r_u`` around ``o − d``; the leader's centre must stay in the rectangle
+    that keeps every member centre inside ``[-1 + r_u, 1 - r_u]^2`` (the edge is hard).
+
+    The test is **sound**: True means a collision-free polyline exists, with clearance
+    at least :data:`CLEARANCE_SLACK` from every disc. The grid has ``n = ceil(2 / h)``
+    cells per axis over ``[-1, 1]`` (cell size ``h' = 2 / n <= h``); a cell is free
+    when its centre lies in the rectangle and farther than ``R + m`` from every disc
+    centre, with the margin ``m = sqrt(R² + h'²/4) − R + CLEARANCE_SLACK`` (the chord
+    sagitta plus slack). A segment of length ``h'`` whose ends are both at least
+    ``ρ = R + m`` from a point stays at least ``sqrt(ρ² − h'²/4) > R + slack`` from it,
+    so the straight moves between 4-adjacent free cell centres are collision-free, and
+    they stay in the (convex) rectangle. The search is a breadth-first flood fill from
+    the start cell with early exit at the goal cell; the two connecting segments,
+    start → start-cell centre and goal-cell centre → goal, are checked exactly. A
+    False answer may be a passage narrower than the grid resolves; refine the grid.
+
+    Args:
+        obstacles: Cylinder centres, ``(K, 2)``.
+        start: Leader centre at the start, ``(2,)``.
+        goal: Leader centre at the goal, ``(2,)``.
+        cfg: Geometry (``module_radius``, ``obstacle_radius``, ``formation``).
+        footprint: ``"module"`` or ``"formation"``.
+        resolution: Grid cell size ``h``; None tries :data:`FEASIBILITY_RESOLUTIONS`
+            from coarse to fine and answers True at the first grid that finds a path.
+
+    Returns:
+        True if a path was found (and therefore exists).
+
+    Raises:
+        ValueError: unknown footprint or a non-positive resolution.
+    """
+    geom = _geometry(cfg)
+    _check_footprint(footprint)
+    if resolution is None:
+        grids = FEASIBILITY_RESOLUTIONS
+    else:
+        if not (isinstance(resolution, (int, float)) and math.isfinite(resolution)
+                and resolution > 0):
+            raise ValueError(f"resolution must be a positive number, got {resolution!r}")
+        grids = (float(resolution),)
+    goal = np.asarray(goal, dtype=np.float64).reshape(1, 2)
+    return any(_connected(obstacles, start, goal, geom, footprint, h) for h in grids)
+
+
+def crossing_blocked(obstacles: np.ndarray, cfg: SimConfig, footprint: str = "formation") -> bool:
+    """Exact test: can the vehicle not get from the left side of the arena to the right?
+
+    In the configuration space of the leader's centre each obstacle ``o`` is the union
+    of the closed discs of radius ``r_o + r_u`` around ``o − d`` for every member offset
+    ``d`` (just ``o`` for ``footprint="module"``); the leader's centre ranges over the
+    rectangle that keeps every member inside ``[-1 + r_u, 1 - r_u]^2``. Crossing from
+    the left edge of that rectangle to the right edge is impossible iff discs that
+    touch or overlap one another form a chain from its bottom edge to its top edge
+    (union-find over the discs and the two edges; a disc meets an edge when it
+    reaches the edge's line). Touching counts as blocking, as touching an obstacle
+    is a collision. The answer is exact when no disc reaches the rectangle's left or
+    right edge (true for the gate's wall); True also when the vehicle does not fit
+    in the arena at all.
+
+    Args:
+        obstacles: Cylinder centres, ``(K, 2)``.
+        cfg: Geometry (``module_radius``, ``obstacle_radius``, ``formation``).
+        footprint: ``"formation"`` (default) or ``"module"``.
+
+    Returns:
+        True if the crossing is blocked.
+    """
+    return _blocked(obstacles, _geometry(cfg), footprint)
+
+
+def _blocked(obstacles: np.ndarray, geom: _Geometry, footprint: str) -> bool:
+    discs, rect = _cspace(obstacles, geom, footprint)
+    if rect[0] > rect[1] or rect[2] > rect[3]:
+        return True
+    return bool(_chain_blocked(discs, geom.r_o + geom.r_u, rect[2], rect[3]))
+
+
+# =====================================================================================
+# Seed streams
+# =====================================================================================
+def training_seed(rng: np.random.Generator, size: int | None = None) -> int | np.ndarray:
+    """Draw layout seeds from the training range ``[0, 2**31)``.
+
+    Args:
+        rng: The caller's generator.
+        size: None for one seed (a Python ``int``), else the number of seeds.
+
+    Returns:
+        One seed, or ``(size,)`` int64 seeds.
+    """
+    seeds = rng.integers(0, TRAINING_SEED_END, size=size, dtype=np.int64)
+    return int(seeds) if size is None else seeds
+
+
+def heldout_seeds(task: str, n: int = 100) -> np.ndarray:
+    """The fixed evaluation seeds of ``task``: ``2**31, 2**31 + 1, …, 2**31 + n − 1``.
+
+    Disjoint from the training range ``[0, 2**31)`` by construction. The numbers are the
+    same for every task (the task enters the layout's seed sequence separately).
+
+    Args:
+        task: A key of :data:`TASKS` (validated).
+        n: Number of seeds, ``0 <= n <= 2**31``.
+
+    Returns:
+        ``(n,)`` int64 seeds.
+    """
+    task_spec(task)
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or not (
+        0 <= n <= MAX_HELDOUT
+    ):
+        raise ValueError(f"heldout_seeds: n must be an integer in [0, {MAX_HELDOUT}], got {n!r}")
+    return np.arange(HELDOUT_SEED_BASE, HELDOUT_SEED_BASE + int(n), dtype=np.int64)
+
+
+# =====================================================================================
+# Numba kernels
+# =====================================================================================
+@numba.njit(cache=True)
+def _greedy_separated(cands: np.ndarray, n_want: int, min_dist: float) -> np.ndarray:
+    """Indices of the first ``n_want`` candidates (M, 2) pairwise ``>= min_dist`` apart."""
+    out = np.empty(n_want, np.int64)
+    k = 0
+    d2 = min_dist * min_dist
+    for i in range(cands.shape[0]):
+        if k == n_want:
+            break
+        ok = True
+        for j in range(k):
+            dx = cands[i, 0] - cands[out[j], 0]
+            dy = cands[i, 1] - cands[out[j], 1]
+            if dx * dx + dy * dy < d2:
+                ok = False
+                break
+        if ok:
+            out[k] = i
+            k += 1
+    return out[:k]
+
+
+@numba.njit(cache=True)
+def _point_ok(
+    x: float, y: float, obstacles: np.ndarray, plane: np.ndarray, lim: float, clear: float
+) -> bool:
+    """Inside ``[-lim, lim]^2``, in the half-plane, ``>= clear`` from every obstacle."""
+    if x < -lim or x > lim or y < -lim or y > lim:
+        return False
+    if plane[0] * x + plane[1] * y < plane[2]:
+        return False
+    c2 = clear * clear
+    for k in range(obstacles.shape[0]):
+        dx = x - obstacles[k, 0]
+        dy = y - obstacles[k, 1]
+        if dx * dx + dy * dy < c2:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _place_modules(
+    obstacles: np.ndarray,
+    leader_c: np.ndarray,
+    goal_c: np.ndarray,
+    aux_off: np.ndarray,
+    slots: np.ndarray,
+    planes: np.ndarray,
+    lim: float,
+    clear: float,
+    sep: float,
+    dock_tol: float,
+    goal_min: float,
+    goal_tol: float,
+) -> tuple[bool, np.ndarray, np.ndarray]:
+    """First valid leader, goal and aux among the candidates (rejection in order).
+
+    Returns:
+        ``(ok, starts (N, 2), goal (2,))``.
+    """
+    n_aux = slots.shape[0]
+    starts = np.zeros((n_aux + 1, 2))
+    goal = np.zeros(2)
+    found = False
+    for i in range(leader_c.shape[0]):
+        if _point_ok(leader_c[i, 0], leader_c[i, 1], obstacles, planes[0], lim, clear):
+            starts[0] = leader_c[i]
+            found = True
+            break
+    if not found:
+        return False, starts, goal
+    lx, ly = starts[0, 0], starts[0, 1]
+    found = False
+    for i in range(goal_c.shape[0]):
+        gx, gy = goal_c[i, 0], goal_c[i, 1]
+        d = math.sqrt((gx - lx) ** 2 + (gy - ly) ** 2)
+        if d >= goal_min and d > goal_tol and _point_ok(gx, gy, obstacles, planes[2], lim, clear):
+            goal[0], goal[1] = gx, gy
+            found = True
+            break
+    if not found:
+        return False, starts, goal
+    k = 1
+    for i in range(aux_off.shape[0]):
+        if k == n_aux + 1:
+            break
+        px, py = lx + aux_off[i, 0], ly + aux_off[i, 1]
+        if not _point_ok(px, py, obstacles, planes[1], lim, clear):
+            continue
+        ok = True
+        for j in range(k):
+            if (px - starts[j, 0]) ** 2 + (py - starts[j, 1]) ** 2 < sep * sep:
+                ok = False
+                break
+        for f in range(n_aux):
+            if (px - lx - slots[f, 0]) ** 2 + (py - ly - slots[f, 1]) ** 2 <= dock_tol * dock_tol:
+                ok = False
+                break
+        if ok:
+            starts[k, 0], starts[k, 1] = px, py
+            k += 1
+    return k == n_aux + 1, starts, goal
+
+
+@numba.njit(cache=True)
+def _all_inside(pts: np.ndarray, rect: np.ndarray) -> bool:
+    for i in range(pts.shape[0]):
+        x, y = pts[i, 0], pts[i, 1]
+        if x < rect[0] or x > rect[1] or y < rect[2] or y > rect[3]:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _segment_clear(
+    px: float, py: float, qx: float, qy: float, discs: np.ndarray, clear: float
+) -> bool:
+    """Whether segment p-q stays farther than ``clear`` from every disc centre."""
+    ux, uy = qx - px, qy - py
+    uu = ux * ux + uy * uy
+    c2 = clear * clear
+    for k in range(discs.shape[0]):
+        wx, wy = discs[k, 0] - px, discs[k, 1] - py
+        t = 0.0 if uu == 0.0 else min(1.0, max(0.0, (wx * ux + wy * uy) / uu))
+        dx, dy = wx - t * ux, wy - t * uy
+        if dx * dx + dy * dy <= c2:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _cell(v: float, n: int, h: float) -> int:
+    return min(n - 1, max(0, int(math.floor((v + 1.0) / h))))
+
+
+@numba.njit(cache=True)
+def _index_range(lo: float, hi: float, n: int, h: float) -> tuple[int, int]:
+    """Cells ``i`` of ``[0, n)`` whose centre ``-1 + (i + 0.5) h`` lies in ``[lo, hi]``."""
+    i0 = max(0, int(math.ceil((lo + 1.0) / h - 0.5)))
+    while i0 > 0 and -1.0 + (i0 - 0.5) * h >= lo:
+        i0 -= 1
+    while i0 < n and -1.0 + (i0 + 0.5) * h < lo:
+        i0 += 1
+    i1 = min(n - 1, int(math.floor((hi + 1.0) / h - 0.5)))
+    while i1 < n - 1 and -1.0 + (i1 + 1.5) * h <= hi:
+        i1 += 1
+    while i1 >= 0 and -1.0 + (i1 + 0.5) * h > hi:
+        i1 -= 1
+    return i0, i1
+
+
+@numba.njit(cache=True)
+def _free_grid(discs: np.ndarray, rho: float, rect: np.ndarray, n: int, h: float) -> np.ndarray:
+    """Padded ``(n + 2, n + 2)`` grid, 0 = free cell centre, 1 = blocked (row = y)."""
+    grid = np.ones((n + 2, n + 2), np.uint8)
+    ix0, ix1 = _index_range(rect[0], rect[1], n, h)
+    iy0, iy1 = _index_range(rect[2], rect[3], n, h)
+    if ix0 > ix1 or iy0 > iy1:
+        return grid
+    grid[iy0 + 1:iy1 + 2, ix0 + 1:ix1 + 2] = 0
+    r2 = rho * rho
+    for d in range(discs.shape[0]):
+        cx, cy = discs[d, 0], discs[d, 1]
+        jx0, jx1 = _index_range(cx - rho, cx + rho, n, h)
+        jy0, jy1 = _index_range(cy - rho, cy + rho, n, h)
+        for iy in range(jy0, jy1 + 1):
+            dy = -1.0 + (iy + 0.5) * h - cy
+            for ix in range(jx0, jx1 + 1):
+                dx = -1.0 + (ix + 0.5) * h - cx
+                if dx * dx + dy * dy <= r2:
+                    grid[iy + 1, ix + 1] = 1
+    return grid
+
+
+@numba.njit(cache=True)
+def _grid_connected(
+    discs: np.ndarray,
+    radius: float,
+    rect: np.ndarray,
+    n: int,
+    start: np.ndarray,
+    targets: np.ndarray,
+) -> bool:
+    """Sound 4-connected flood fill from ``start`` until every target is reached."""
+    h = 2.0 / n
+    rho = math.sqrt(radius * radius + 0.25 * h * h) + CLEARANCE_SLACK
+    clear = radius + CLEARANCE_SLACK
+    pts = np.empty((targets.shape[0] + 1, 2))
+    pts[0] = start
+    pts[1:] = targets
+    if not _all_inside(pts, rect):
+        return False
+    cells = np.empty(pts.shape[0], np.int64)
+    width = n + 2
+    for i in range(pts.shape[0]):
+        ix, iy = _cell(pts[i, 0], n, h), _cell(pts[i, 1], n, h)
+        cx, cy = -1.0 + (ix + 0.5) * h, -1.0 + (iy + 0.5) * h
+        if not _segment_clear(pts[i, 0], pts[i, 1], cx, cy, discs, clear):
+            return False
+        cells[i] = (iy + 1) * width + ix + 1
+    flat = _free_grid(discs, rho, rect, n, h).ravel()
+    return _flood(flat, width, cells)
+
+
+@numba.njit(cache=True)
+def _flood(flat: np.ndarray, width: int, cells: np.ndarray) -> bool:
+    """BFS on the padded flat grid (0 free, 1 blocked) from ``cells[0]`` to ``cells[1:]``."""
+    remaining = 0
+    for i in range(1, cells.shape[0]):
+        v = flat[cells[i]]
+        if v == 1:
+            return False
+        if v == 0:
+            flat[cells[i]] = 2
+            remaining += 1
+    s = cells[0]
+    if flat[s] == 1:
+        return False
+    if flat[s] == 2:
+        remaining -= 1
+    if remaining == 0:
+        return True
+    flat[s] = 1
+    queue = np.empty(flat.shape[0], np.int64)
+    queue[0] = s
+    head, tail = 0, 1
+    steps = np.array([-1, 1, -width, width])
+    while head < tail:
+        c = queue[head]
+        head += 1
+        for k in range(4):
+            nb = c + steps[k]
+            v = flat[nb]
+            if v != 1:
+                if v == 2:
+                    remaining -= 1
+                    if remaining == 0:
+                        return True
+                flat[nb] = 1
+                queue[tail] = nb
+                tail += 1
+    return False
+
+
+@numba.njit(cache=True)
+def _find(parent: np.ndarray, i: int) -> int:
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@numba.njit(cache=True)
+def _chain_blocked(discs: np.ndarray, radius: float, ylo: float, yhi: float) -> bool:
+    """Union-find: do touching discs (radius) chain the line y = ylo to y = yhi?"""
+    m = discs.shape[0]
+    parent = np.arange(m + 2)
+    bottom, top = m, m + 1
+    for i in range(m):
+        if discs[i, 1] - radius <= ylo:
+            parent[_find(parent, i)] = _find(parent, bottom)
+        if discs[i, 1] + radius >= yhi:
+            parent[_find(parent, i)] = _find(parent, top)
+    d2 = 4.0 * radius * radius
+    for i in range(m):
+        for j in range(i + 1, m):
+            dx = discs[i, 0] - discs[j, 0]
+            dy = discs[i, 1] - discs[j, 1]
+            if dx * dx + dy * dy <= d2:
+                parent[_find(parent, i)] = _find(parent, j)
+    return _find(parent, bottom) == _find(parent, top)

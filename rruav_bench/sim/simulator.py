@@ -1,0 +1,226 @@
+"""`Sim`: E environments of one task, stepped together by the fused kernel.
+
+The only stateful object of :mod:`rruav_bench.sim`. It holds the config, the
+:class:`State`, the episode accumulators and two seeded generators (one for
+the stream of training layouts, one for the vanilla model's disturbance).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from . import kernels, layouts
+from .config import SimConfig
+from .metrics import agent_names, episode_metrics
+from .observations import ObsLayout
+from .state import State
+
+Obs = tuple[np.ndarray, np.ndarray]
+
+
+class Sim:
+    """A batch of ``num_envs`` R-UAV environments of one task.
+
+    Args:
+        cfg: the model; ``None`` gives the task's default
+            (:func:`~rruav_bench.sim.layouts.task_config`).
+        task: one of :data:`~rruav_bench.sim.layouts.TASKS`.
+        num_envs: E, environments stepped together.
+        seed: seeds the training-layout stream and the disturbance.
+        layout_seeds: evaluation mode: episodes take their layouts from this
+            sequence, in the order they start (env order within a step),
+            cycling when exhausted; ``None`` draws training layouts.
+        autoreset: reset an env as soon as its episode ends (its last
+            observation is returned in ``info["final_obs"]``); with ``False`` a
+            finished env must be reset with :meth:`reset` before it is stepped
+            again.
+
+    ``step`` returns ``(obs, rewards, terminated, truncated, info)`` with
+    ``obs = (leader (E, d_l), aux (E, N-1, d_a))`` float32, ``rewards (E, N)``
+    float32 (leader first) and flags ``(E,)`` bool. ``info["done_envs"]``
+    lists the envs whose episode ended this step; when it is not empty,
+    ``info["final_obs"]`` holds their last observations, ``info["metrics"]``
+    their episode metrics (:mod:`~rruav_bench.sim.metrics`, arrays aligned
+    with ``done_envs``) and ``info["layout_seed"]`` their layouts' seeds.
+    """
+
+    def __init__(
+        self,
+        cfg: SimConfig | None = None,
+        task: str = "paper",
+        num_envs: int = 1,
+        seed: int = 0,
+        layout_seeds: Sequence[int] | None = None,
+        autoreset: bool = True,
+    ) -> None:
+        self.spec = layouts.task_spec(task)
+        self.task = task
+        self.cfg = layouts.task_config(task) if cfg is None else cfg
+        if not isinstance(self.cfg, SimConfig):
+            raise ValueError(f"Sim.cfg: expected a SimConfig, got {type(self.cfg).__name__}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"Sim.num_envs: expected an integer >= 1, got {num_envs!r}")
+        _check_seed(seed, "Sim.seed")
+        if layout_seeds is not None:
+            layout_seeds = np.asarray(layout_seeds)
+            if layout_seeds.ndim != 1 or len(layout_seeds) == 0 or layout_seeds.dtype.kind not in "iu":
+                raise ValueError("Sim.layout_seeds: expected a non-empty 1-D sequence of integers")
+        self.num_envs = int(num_envs)
+        self.autoreset = bool(autoreset)
+        self.agents = agent_names(self.cfg.n_modules)
+        self.obs_layout = ObsLayout(self.cfg.n_modules, self.spec.n_obstacles)
+        self._params = kernels.kernel_params(self.cfg)
+        self._offsets, self._perms = kernels.model_arrays(self.cfg)
+        self._eval_seeds = layout_seeds
+        self._layout_cache: dict[int, layouts.Layout] = {}
+
+        e, n, k = self.num_envs, self.cfg.n_modules, self.spec.n_obstacles
+        self.state = State(
+            pos=np.zeros((e, n, 2)), obstacles=np.zeros((e, k, 2)), goal=np.zeros((e, 2))
+        )
+        self.layout_seed = np.zeros(e, dtype=np.int64)
+        self._acc = np.zeros((e, kernels.N_ACC))
+        self._ret = np.zeros((e, n))
+        self._tail = np.zeros(e, dtype=np.uint64)
+        self._cmd = np.zeros((e, n, 2))
+        self._old = np.zeros((e, n, 2))
+        self._or = np.zeros((e, n))
+        self._pr = np.zeros((e, n - 1))
+        self._flags = np.zeros((e, kernels.N_FLAGS), dtype=np.int8)
+        self._zero_noise = np.zeros((e, 2))
+        self._needs_reset = np.ones(e, dtype=bool)
+        self._seed(seed)
+
+    # ------------------------------------------------------------------------
+    def _seed(self, seed: int) -> None:
+        layout_ss, noise_ss = np.random.SeedSequence(seed).spawn(2)
+        self._layout_rng = np.random.Generator(np.random.PCG64(layout_ss))
+        self._noise_rng = np.random.Generator(np.random.PCG64(noise_ss))
+        self._eval_cursor = 0
+
+    def _next_layout_seeds(self, count: int) -> np.ndarray:
+        if self._eval_seeds is None:
+            return np.asarray(layouts.training_seed(self._layout_rng, count), dtype=np.int64)
+        idx = (self._eval_cursor + np.arange(count)) % len(self._eval_seeds)
+        self._eval_cursor += count
+        return self._eval_seeds[idx].astype(np.int64)
+
+    def _layout(self, seed: int) -> layouts.Layout:
+        if self._eval_seeds is None:
+            return layouts.make_layout(self.task, seed, self.cfg)
+        lay = self._layout_cache.get(seed)
+        if lay is None:
+            lay = self._layout_cache[seed] = layouts.make_layout(self.task, seed, self.cfg)
+        return lay
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        st = self.state
+        seeds = self._next_layout_seeds(len(rows))
+        for e, s in zip(rows, seeds):
+            lay = self._layout(int(s))
+            st.pos[e] = lay.starts
+            st.obstacles[e] = lay.obstacles
+            st.goal[e] = lay.goal
+        st.vel[rows] = 0.0
+        st.slot_of[rows] = -1
+        st.armed[rows] = True
+        st.t[rows] = 0
+        self.layout_seed[rows] = seeds
+        self._acc[rows] = 0.0
+        self._acc[rows, kernels.ACC_TIME_TO_GOAL] = -1.0
+        self._acc[rows, kernels.ACC_FIRST_CONTACT] = -1.0
+        self._ret[rows] = 0.0
+        self._tail[rows] = 0
+        self._needs_reset[rows] = False
+
+    def _empty_obs(self) -> Obs:
+        e, n = self.num_envs, self.cfg.n_modules
+        lay = self.obs_layout
+        return (
+            np.empty((e, lay.leader_dim), dtype=np.float32),
+            np.empty((e, n - 1, lay.aux_dim), dtype=np.float32),
+        )
+
+    # ------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> tuple[Obs, dict[str, Any]]:
+        """Start a new episode in every env. With ``seed``, reseed first (the
+        same seed then gives the same layouts and the same trajectories)."""
+        if seed is not None:
+            _check_seed(seed, "Sim.reset(seed)")
+            self._seed(seed)
+        self._reset_rows(np.arange(self.num_envs))
+        obs = self._empty_obs()
+        st = self.state
+        kernels.obs_batch(st.pos, st.vel, st.obstacles, st.goal, self._offsets, *obs)
+        return obs, {"layout_seed": self.layout_seed.copy()}
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[Obs, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Advance every env by one step with ``actions (E, N, 2)`` (leader
+        first; each command's norm is clipped to 1)."""
+        actions = self._check_actions(actions)
+        if self._needs_reset.any():
+            bad = np.flatnonzero(self._needs_reset)
+            raise RuntimeError(
+                f"Sim.step: env(s) {bad.tolist()[:8]} need reset() first "
+                "(never reset, or finished with autoreset=False)"
+            )
+        st = self.state
+        if self.cfg.leader_switch:
+            noise = self._zero_noise
+        else:
+            noise = self._noise_rng.standard_normal((self.num_envs, 2))
+        obs = self._empty_obs()
+        rew = np.empty((self.num_envs, self.cfg.n_modules), dtype=np.float32)
+        kernels.step_batch(
+            st.pos, st.vel, st.slot_of, st.armed, st.obstacles, st.goal, st.t, actions, noise,
+            self._offsets, self._perms, self._params, self._acc, self._ret, self._tail,
+            self._cmd, self._old, self._or, self._pr, obs[0], obs[1], rew, self._flags,
+        )
+        terminated = self._flags[:, kernels.FLAG_TERMINATED].astype(bool)
+        truncated = self._flags[:, kernels.FLAG_TRUNCATED].astype(bool)
+        info: dict[str, Any] = {
+            "obstacle_contact": self._flags[:, kernels.FLAG_OBSTACLE_CONTACT].astype(bool),
+            "module_contact": self._flags[:, kernels.FLAG_MODULE_CONTACT].astype(bool),
+        }
+        done = np.flatnonzero(terminated | truncated)
+        info["done_envs"] = done
+        if len(done):
+            info["final_obs"] = (obs[0][done].copy(), obs[1][done].copy())
+            info["metrics"] = episode_metrics(
+                self._acc[done], self._ret[done], self._tail[done], st.t[done],
+                st.slot_of[done], self.cfg.tail_window,
+            )
+            info["layout_seed"] = self.layout_seed[done].copy()
+            if self.autoreset:
+                self._reset_rows(done)
+                kernels.obs_rows(done, st.pos, st.vel, st.obstacles, st.goal, self._offsets, *obs)
+            else:
+                self._needs_reset[done] = True
+        return obs, rew, terminated, truncated, info
+
+    # ------------------------------------------------------------------------
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        want = (self.num_envs, self.cfg.n_modules, 2)
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"Sim.step: actions must be a numeric array of shape {want}") from err
+        if a.shape != want:
+            raise ValueError(f"Sim.step: actions must have shape {want} (E, N, 2), got {a.shape}")
+        finite = np.isfinite(a)
+        if not finite.all():
+            e, m, _ = np.argwhere(~finite)[0]
+            raise ValueError(
+                f"Sim.step: actions contain NaN or inf (first at env {e}, agent {self.agents[m]!r})"
+            )
+        return np.ascontiguousarray(a)
+
+
+def _check_seed(seed: Any, name: str) -> None:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"{name}: expected a non-negative integer, got {seed!r}")
