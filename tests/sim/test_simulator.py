@@ -1,0 +1,204 @@
+"""`Sim`: episode metrics on a scripted episode, autoreset, evaluation seeds,
+batching and determinism, and bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rruav_bench.sim import Sim, layouts, metric_names, task_config
+
+MOVE = (1.0, 0.0)
+
+
+def scripted_sim(**overrides) -> Sim:
+    """Two modules on `open`, leader at the origin, aux 0.13 east of it."""
+    cfg = task_config("open", n_modules=2, formation="line", max_steps=10, **overrides)
+    sim = Sim(cfg, task="open", num_envs=1, seed=0)
+    sim.reset()
+    sim.state.pos[0] = [(0.0, 0.0), (0.13, 0.0)]
+    sim.state.goal[0] = (0.5, 0.0)
+    return sim
+
+
+SCRIPT = (
+    [(MOVE, (0.8, 0.0))]  # 1: aux reaches slot E and docks
+    + [(MOVE, MOVE), (MOVE, (0.8, 0.6)), (MOVE, MOVE)]  # 2-4: docked (3: obeys within 1.3)
+    + [(MOVE, (-1.0, 0.0))]  # 5: turns back: |Δ| = 2 > 1.3, released
+    + [(MOVE, (-1.0, 0.0))] * 5  # 6-10: flies apart
+)
+
+
+def test_metrics_of_a_scripted_episode():
+    sim = scripted_sim()
+    rewards = []
+    for t, (lead, aux) in enumerate(SCRIPT, start=1):
+        _, rew, term, trunc, info = sim.step(np.array([[lead, aux]]))
+        rewards.append(rew[0].astype(np.float64))
+        assert bool(trunc[0]) is (t == 10) and not term[0]
+        if t == 1:
+            assert sim.state.slot_of[0, 0] == 0
+    m = {k: v[0] for k, v in info["metrics"].items()}
+    assert set(m) == set(metric_names(2))
+    assert m["merges"] == 1 and m["splits"] == 1
+    assert m["formation_ratio"] == pytest.approx(0.4)  # docked after steps 1-4
+    assert m["formation_ratio_tail"] == pytest.approx(0.4)  # 10 steps < tail window
+    assert m["docked_fraction"] == pytest.approx(0.4)
+    # members at steps 2-4; spread 0 except step 3: (1,0),(0.8,0.6) are √0.1 from their mean
+    assert m["conflict"] == pytest.approx(math.sqrt(0.1) / 3)
+    # leader 10 × 0.014; aux 0.016 (snap) + 3 × 0.014 + 0.02 + 5 × 0.02
+    assert m["path_length"] == pytest.approx(0.14 + 0.016 + 0.042 + 0.02 + 0.1)
+    assert m["reached"] == 0 and m["success"] == 0 and math.isnan(m["time_to_goal"])
+    # released at x = 0.136 with the leader at 0.07, the aux flies back through it:
+    # centre distances 0.066, 0.032, 0.002, 0.036, 0.07 (< 0.1) at steps 5-9, 0.104 at 10
+    assert m["obstacle_collisions"] == 0 and m["module_collisions"] == 5
+    returns = np.sum(rewards, axis=0)
+    assert m["return_leader"] == pytest.approx(returns[0])
+    assert m["return_aux_0"] == pytest.approx(returns[1])
+    assert m["return"] == pytest.approx(returns.mean())
+    # leader: −0.1 × distance to the goal after each step
+    assert m["return_leader"] == pytest.approx(-0.1 * sum(0.5 - 0.014 * t for t in range(1, 11)), rel=1e-6)
+    assert m["steps"] == 10
+
+
+def test_reaching_the_goal_and_success():
+    sim = scripted_sim()
+    sim.state.goal[0] = (0.07, 0.0)
+    sim.state.pos[0, 1] = (-0.6, 0.6)  # aux parked away
+    for t in range(10):
+        lead = MOVE if t < 2 else (0.0, 0.0)
+        _, _, _, _, info = sim.step(np.array([[lead, (0.0, 0.0)]]))
+    m = {k: v[0] for k, v in info["metrics"].items()}
+    # 0.07 - 2 × 0.014 = 0.042 <= 0.05 after step 2
+    assert m["reached"] == 1 and m["success"] == 1 and m["time_to_goal"] == 2
+    assert m["path_length"] == pytest.approx(0.028)
+    assert m["assembled_at_goal"] == 0  # the aux never docked
+    assert m["return_leader"] == pytest.approx(-0.1 * (0.056 + 9 * 0.042), rel=1e-6)
+
+
+def test_contact_before_the_goal_is_a_failure():
+    cfg = task_config("paper", n_modules=2, formation="line", max_steps=10)
+    sim = Sim(cfg, task="paper", num_envs=1, seed=0)
+    sim.reset()
+    sim.state.pos[0] = [(0.0, 0.0), (-0.6, 0.6)]
+    sim.state.goal[0] = (0.07, 0.0)
+    sim.state.obstacles[0] = 0.9  # all cylinders in the corner ...
+    sim.state.obstacles[0, 0] = (-0.6, 0.71)  # ... but one 0.11 above the aux
+    for t in range(10):
+        lead = MOVE if t < 2 else (0.0, 0.0)
+        _, _, _, _, info = sim.step(np.array([[lead, (0.0, 1.0)]]))  # aux flies into it
+    m = {k: v[0] for k, v in info["metrics"].items()}
+    assert m["reached"] == 1 and m["success"] == 0
+    assert m["obstacle_collisions"] == 10  # touching from step 1 on (it presses on)
+
+
+def test_autoreset_returns_final_obs_and_new_episode():
+    cfg = task_config("paper", max_steps=20)
+    sim = Sim(cfg, task="paper", num_envs=3, seed=5)
+    obs, info = sim.reset()
+    first_seeds = info["layout_seed"]
+    rng = np.random.default_rng(0)
+    for t in range(20):
+        obs, rew, term, trunc, info = sim.step(rng.uniform(-1, 1, (3, 5, 2)))
+    assert trunc.all() and list(info["done_envs"]) == [0, 1, 2]
+    np.testing.assert_array_equal(info["layout_seed"], first_seeds)
+    assert not np.array_equal(info["final_obs"][0], obs[0])
+    assert (sim.state.t == 0).all() and (sim.state.slot_of == -1).all()
+    assert not np.array_equal(sim.layout_seed, first_seeds)
+    # the new observations are those of the new layouts' start
+    for e in range(3):
+        lay = layouts.make_layout("paper", int(sim.layout_seed[e]), cfg)
+        np.testing.assert_array_equal(sim.state.pos[e], lay.starts)
+        np.testing.assert_allclose(obs[0][e, -2:], lay.starts[0] - lay.goal, atol=1e-6)
+
+
+def test_autoreset_off_requires_reset():
+    sim = Sim(task_config("open", max_steps=3), task="open", num_envs=2, autoreset=False)
+    sim.reset()
+    for _ in range(3):
+        sim.step(np.zeros((2, 5, 2)))
+    with pytest.raises(RuntimeError, match="reset"):
+        sim.step(np.zeros((2, 5, 2)))
+    sim.reset()
+    sim.step(np.zeros((2, 5, 2)))
+
+
+def test_evaluation_layout_seeds_in_order():
+    seeds = layouts.heldout_seeds("gate", 5)
+    sim = Sim(task="gate", num_envs=2, layout_seeds=seeds, seed=0)
+    _, info = sim.reset()
+    np.testing.assert_array_equal(info["layout_seed"], seeds[:2])
+    _, info = sim.reset()
+    np.testing.assert_array_equal(info["layout_seed"], seeds[2:4])
+    _, info = sim.reset()
+    np.testing.assert_array_equal(info["layout_seed"], [seeds[4], seeds[0]])  # cycles
+
+
+def test_batched_envs_equal_separate_envs():
+    seeds = [11, 22, 33]
+    rng = np.random.default_rng(1)
+    acts = rng.uniform(-1.2, 1.2, (250, 3, 5, 2))
+    big = Sim(task="paper", num_envs=3, layout_seeds=seeds)
+    big.reset()
+    small = [Sim(task="paper", num_envs=1, layout_seeds=[s]) for s in seeds]
+    for s in small:
+        s.reset()
+    for t in range(249):
+        ob, rb, *_ = big.step(acts[t])
+        for e, s in enumerate(small):
+            os_, rs, *_ = s.step(acts[t, e : e + 1])
+            np.testing.assert_array_equal(ob[0][e], os_[0][0])
+            np.testing.assert_array_equal(ob[1][e], os_[1][0])
+            np.testing.assert_array_equal(rb[e], rs[0])
+
+
+@pytest.mark.parametrize("leader_switch", [True, False])
+def test_same_seed_same_run(leader_switch):
+    cfg = task_config("forest", leader_switch=leader_switch)
+    runs = []
+    for _ in range(2):
+        sim = Sim(cfg, task="forest", num_envs=4, seed=9)
+        sim.reset()
+        rng = np.random.default_rng(2)
+        trace = []
+        for _ in range(300):
+            obs, rew, *_ = sim.step(rng.uniform(-1, 1, (4, 5, 2)))
+            trace.append(np.concatenate([obs[0].ravel(), rew.ravel()]))
+        runs.append(np.array(trace))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+@pytest.mark.parametrize(
+    ("bad", "match"),
+    [
+        (np.zeros((2, 5, 2)), r"shape \(1, 5, 2\)"),
+        (np.zeros((1, 4, 2)), "shape"),
+        (np.zeros((5, 2)), "shape"),
+        (np.full((1, 5, 2), np.nan), "NaN or inf .*env 0, agent 'leader'"),
+        (np.array([[[0, 0]] * 4 + [[np.inf, 0]]]), "agent 'aux_3'"),
+        ([["a", "b"]], "numeric"),
+    ],
+)
+def test_bad_actions(bad, match):
+    sim = Sim(task="open")
+    sim.reset()
+    with pytest.raises(ValueError, match=match):
+        sim.step(bad)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(num_envs=0), "num_envs"),
+        (dict(num_envs=2.5), "num_envs"),
+        (dict(seed=-1), "seed"),
+        (dict(task="maze"), "task"),
+        (dict(layout_seeds=[]), "layout_seeds"),
+        (dict(cfg={"n_modules": 5}), "SimConfig"),
+    ],
+)
+def test_bad_sim_arguments(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Sim(**kwargs)
