@@ -15,7 +15,7 @@ meaning.
 from __future__ import annotations
 
 import functools
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
@@ -39,8 +39,12 @@ class RruavNavEnv(ParallelEnv):
             (e.g. ``leader_switch=False``); unknown keys raise ``ValueError``.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "name": "rruav_nav_v0", "render_fps": 20,
-                "is_parallelizable": True}
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"],
+        "name": "rruav_nav_v0",
+        "render_fps": 20,
+        "is_parallelizable": True,
+    }
 
     def __init__(
         self,
@@ -71,11 +75,11 @@ class RruavNavEnv(ParallelEnv):
                                       dtype=np.float32)
 
     # --- spaces ------------------------------------------------------------------
-    @functools.lru_cache(maxsize=None)  # noqa: B019  (one env, a handful of agents)
+    @functools.cache  # noqa: B019  (one env, a handful of agents)
     def observation_space(self, agent: str) -> spaces.Box:
         return self._obs_spaces[self._index(agent)]
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019
+    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Box:
         self._index(agent)
         return self._action_space

@@ -226,7 +226,7 @@ def task_config(task: str, base: SimConfig | None = None, **overrides: object) -
     return SimConfig.from_dict(data)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _default_config(task: str) -> SimConfig:
     return task_config(task)
 
@@ -279,6 +279,10 @@ class _Geometry(NamedTuple):
     footprint: np.ndarray  # (N, 2)
     module_rect: np.ndarray  # (4,) xlo, xhi, ylo, yhi of a module centre
     formation_rect: np.ndarray  # (4,) the same for the leader of the assembled vehicle
+    contact: float  # r_o + r_u: obstacle-centre distance of contact
+    clear: float  # r_o + r_u + σ: start and goal clearance from obstacles
+    sep: float  # 2 r_u + σ: start separation
+    params: np.ndarray  # (6,) lim, clear, sep, dock_tol, goal_tol, contact for the kernels
 
 
 def _geometry(cfg: SimConfig) -> _Geometry:
@@ -302,9 +306,14 @@ def _geometry_of(
          -lim - foot[:, 1].min(), lim - foot[:, 1].max()]
     )
     slots = slot_offsets(formation, r_u)
-    for a in (slots, foot, module_rect, formation_rect):
+    contact, clear, sep = r_o + r_u, r_o + r_u + sigma, 2.0 * r_u + sigma
+    params = np.array([lim, clear, sep, dock_tol, goal_tol, contact])
+    for a in (slots, foot, module_rect, formation_rect, params):
         a.setflags(write=False)
-    return _Geometry(r_u, r_o, sigma, dock_tol, goal_tol, slots, foot, module_rect, formation_rect)
+    return _Geometry(
+        r_u, r_o, sigma, dock_tol, goal_tol, slots, foot, module_rect, formation_rect,
+        contact, clear, sep, params,
+    )
 
 
 def make_layout(task: str, seed: int, cfg: SimConfig | None = None) -> Layout:
@@ -413,12 +422,10 @@ def _random_cylinders(
     """``k`` uniform centres in the box, pairwise ``>= 2 r_o`` apart: ``(k, 2)`` or None."""
     if k == 0:
         return np.zeros((0, 2))
-    lo = np.array([x_range[0], y_range[0]])
-    cands = lo + (np.array([x_range[1], y_range[1]]) - lo) * rng.random(
-        (OBSTACLE_CANDIDATES_PER_CYLINDER * k, 2)
-    )
-    keep = _greedy_separated(cands, k, 2.0 * geom.r_o)
-    return cands[keep] if keep.shape[0] == k else None
+    u = rng.random((OBSTACLE_CANDIDATES_PER_CYLINDER * k, 2))
+    box = np.array([x_range[0], x_range[1], y_range[0], y_range[1]])
+    centres = _separated_in_box(u, box, k, 2.0 * geom.r_o)
+    return centres if centres.shape[0] == k else None
 
 
 def _finish(
@@ -434,26 +441,12 @@ def _finish(
     ``planes`` (3, 3): half-planes ``a x + b y >= c`` for the leader, the aux and the goal.
     """
     n_aux = geom.slots.shape[0]
-    n_aux_cands = AUX_CANDIDATES_PER_MODULE * n_aux
-    u = rng.random((2 * POSITION_CANDIDATES + n_aux_cands, 2))
-    lim = 1.0 - geom.r_u
-    leader_c = (2.0 * u[:POSITION_CANDIDATES] - 1.0) * lim
-    goal_c = (2.0 * u[POSITION_CANDIDATES:2 * POSITION_CANDIDATES] - 1.0) * lim
-    aux_u = u[2 * POSITION_CANDIDATES:]
-    radius = AUX_START_RADIUS * np.sqrt(aux_u[:, 0])
-    angle = 2.0 * np.pi * aux_u[:, 1]
-    aux_off = np.column_stack((radius * np.cos(angle), radius * np.sin(angle)))
-    ok, starts, goal = _place_modules(
-        obstacles, leader_c, goal_c, aux_off, geom.slots, planes, lim,
-        geom.r_o + geom.r_u + geom.sigma, 2.0 * geom.r_u + geom.sigma, geom.dock_tol,
-        goal_min_distance, geom.goal_tol,
+    u = rng.random((2 * POSITION_CANDIDATES + AUX_CANDIDATES_PER_MODULE * n_aux, 2))
+    ok, starts, goal = _modules_attempt(
+        obstacles, u, POSITION_CANDIDATES, AUX_START_RADIUS, geom.slots, planes,
+        geom.params, goal_min_distance, geom.module_rect, _grid_size(resolution),
     )
-    if not ok:
-        return None
-    targets = np.vstack((goal[None], starts[1:]))
-    if not _connected(obstacles, starts[0], targets, geom, "module", resolution):
-        return None
-    return obstacles, goal, starts
+    return (obstacles, goal, starts) if ok else None
 
 
 def _gate_wall(
@@ -464,29 +457,13 @@ def _gate_wall(
     Returns:
         ``(centres (k, 2) bottom to top, x0, tilt in radians)``, or None.
     """
-    b, n_gaps, r_o = GATE_CANDIDATES, k - 1, geom.r_o
-    theta = np.deg2rad(GATE_MAX_TILT_DEG) * (2.0 * rng.random(b) - 1.0)
-    x0 = GATE_X_JITTER * (2.0 * rng.random(b) - 1.0)
-    edge = GATE_NARROW_GAP_MAX * rng.random((b, 2))
-    n_wide = rng.integers(GATE_N_WIDE[0], GATE_N_WIDE[1] + 1, size=b)
-    rank = np.argsort(np.argsort(rng.random((b, n_gaps)), axis=1), axis=1)
-    is_wide = rank < n_wide[:, None]
-    wide = GATE_WIDE_GAP[0] + (GATE_WIDE_GAP[1] - GATE_WIDE_GAP[0]) * rng.random((b, n_gaps))
-    weight = np.where(is_wide, 0.0, rng.random((b, n_gaps)))
-    # centre-to-centre length of the wall along its line, from the two edge gaps
-    span = (2.0 * (1.0 - r_o) - edge.sum(axis=1)) / np.cos(theta)
-    narrow_total = span - n_gaps * 2.0 * r_o - np.where(is_wide, wide, 0.0).sum(axis=1)
-    narrow = narrow_total[:, None] * weight / weight.sum(axis=1, keepdims=True)
-    gaps = np.where(is_wide, wide, narrow)
-    ok = (narrow_total >= 0.0) & (narrow.max(axis=1) <= GATE_NARROW_GAP_MAX)
-    valid = np.flatnonzero(ok)
-    if valid.size == 0:
-        return None
-    i = valid[0]
-    s0 = -(1.0 - r_o - edge[i, 0]) / np.cos(theta[i])
-    s = s0 + np.concatenate(([0.0], np.cumsum(gaps[i] + 2.0 * r_o)))
-    centres = np.column_stack((x0[i] + s * np.sin(theta[i]), s * np.cos(theta[i])))
-    return centres, float(x0[i]), float(theta[i])
+    n_gaps = k - 1
+    u = rng.random((GATE_CANDIDATES, 5 + GATE_N_WIDE[1] + 2 * n_gaps))
+    ok, centres, x0, theta = _gate_wall_from(
+        u, k, geom.r_o, math.radians(GATE_MAX_TILT_DEG), GATE_X_JITTER,
+        GATE_N_WIDE[0], GATE_N_WIDE[1], GATE_WIDE_GAP[0], GATE_WIDE_GAP[1], GATE_NARROW_GAP_MAX,
+    )
+    return (centres, x0, theta) if ok else None
 
 
 # =====================================================================================
@@ -494,10 +471,13 @@ def _gate_wall(
 # =====================================================================================
 def _check_footprint(footprint: str) -> None:
     if footprint not in FOOTPRINTS:
-        raise ValueError(f"footprint {footprint!r} is not allowed; allowed: {', '.join(FOOTPRINTS)}")
+        allowed = ", ".join(FOOTPRINTS)
+        raise ValueError(f"footprint {footprint!r} is not allowed; allowed: {allowed}")
 
 
-def _cspace(obstacles: np.ndarray, geom: _Geometry, footprint: str) -> tuple[np.ndarray, np.ndarray]:
+def _cspace(
+    obstacles: np.ndarray, geom: _Geometry, footprint: str
+) -> tuple[np.ndarray, np.ndarray]:
     """Configuration-space discs of the leader's centre and its allowed rectangle.
 
     Returns:
@@ -505,7 +485,8 @@ def _cspace(obstacles: np.ndarray, geom: _Geometry, footprint: str) -> tuple[np.
         (M = 1 for a module, N for the formation), and ``xlo, xhi, ylo, yhi``.
     """
     _check_footprint(footprint)
-    obstacles = np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 2)
+    # a fresh writable copy: the kernels then see one array type (no read-only variants)
+    obstacles = np.array(obstacles, dtype=np.float64, order="C").reshape(-1, 2)
     if footprint == "module":
         return obstacles, geom.module_rect
     discs = (obstacles[:, None, :] - geom.footprint[None, :, :]).reshape(-1, 2)
@@ -522,14 +503,17 @@ def _connected(
 ) -> bool:
     """Sound grid search from ``start`` (2,) to every row of ``targets`` (T, 2)."""
     discs, rect = _cspace(obstacles, geom, footprint)
-    start = np.ascontiguousarray(start, dtype=np.float64).reshape(2)
-    targets = np.ascontiguousarray(targets, dtype=np.float64).reshape(-1, 2)
-    radius = geom.r_o + geom.r_u
+    start = np.array(start, dtype=np.float64, order="C").reshape(2)
+    targets = np.array(targets, dtype=np.float64, order="C").reshape(-1, 2)
     if discs.shape[0] == 0:  # the rectangle is convex: straight lines
         pts = np.vstack((start[None], targets))
         return bool(_all_inside(pts, rect))
-    n = max(1, math.ceil(2.0 / resolution - 1e-9))
-    return bool(_grid_connected(discs, radius, rect, n, start, targets))
+    return bool(_grid_connected(discs, geom.contact, rect, _grid_size(resolution), start, targets))
+
+
+def _grid_size(resolution: float) -> int:
+    """Cells per axis over ``[-1, 1]`` for a cell size of at most ``resolution``."""
+    return max(1, math.ceil(2.0 / resolution - 1e-9))
 
 
 def is_feasible(
@@ -620,7 +604,7 @@ def _blocked(obstacles: np.ndarray, geom: _Geometry, footprint: str) -> bool:
     discs, rect = _cspace(obstacles, geom, footprint)
     if rect[0] > rect[1] or rect[2] > rect[3]:
         return True
-    return bool(_chain_blocked(discs, geom.r_o + geom.r_u, rect[2], rect[3]))
+    return bool(_chain_blocked(discs, geom.contact, rect[2], rect[3]))
 
 
 # =====================================================================================
@@ -665,25 +649,144 @@ def heldout_seeds(task: str, n: int = 100) -> np.ndarray:
 # Numba kernels
 # =====================================================================================
 @numba.njit(cache=True)
-def _greedy_separated(cands: np.ndarray, n_want: int, min_dist: float) -> np.ndarray:
-    """Indices of the first ``n_want`` candidates (M, 2) pairwise ``>= min_dist`` apart."""
-    out = np.empty(n_want, np.int64)
+def _separated_in_box(u: np.ndarray, box: np.ndarray, n_want: int, min_dist: float) -> np.ndarray:
+    """The first ``n_want`` of the candidates ``box`` ∘ ``u`` (M, 2) pairwise ``>= min_dist``.
+
+    ``u`` holds uniforms in [0, 1), mapped to ``[box[0], box[1]] x [box[2], box[3]]``;
+    candidates are accepted greedily in order (sequential rejection). Returns ``(<= n_want, 2)``.
+    """
+    out = np.empty((n_want, 2))
     k = 0
     d2 = min_dist * min_dist
-    for i in range(cands.shape[0]):
+    for i in range(u.shape[0]):
         if k == n_want:
             break
+        x = box[0] + (box[1] - box[0]) * u[i, 0]
+        y = box[2] + (box[3] - box[2]) * u[i, 1]
         ok = True
         for j in range(k):
-            dx = cands[i, 0] - cands[out[j], 0]
-            dy = cands[i, 1] - cands[out[j], 1]
-            if dx * dx + dy * dy < d2:
+            if (x - out[j, 0]) ** 2 + (y - out[j, 1]) ** 2 < d2:
                 ok = False
                 break
         if ok:
-            out[k] = i
+            out[k, 0], out[k, 1] = x, y
             k += 1
     return out[:k]
+
+
+@numba.njit(cache=True)
+def _modules_attempt(
+    obstacles: np.ndarray,
+    u: np.ndarray,
+    n_pos: int,
+    aux_radius: float,
+    slots: np.ndarray,
+    planes: np.ndarray,
+    params: np.ndarray,
+    goal_min: float,
+    rect: np.ndarray,
+    n_grid: int,
+) -> tuple[bool, np.ndarray, np.ndarray]:
+    """Starts and goal from the uniforms ``u`` (2 n_pos + A, 2), then the reachability check.
+
+    ``params``: ``lim, clear, sep, dock_tol, goal_tol, contact``. Rows of ``u``:
+    ``n_pos`` leader candidates, ``n_pos`` goal candidates (uniform in ``[-lim, lim]^2``),
+    then aux candidates uniform in the disc of radius ``aux_radius`` around the leader.
+
+    Returns:
+        ``(ok, starts (N, 2), goal (2,))``; ok includes a sound grid path (single module)
+        from the leader's start to every aux start and to the goal.
+    """
+    lim = params[0]
+    leader_c = (2.0 * u[:n_pos] - 1.0) * lim
+    goal_c = (2.0 * u[n_pos:2 * n_pos] - 1.0) * lim
+    aux_u = u[2 * n_pos:]
+    aux_off = np.empty_like(aux_u)
+    for i in range(aux_u.shape[0]):
+        r = aux_radius * math.sqrt(aux_u[i, 0])
+        a = 2.0 * math.pi * aux_u[i, 1]
+        aux_off[i, 0], aux_off[i, 1] = r * math.cos(a), r * math.sin(a)
+    ok, starts, goal = _place_modules(
+        obstacles, leader_c, goal_c, aux_off, slots, planes,
+        lim, params[1], params[2], params[3], goal_min, params[4],
+    )
+    if not ok or obstacles.shape[0] == 0:  # no obstacles: the rectangle is convex
+        return ok, starts, goal
+    n_aux = slots.shape[0]
+    targets = np.empty((n_aux + 1, 2))
+    targets[:n_aux] = starts[1:]  # the near targets first: the search heads for each in turn
+    targets[n_aux] = goal
+    return _grid_connected(obstacles, params[5], rect, n_grid, starts[0], targets), starts, goal
+
+
+@numba.njit(cache=True)
+def _gate_wall_from(
+    u: np.ndarray,
+    n_cyl: int,
+    r_o: float,
+    max_tilt: float,
+    x_jitter: float,
+    n_wide_lo: int,
+    n_wide_hi: int,
+    wide_lo: float,
+    wide_hi: float,
+    narrow_max: float,
+) -> tuple[bool, np.ndarray, float, float]:
+    """The first valid gate wall among the candidate rows of ``u`` (B, 5 + n_wide_hi + 2 G).
+
+    Row: tilt, x0, bottom and top edge gap, number of wide gaps, ``n_wide_hi`` uniforms
+    choosing the wide gaps (partial Fisher-Yates over the G = n_cyl − 1 gaps), G wide
+    widths, G weights of the narrow gaps. The wall length fixes the sum of the gaps; the
+    narrow ones share what the wide ones leave in proportion to their weights, and the
+    row is rejected if that is negative or a narrow gap exceeds ``narrow_max``.
+
+    Returns:
+        ``(ok, centres (n_cyl, 2) bottom to top, x0, tilt)``.
+    """
+    n_gaps = n_cyl - 1
+    centres = np.zeros((n_cyl, 2))
+    gaps = np.empty(n_gaps)
+    is_wide = np.zeros(n_gaps, np.bool_)
+    perm = np.arange(n_gaps)
+    base = 5 + n_wide_hi
+    for b in range(u.shape[0]):
+        row = u[b]
+        theta = max_tilt * (2.0 * row[0] - 1.0)
+        x0 = x_jitter * (2.0 * row[1] - 1.0)
+        e_bottom, e_top = narrow_max * row[2], narrow_max * row[3]
+        n_wide = n_wide_lo + min(int(row[4] * (n_wide_hi - n_wide_lo + 1)), n_wide_hi - n_wide_lo)
+        perm[:] = np.arange(n_gaps)
+        is_wide[:] = False
+        for i in range(n_wide):
+            j = i + min(int(row[5 + i] * (n_gaps - i)), n_gaps - i - 1)
+            perm[i], perm[j] = perm[j], perm[i]
+            is_wide[perm[i]] = True
+        wide_sum, weight_sum = 0.0, 0.0
+        for g in range(n_gaps):
+            if is_wide[g]:
+                gaps[g] = wide_lo + (wide_hi - wide_lo) * row[base + g]
+                wide_sum += gaps[g]
+            else:
+                weight_sum += row[base + n_gaps + g]
+        span = (2.0 * (1.0 - r_o) - e_bottom - e_top) / math.cos(theta)
+        narrow_total = span - n_gaps * 2.0 * r_o - wide_sum
+        if narrow_total < 0.0 or weight_sum <= 0.0:
+            continue
+        ok = True
+        for g in range(n_gaps):
+            if not is_wide[g]:
+                gaps[g] = narrow_total * row[base + n_gaps + g] / weight_sum
+                ok = ok and gaps[g] <= narrow_max
+        if not ok:
+            continue
+        s = -(1.0 - r_o - e_bottom) / math.cos(theta)
+        for i in range(n_cyl):
+            centres[i, 0] = x0 + s * math.sin(theta)
+            centres[i, 1] = s * math.cos(theta)
+            if i < n_gaps:
+                s += gaps[i] + 2.0 * r_o
+        return True, centres, x0, theta
+    return False, centres, 0.0, 0.0
 
 
 @numba.njit(cache=True)
@@ -796,18 +899,18 @@ def _segment_clear(
 
 @numba.njit(cache=True)
 def _cell(v: float, n: int, h: float) -> int:
-    return min(n - 1, max(0, int(math.floor((v + 1.0) / h))))
+    return min(n - 1, max(0, math.floor((v + 1.0) / h)))
 
 
 @numba.njit(cache=True)
 def _index_range(lo: float, hi: float, n: int, h: float) -> tuple[int, int]:
     """Cells ``i`` of ``[0, n)`` whose centre ``-1 + (i + 0.5) h`` lies in ``[lo, hi]``."""
-    i0 = max(0, int(math.ceil((lo + 1.0) / h - 0.5)))
+    i0 = max(0, math.ceil((lo + 1.0) / h - 0.5))
     while i0 > 0 and -1.0 + (i0 - 0.5) * h >= lo:
         i0 -= 1
     while i0 < n and -1.0 + (i0 + 0.5) * h < lo:
         i0 += 1
-    i1 = min(n - 1, int(math.floor((hi + 1.0) / h - 0.5)))
+    i1 = min(n - 1, math.floor((hi + 1.0) / h - 0.5))
     while i1 < n - 1 and -1.0 + (i1 + 1.5) * h <= hi:
         i1 += 1
     while i1 >= 0 and -1.0 + (i1 + 0.5) * h > hi:
@@ -870,42 +973,37 @@ def _grid_connected(
 
 @numba.njit(cache=True)
 def _flood(flat: np.ndarray, width: int, cells: np.ndarray) -> bool:
-    """BFS on the padded flat grid (0 free, 1 blocked) from ``cells[0]`` to ``cells[1:]``."""
-    remaining = 0
-    for i in range(1, cells.shape[0]):
-        v = flat[cells[i]]
-        if v == 1:
+    """Search the padded flat grid (0 free, 1 blocked) from ``cells[0]`` to each of ``cells[1:]``.
+
+    A flood fill whose stack pops the neighbour towards the current target first, so an
+    open field is crossed in about one path length; marked cells stay marked (value 2)
+    from one target to the next, so the whole search visits each cell at most once.
+    """
+    for i in range(cells.shape[0]):
+        if flat[cells[i]] == 1:
             return False
-        if v == 0:
-            flat[cells[i]] = 2
-            remaining += 1
-    s = cells[0]
-    if flat[s] == 1:
-        return False
-    if flat[s] == 2:
-        remaining -= 1
-    if remaining == 0:
-        return True
-    flat[s] = 1
-    queue = np.empty(flat.shape[0], np.int64)
-    queue[0] = s
-    head, tail = 0, 1
-    steps = np.array([-1, 1, -width, width])
-    while head < tail:
-        c = queue[head]
-        head += 1
-        for k in range(4):
-            nb = c + steps[k]
-            v = flat[nb]
-            if v != 1:
-                if v == 2:
-                    remaining -= 1
-                    if remaining == 0:
-                        return True
-                flat[nb] = 1
-                queue[tail] = nb
-                tail += 1
-    return False
+    stack = np.empty(flat.shape[0], np.int32)
+    stack[0] = cells[0]
+    flat[cells[0]] = 2
+    top = 1
+    for t in range(1, cells.shape[0]):
+        tx, ty = cells[t] % width, cells[t] // width
+        while flat[cells[t]] != 2:
+            if top == 0:
+                return False
+            top -= 1
+            c = stack[top]
+            dx, dy = tx - c % width, ty - c // width
+            ex = 1 if dx >= 0 else -1
+            ey = width if dy >= 0 else -width
+            order = (-ex, -ey, ey, ex) if abs(dx) >= abs(dy) else (-ey, -ex, ex, ey)
+            for k in range(4):
+                nb = c + order[k]
+                if flat[nb] == 0:
+                    flat[nb] = 2
+                    stack[top] = nb
+                    top += 1
+    return True
 
 
 @numba.njit(cache=True)

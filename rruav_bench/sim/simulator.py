@@ -119,7 +119,7 @@ class Sim:
     def _reset_rows(self, rows: np.ndarray) -> None:
         st = self.state
         seeds = self._next_layout_seeds(len(rows))
-        for e, s in zip(rows, seeds):
+        for e, s in zip(rows, seeds, strict=True):
             lay = self._layout(int(s))
             st.pos[e] = lay.starts
             st.obstacles[e] = lay.obstacles

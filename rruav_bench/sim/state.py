@@ -99,7 +99,7 @@ def _as(a, dtype, name: str) -> np.ndarray:
 
 
 def _expect(arr: np.ndarray, shape: tuple, name: str) -> None:
-    ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
+    ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape, strict=False))
     if not ok:
         want = "(" + ", ".join("K" if s is None else str(s) for s in shape) + ")"
         raise ValueError(f"State.{name}: expected shape {want}, got {arr.shape}")

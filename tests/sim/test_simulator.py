@@ -100,7 +100,7 @@ def test_autoreset_returns_final_obs_and_new_episode():
     obs, info = sim.reset()
     first_seeds = info["layout_seed"]
     rng = np.random.default_rng(0)
-    for t in range(20):
+    for _ in range(20):
         obs, rew, term, trunc, info = sim.step(rng.uniform(-1, 1, (3, 5, 2)))
     assert trunc.all() and list(info["done_envs"]) == [0, 1, 2]
     np.testing.assert_array_equal(info["layout_seed"], first_seeds)

@@ -1,0 +1,499 @@
+"""Environment throughput: the batched ``Sim`` against VMAS and MPE2.
+
+What it measures, in agent-steps/s and env-steps/s (one env-step = one step of one
+environment; agent-steps = env-steps x agents; every environment here has 5 agents):
+
+1. ``rruav_bench.sim.Sim`` (task ``paper``: N=5 modules, K=12 obstacles) at 1, 64,
+   1024 and 4096 environments;
+2. the PettingZoo env ``rruav_bench.envs.rruav_nav_v0`` (parallel API, 1 environment,
+   dict actions) when it is importable;
+3. VMAS ``navigation`` (n_agents=5, device ``cpu``, continuous actions) at the same
+   environment counts, when ``vmas`` is installed (the ``bench`` extra);
+4. PettingZoo MPE2 ``simple_spread_v3`` (N=5, continuous actions, parallel API,
+   1 environment), when ``mpe2`` is installed;
+5. the ratios named by the project's goals: ``Sim@1024 / VMAS@1024`` (goal >= 10x) and
+   ``rruav_nav_v0 / simple_spread`` in env-steps/s (goal >= 3x), plus Sim/VMAS at every
+   environment count.
+
+How: every environment has 250-step episodes (``Sim``'s default ``max_steps``,
+``max_steps=250`` for VMAS, ``max_cycles=250`` for MPE2) and the timed loop includes
+the resets: ``Sim`` auto-resets finished environments itself (a new seeded layout per
+episode); VMAS does not, so the loop calls ``env.reset()`` when every environment is
+done and ``env.reset_at(i)`` for each done one otherwise (VMAS's cheapest correct
+reset); the PettingZoo environments are reset when their agent list is empty. Random
+actions (uniform over each action space, from a seeded ``np.random.default_rng``) are
+generated before timing, as a pool of at most :data:`POOL_STEPS` steps that the loop
+cycles through. Each measurement is warmed up (numba JIT compilation is triggered once
+up front, including the reset path), restarted with a reset, then timed with
+``time.perf_counter`` over a whole number of episodes: at least ``--min-episodes``
+(2; 1 with ``--quick``) and, for fast configurations, as many more as fill
+``--seconds`` (about 2 s; 0.5 s with ``--quick``) up to :data:`MAX_EPISODES`.
+
+Torch runs with ``torch.set_num_threads(cores)`` unless ``--torch-threads`` says
+otherwise; numba uses its default thread count (``NUMBA_NUM_THREADS``).
+
+Usage::
+
+    python bench/env_throughput.py [--quick] [--out FILE.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import importlib
+import importlib.metadata
+import math
+import os
+import platform
+import sys
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+EPISODE_STEPS = 250
+"""Episode length of every environment measured here."""
+N_AGENTS = 5
+ENV_COUNTS = (1, 64, 1024, 4096)
+POOL_STEPS = 100
+"""At most this many steps of random actions are pre-generated, then cycled."""
+POOL_BYTES = 64 * 2**20
+"""... and at most this much memory for them."""
+WARMUP_STEPS = 10
+MAX_EPISODES = 40
+SIM_TASK = "paper"
+VMAS_SCENARIO = "navigation"
+RATIO_ENVS = 1024
+SIM_VMAS_GOAL = 10.0
+PZ_MPE_GOAL = 3.0
+
+SIM = "Sim (paper)"
+PZ = "rruav_nav_v0 (PettingZoo)"
+VMAS = "VMAS navigation"
+MPE = "MPE2 simple_spread_v3"
+
+
+# =====================================================================================
+# Runners: one per environment family, stepping a pre-generated action pool
+# =====================================================================================
+class Runner(Protocol):
+    """A ready environment: ``reset`` restarts every episode, ``step(i)`` takes one
+    step with the ``i``-th pooled action (resetting finished episodes) and returns how
+    many episodes ended in it."""
+
+    def reset(self) -> None: ...
+
+    def step(self, i: int) -> int: ...
+
+
+def pool_size(steps: int, floats_per_step: int) -> int:
+    """Steps of actions to pre-generate: ``steps`` capped by the pool limits."""
+    by_bytes = max(1, POOL_BYTES // (8 * floats_per_step))
+    return max(1, min(steps, POOL_STEPS, by_bytes))
+
+
+class SimRunner:
+    """``rruav_bench.sim.Sim`` with ``(E, N, 2)`` float64 actions in [-1, 1]."""
+
+    def __init__(self, num_envs: int, steps: int, seed: int = 0) -> None:
+        from rruav_bench.sim import Sim
+
+        self.sim = Sim(task=SIM_TASK, num_envs=num_envs, seed=seed)
+        n = self.sim.cfg.n_modules
+        rng = np.random.default_rng(seed)
+        size = pool_size(steps, num_envs * n * 2)
+        self.actions = rng.uniform(-1.0, 1.0, (size, num_envs, n, 2))
+        self.size = size
+
+    def reset(self) -> None:
+        self.sim.reset(seed=0)
+
+    def step(self, i: int) -> int:
+        info = self.sim.step(self.actions[i % self.size])[4]
+        return len(info["done_envs"])
+
+
+class VmasRunner:
+    """VMAS ``navigation`` with per-agent ``(E, 2)`` float32 tensors in [-1, 1]."""
+
+    def __init__(self, num_envs: int, steps: int, seed: int = 0) -> None:
+        import torch
+        import vmas
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self.env = vmas.make_env(
+                scenario=VMAS_SCENARIO, num_envs=num_envs, device="cpu",
+                continuous_actions=True, n_agents=N_AGENTS, seed=seed,
+                max_steps=EPISODE_STEPS,
+            )
+        self.num_envs = num_envs
+        rng = np.random.default_rng(seed)
+        size = pool_size(steps, num_envs * N_AGENTS * 2)
+        spaces = self.env.action_space
+        self.actions: list[list[Any]] = []
+        for _ in range(size):
+            step_actions = []
+            for space in spaces:
+                low, high = space.low, space.high
+                a = rng.uniform(low, high, (num_envs, *space.shape)).astype(np.float32)
+                step_actions.append(torch.from_numpy(a))
+            self.actions.append(step_actions)
+        self.size = size
+
+    def reset(self) -> None:
+        self.env.reset()
+
+    def step(self, i: int) -> int:
+        dones = self.env.step(self.actions[i % self.size])[2]
+        n_done = int(dones.sum())
+        if n_done == self.num_envs:
+            self.env.reset()
+        elif n_done:
+            for e in dones.nonzero().flatten().tolist():
+                self.env.reset_at(e)
+        return n_done
+
+
+class ParallelRunner:
+    """A PettingZoo parallel env, reset when its agent list is empty."""
+
+    def __init__(self, make: Callable[[], Any], steps: int, seed: int = 0) -> None:
+        self.env = make()
+        self.seed = seed
+        self.env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        size = pool_size(steps, 8 * len(self.env.possible_agents))
+        self.actions = [
+            {a: _sample(self.env.action_space(a), rng) for a in self.env.possible_agents}
+            for _ in range(size)
+        ]
+        self.size = size
+
+    def reset(self) -> None:
+        self.env.reset(seed=self.seed)
+
+    def step(self, i: int) -> int:
+        env = self.env
+        env.step(self.actions[i % self.size])
+        if not env.agents:
+            env.reset()
+            return 1
+        return 0
+
+
+def _sample(space: Any, rng: np.random.Generator) -> np.ndarray:
+    """A uniform draw from a bounded gymnasium ``Box``."""
+    return rng.uniform(space.low, space.high, space.shape).astype(space.dtype)
+
+
+def make_pz_env() -> Any:
+    from rruav_bench.envs import rruav_nav_v0
+
+    return rruav_nav_v0.parallel_env(task=SIM_TASK, render_mode=None)
+
+
+def make_mpe_env() -> Any:
+    from mpe2 import simple_spread_v3
+
+    return simple_spread_v3.parallel_env(
+        N=N_AGENTS, max_cycles=EPISODE_STEPS, continuous_actions=True
+    )
+
+
+# =====================================================================================
+# Measuring
+# =====================================================================================
+@dataclass(frozen=True)
+class Plan:
+    """How long to measure: whole episodes, at least ``min_episodes``, more while
+    they fit in ``seconds`` (estimated from the warm-up), at most ``MAX_EPISODES``."""
+
+    min_episodes: int
+    seconds: float
+
+    def steps(self, seconds_per_step: float) -> int:
+        fit = math.floor(self.seconds / max(seconds_per_step, 1e-9) / EPISODE_STEPS)
+        return EPISODE_STEPS * min(MAX_EPISODES, max(self.min_episodes, fit))
+
+
+@dataclass(frozen=True)
+class Result:
+    name: str
+    num_envs: int | None  # None: not measured
+    steps: int = 0
+    episodes: int = 0
+    seconds: float = 0.0
+    note: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.seconds > 0.0
+
+    @property
+    def env_steps_per_s(self) -> float:
+        return self.steps * (self.num_envs or 0) / self.seconds if self.ok else math.nan
+
+    @property
+    def agent_steps_per_s(self) -> float:
+        return N_AGENTS * self.env_steps_per_s
+
+
+def time_steps(runner: Runner, steps: int) -> tuple[float, int]:
+    """Seconds for ``steps`` steps from a fresh reset, and the episodes that ended."""
+    runner.reset()
+    ended = 0
+    step = runner.step
+    t0 = time.perf_counter()
+    for i in range(steps):
+        ended += step(i)
+    return time.perf_counter() - t0, ended
+
+
+def measure(
+    name: str, num_envs: int, factory: Callable[[int], Runner], plan: Plan
+) -> Result:
+    """Warm up, choose the step count, time it. ``factory(pool_steps)`` builds the runner."""
+    runner = factory(EPISODE_STEPS * MAX_EPISODES)
+    warm, _ = time_steps(runner, WARMUP_STEPS)
+    steps = plan.steps(warm / WARMUP_STEPS)
+    seconds, ended = time_steps(runner, steps)
+    return Result(name, num_envs, steps, ended, seconds)
+
+
+def warm_up_sim() -> None:
+    """Compile the numba kernels once (step, observations, reset path)."""
+    runner = SimRunner(num_envs=2, steps=1)
+    time_steps(runner, EPISODE_STEPS + 1)
+
+
+def importable(module: str) -> bool:
+    try:
+        importlib.import_module(module)
+    except Exception:  # any failure (missing, half-written) means "not measurable"
+        return False
+    return True
+
+
+def run_all(env_counts: Sequence[int], plan: Plan, log: Callable[[str], None]) -> list[Result]:
+    results: list[Result] = []
+
+    def record(result: Result) -> None:
+        results.append(result)
+        if result.ok:
+            log(f"  {result.name} @ {result.num_envs}: {result.agent_steps_per_s:,.0f} "
+                f"agent-steps/s ({result.steps} steps, {result.seconds:.2f} s)")
+        else:
+            log(f"  {result.name}: {result.note}")
+
+    if importable("rruav_bench.sim"):
+        warm_up_sim()
+        for e in env_counts:
+            record(measure(SIM, e, lambda s, e=e: SimRunner(e, s), plan))
+    else:
+        record(Result(SIM, None, note="n/a (not importable)"))
+
+    if importable("rruav_bench.envs.rruav_nav_v0"):
+        record(measure(PZ, 1, lambda s: ParallelRunner(make_pz_env, s), plan))
+    else:
+        record(Result(PZ, None, note="n/a (not importable)"))
+
+    if importable("vmas"):
+        for e in env_counts:
+            record(measure(VMAS, e, lambda s, e=e: VmasRunner(e, s), plan))
+    else:
+        record(Result(VMAS, None, note="n/a (vmas not installed: pip install -e .[bench])"))
+
+    if importable("mpe2.simple_spread_v3"):
+        record(measure(MPE, 1, lambda s: ParallelRunner(make_mpe_env, s), plan))
+    else:
+        record(Result(MPE, None, note="n/a (mpe2 not installed: pip install -e .[bench])"))
+    return results
+
+
+# =====================================================================================
+# Reporting
+# =====================================================================================
+def find(results: Sequence[Result], name: str, num_envs: int) -> Result | None:
+    for r in results:
+        if r.name == name and r.num_envs == num_envs and r.ok:
+            return r
+    return None
+
+
+@dataclass(frozen=True)
+class Ratio:
+    label: str
+    value: float  # nan: not measurable
+    goal: float | None
+
+    @property
+    def status(self) -> str:
+        if self.goal is None:
+            return ""
+        if math.isnan(self.value):
+            return "n/a"
+        return "met" if self.value >= self.goal else "missed"
+
+
+def ratios(results: Sequence[Result], env_counts: Sequence[int]) -> list[Ratio]:
+    def ratio(a: Result | None, b: Result | None) -> float:
+        return a.env_steps_per_s / b.env_steps_per_s if a and b else math.nan
+
+    out = [
+        Ratio(
+            f"Sim@{RATIO_ENVS} / VMAS@{RATIO_ENVS} (agent-steps/s)",
+            ratio(find(results, SIM, RATIO_ENVS), find(results, VMAS, RATIO_ENVS)),
+            SIM_VMAS_GOAL,
+        ),
+        Ratio(
+            "rruav_nav_v0 / simple_spread (env-steps/s, 1 env)",
+            ratio(find(results, PZ, 1), find(results, MPE, 1)),
+            PZ_MPE_GOAL,
+        ),
+    ]
+    out += [
+        Ratio(f"Sim@{e} / VMAS@{e}", ratio(find(results, SIM, e), find(results, VMAS, e)), None)
+        for e in env_counts
+    ]
+    return out
+
+
+def _num(x: float) -> str:
+    return "n/a" if math.isnan(x) else f"{x:,.0f}"
+
+
+def results_table(results: Sequence[Result]) -> list[str]:
+    lines = [
+        "| Environment | Envs | Agent-steps/s | Env-steps/s | Steps timed | Episodes ended "
+        "| Time (s) |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in results:
+        if r.ok:
+            lines.append(
+                f"| {r.name} | {r.num_envs} | {_num(r.agent_steps_per_s)} "
+                f"| {_num(r.env_steps_per_s)} | {r.steps} | {r.episodes} | {r.seconds:.2f} |"
+            )
+        else:
+            lines.append(f"| {r.name} | – | {r.note} | | | | |")
+    return lines
+
+
+def ratio_table(rows: Sequence[Ratio]) -> list[str]:
+    lines = ["| Ratio | Value | Goal | Status |", "|---|---:|---:|---|"]
+    for r in rows:
+        value = "n/a" if math.isnan(r.value) else f"{r.value:.2f}×"
+        goal = f"≥ {r.goal:g}×" if r.goal is not None else ""
+        lines.append(f"| {r.label} | {value} | {goal} | {r.status} |")
+    return lines
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def versions() -> str:
+    out = [f"python {platform.python_version()}"]
+    for dist in ("rruav-bench", "numpy", "numba", "torch", "pettingzoo", "vmas", "mpe2"):
+        try:
+            out.append(f"{dist} {importlib.metadata.version(dist)}")
+        except importlib.metadata.PackageNotFoundError:
+            out.append(f"{dist} (not installed)")
+    return ", ".join(out)
+
+
+def machine(torch_threads: int | None) -> list[str]:
+    import numba
+
+    cores = os.cpu_count() or 1
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else cores
+    torch_line = (
+        f"{torch_threads} (torch.set_num_threads, default = cores)"
+        if torch_threads is not None else "torch not installed"
+    )
+    return [
+        f"- CPU: {cpu_model()}; {cores} logical cores ({usable} usable)",
+        f"- torch threads: {torch_line}; numba threads: {numba.get_num_threads()}",
+        f"- versions: {versions()}",
+    ]
+
+
+def report(
+    results: Sequence[Result], env_counts: Sequence[int], header: Sequence[str]
+) -> list[str]:
+    return [
+        *header,
+        "",
+        *results_table(results),
+        "",
+        *ratio_table(ratios(results, env_counts)),
+    ]
+
+
+# =====================================================================================
+# Command line
+# =====================================================================================
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="shorter measurements (1 episode)")
+    p.add_argument("--out", type=Path, help="also write the report as Markdown to this file")
+    p.add_argument("--envs", type=int, nargs="+", default=list(ENV_COUNTS),
+                   help=f"environment counts for Sim and VMAS (default {list(ENV_COUNTS)})")
+    p.add_argument("--min-episodes", type=int, help="whole episodes per measurement, at least")
+    p.add_argument("--seconds", type=float, help="target time per fast measurement")
+    p.add_argument("--torch-threads", type=int, help="torch.set_num_threads (default: cores)")
+    args = p.parse_args(argv)
+    if args.min_episodes is None:
+        args.min_episodes = 1 if args.quick else 2
+    if args.seconds is None:
+        args.seconds = 0.5 if args.quick else 2.0
+    if args.min_episodes < 1 or any(e < 1 for e in args.envs):
+        p.error("--min-episodes and --envs must be >= 1")
+    return args
+
+
+def set_torch_threads(requested: int | None) -> int | None:
+    try:
+        import torch
+    except ImportError:
+        return None
+    torch.set_num_threads(requested or os.cpu_count() or 1)
+    return torch.get_num_threads()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    torch_threads = set_torch_threads(args.torch_threads)
+    plan = Plan(args.min_episodes, args.seconds)
+    header = [
+        f"Environment throughput, {dt.date.today().isoformat()} "
+        f"({'quick' if args.quick else 'full'} run: >= {plan.min_episodes} episode(s) of "
+        f"{EPISODE_STEPS} steps per measurement, resets included)",
+        "",
+        *machine(torch_threads),
+    ]
+    print("\n".join(header), flush=True)
+    print("\nmeasuring ...", flush=True)
+    results = run_all(args.envs, plan, lambda s: print(s, flush=True))
+    lines = report(results, args.envs, header)
+    print("\n" + "\n".join(lines[len(header):]))
+    if args.out is not None:
+        args.out.write_text("\n".join(lines) + "\n")
+        print(f"\nwrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,196 @@
+"""`rruav-bench`: the command line.
+
+Subcommands so far: ``list`` (tasks), ``rollout`` (run a hand policy on a
+task and report the DESIGN §6 metrics) and ``render`` (draw a layout or a
+short rollout to PNG). Training and the comparison suite come with the
+methods and the runner. Bad input prints one line naming the problem and
+exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+POLICIES = ("homing", "random", "still")
+
+
+def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    import yaml
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set: expected KEY=VALUE, got {item!r}")
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ValueError(f"--set {key}: cannot parse value {raw!r}") from None
+        out[key.strip()] = value
+    return out
+
+
+def _config(args: argparse.Namespace):
+    from rruav_bench.sim import SimConfig, task_config
+
+    base = SimConfig.paper_literal() if args.literal else None
+    return task_config(args.task, base=base, **_parse_overrides(args.set))
+
+
+def _policy(name: str, cfg, n_obstacles: int, seed: int):
+    from rruav_bench.sim.heuristic import HomingPolicy
+
+    if name == "homing":
+        return HomingPolicy(cfg, n_obstacles).act
+    rng = np.random.default_rng(seed)
+    if name == "random":
+        return lambda obs: rng.uniform(-1, 1, (obs[0].shape[0], cfg.n_modules, 2))
+    return lambda obs: np.zeros((obs[0].shape[0], cfg.n_modules, 2))
+
+
+# --- subcommands -----------------------------------------------------------------
+def cmd_list(args: argparse.Namespace) -> int:
+    from rruav_bench.sim import TASKS
+
+    print(f"{'task':8s} {'N':>2s} {'K':>3s}  formation  description")
+    for name, spec in TASKS.items():
+        print(f"{name:8s} {spec.n_modules:2d} {spec.n_obstacles:3d}  {spec.formation:9s}  "
+              f"{spec.description}")
+    print(f"\npolicies (rollout): {', '.join(POLICIES)}")
+    return 0
+
+
+def cmd_rollout(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from rruav_bench.io import atomic_write_csv
+    from rruav_bench.sim import Sim, heldout_seeds
+
+    if args.episodes < 1 or args.num_envs < 1:
+        raise ValueError("--episodes and --num-envs must be >= 1")
+    cfg = _config(args)
+    seeds = heldout_seeds(args.task, args.episodes) if args.heldout else None
+    num_envs = min(args.num_envs, args.episodes)
+    sim = Sim(cfg, task=args.task, num_envs=num_envs, seed=args.seed, layout_seeds=seeds)
+    act = _policy(args.policy, cfg, sim.spec.n_obstacles, args.seed)
+    obs, _ = sim.reset()
+    rows: list[dict[str, float]] = []
+    start = time.perf_counter()
+    while len(rows) < args.episodes:
+        obs, _, _, _, info = sim.step(act(obs))
+        if len(info["done_envs"]):
+            m = info["metrics"]
+            for j in range(len(info["done_envs"])):
+                if len(rows) < args.episodes:
+                    rows.append({"layout_seed": int(info["layout_seed"][j]),
+                                 **{k: float(v[j]) for k, v in m.items()}})
+            print(f"\r{len(rows)}/{args.episodes} episodes  {time.perf_counter() - start:6.1f} s",
+                  end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    frame = pd.DataFrame(rows)
+    summary = frame.drop(columns=["layout_seed"]).agg(["mean", "std"]).T
+    print(f"{args.task}: {args.policy} policy, {len(rows)} episodes "
+          f"({'held-out' if args.heldout else 'training'} layouts), "
+          f"{'literal' if args.literal else 'corrected'} model")
+    print(summary.to_string(float_format=lambda x: f"{x:9.3f}"))
+    if args.out:
+        atomic_write_csv(args.out, frame)
+        print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rruav_bench.envs.render import draw_scene
+    from rruav_bench.io import atomic_write
+    from rruav_bench.sim import Sim
+
+    cfg = _config(args)
+    if args.steps < 0 or args.steps > cfg.max_steps:
+        raise ValueError(f"--steps must be in [0, {cfg.max_steps}] (max_steps), got {args.steps}")
+    sim = Sim(cfg, task=args.task, num_envs=1, layout_seeds=[args.layout_seed], autoreset=False)
+    act = _policy(args.policy, cfg, sim.spec.n_obstacles, 0)
+    obs, _ = sim.reset()
+    trail = [sim.state.pos[0].copy()]
+    for _ in range(args.steps):
+        obs, *_ = sim.step(act(obs))
+        trail.append(sim.state.pos[0].copy())
+    fig, ax = plt.subplots(figsize=(5, 5), dpi=120)
+    st = sim.state
+    draw_scene(ax, st.pos[0], st.slot_of[0], st.obstacles[0], st.goal[0], cfg,
+               trails=np.asarray(trail),
+               title=f"{args.task} layout {args.layout_seed}, t={args.steps} ({args.policy})")
+    atomic_write(args.out, lambda f: fig.savefig(f, format="png"), binary=True)
+    plt.close(fig)
+    print(f"wrote {args.out}")
+    return 0
+
+
+# --- parser ------------------------------------------------------------------------
+def _add_model_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--task", default="gate", help="task (see `rruav-bench list`); default gate")
+    p.add_argument("--literal", action="store_true",
+                   help="the paper's literal model (SimConfig.paper_literal()) instead of the corrected one")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="SimConfig overrides, e.g. --set leader_switch=false k=0.8")
+    p.add_argument("--policy", choices=POLICIES, default="homing",
+                   help="hand policy: homing (leader to goal, aux to assigned slots), random, still")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rruav-bench",
+        description="Benchmark of multi-agent RL on reconfigurable UAVs (DMADDPG and baselines).",
+    )
+    from rruav_bench import __version__
+
+    parser.add_argument("--version", action="version", version=f"rruav-bench {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("list", help="list the tasks and policies")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("rollout", help="run a hand policy on a task and report episode metrics")
+    _add_model_args(p)
+    p.add_argument("--episodes", type=int, default=16, help="episodes to run (default 16)")
+    p.add_argument("--num-envs", type=int, default=16, help="environments stepped together")
+    p.add_argument("--seed", type=int, default=0, help="seed of the layout stream and the policy")
+    p.add_argument("--heldout", action="store_true", help="use the task's held-out evaluation layouts")
+    p.add_argument("--out", type=Path, help="write one CSV row of metrics per episode here")
+    p.set_defaults(func=cmd_rollout)
+
+    p = sub.add_parser("render", help="draw a layout (after --steps of a policy) to PNG")
+    _add_model_args(p)
+    p.add_argument("--layout-seed", type=int, default=0, help="layout seed (default 0)")
+    p.add_argument("--steps", type=int, default=0, help="steps of the policy before drawing")
+    p.add_argument("--out", type=Path, required=True, help="PNG file to write")
+    p.set_defaults(func=cmd_render)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, RuntimeError) as err:
+        print(f"rruav-bench {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
