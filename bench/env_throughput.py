@@ -23,11 +23,19 @@ done and ``env.reset_at(i)`` for each done one otherwise (VMAS's cheapest correc
 reset); the PettingZoo environments are reset when their agent list is empty. Random
 actions (uniform over each action space, from a seeded ``np.random.default_rng``) are
 generated before timing, as a pool of at most :data:`POOL_STEPS` steps that the loop
-cycles through. Each measurement is warmed up (numba JIT compilation is triggered once
-up front, including the reset path), restarted with a reset, then timed with
-``time.perf_counter`` over a whole number of episodes: at least ``--min-episodes``
-(2; 1 with ``--quick``) and, for fast configurations, as many more as fill
-``--seconds`` (about 2 s; 0.5 s with ``--quick``) up to :data:`MAX_EPISODES`.
+cycles through.
+
+Each measurement is warmed up (the numba kernels, reset path included, are compiled once
+up front), then timed with ``time.perf_counter`` over *windows*. A window starts from a
+fresh reset and spans a whole number of episodes, so it holds exactly the share of
+resets of steady-state training (one per 250 steps): one episode, or more for fast
+configurations so that a window lasts about ``--seconds / --max-windows``. Windows are
+repeated until at least ``--min-steps`` steps were timed (500: two episode ends) and
+either the ``--seconds`` time box (3 s) is used up or ``--max-windows`` (5) were timed;
+the fastest window is reported, with the slowest/fastest spread, because the machine
+may be shared (the load average is printed before and after). ``--quick``: 250 steps,
+1 s, 3 windows. A configuration slower than the time box (VMAS at 4096 environments)
+runs its minimum steps regardless.
 
 Torch runs with ``torch.set_num_threads(cores)`` unless ``--torch-threads`` says
 otherwise; numba uses its default thread count (``NUMBA_NUM_THREADS``).
@@ -66,6 +74,7 @@ POOL_BYTES = 64 * 2**20
 """... and at most this much memory for them."""
 WARMUP_STEPS = 10
 MAX_EPISODES = 40
+"""Episodes per window, at most."""
 SIM_TASK = "paper"
 VMAS_SCENARIO = "navigation"
 RATIO_ENVS = 1024
@@ -211,24 +220,34 @@ def make_mpe_env() -> Any:
 # =====================================================================================
 @dataclass(frozen=True)
 class Plan:
-    """How long to measure: whole episodes, at least ``min_episodes``, more while
-    they fit in ``seconds`` (estimated from the warm-up), at most ``MAX_EPISODES``."""
+    """How long to measure (see the module docstring)."""
 
-    min_episodes: int
+    min_steps: int
     seconds: float
+    max_windows: int
 
-    def steps(self, seconds_per_step: float) -> int:
-        fit = math.floor(self.seconds / max(seconds_per_step, 1e-9) / EPISODE_STEPS)
-        return EPISODE_STEPS * min(MAX_EPISODES, max(self.min_episodes, fit))
+    def window_steps(self, seconds_per_step: float) -> int:
+        """Whole episodes lasting about ``seconds / max_windows``, at least one."""
+        target = self.seconds / self.max_windows
+        fit = math.floor(target / max(seconds_per_step, 1e-9) / EPISODE_STEPS)
+        return EPISODE_STEPS * min(MAX_EPISODES, max(1, fit))
+
+    def more(self, windows: int, steps: int, spent: float) -> bool:
+        """Whether to time another window after ``windows`` windows of ``steps`` steps."""
+        if windows * steps < self.min_steps:
+            return True
+        return windows < self.max_windows and spent < self.seconds
 
 
 @dataclass(frozen=True)
 class Result:
     name: str
     num_envs: int | None  # None: not measured
-    steps: int = 0
-    episodes: int = 0
-    seconds: float = 0.0
+    steps: int = 0  # per window
+    episodes: int = 0  # ended in the reported window, over all envs
+    seconds: float = 0.0  # of the reported (fastest) window
+    windows: int = 0
+    spread: float = 0.0  # slowest / fastest window
     note: str = ""
 
     @property
@@ -258,12 +277,16 @@ def time_steps(runner: Runner, steps: int) -> tuple[float, int]:
 def measure(
     name: str, num_envs: int, factory: Callable[[int], Runner], plan: Plan
 ) -> Result:
-    """Warm up, choose the step count, time it. ``factory(pool_steps)`` builds the runner."""
-    runner = factory(EPISODE_STEPS * MAX_EPISODES)
+    """Warm up, size the window, time windows. ``factory(steps)`` builds the runner."""
+    runner = factory(POOL_STEPS)
     warm, _ = time_steps(runner, WARMUP_STEPS)
-    steps = plan.steps(warm / WARMUP_STEPS)
-    seconds, ended = time_steps(runner, steps)
-    return Result(name, num_envs, steps, ended, seconds)
+    steps = plan.window_steps(warm / WARMUP_STEPS)
+    timings: list[tuple[float, int]] = []
+    while plan.more(len(timings), steps, sum(t for t, _ in timings)):
+        timings.append(time_steps(runner, steps))
+    best, ended = min(timings)
+    worst = max(t for t, _ in timings)
+    return Result(name, num_envs, steps, ended, best, len(timings), worst / best)
 
 
 def warm_up_sim() -> None:
@@ -287,7 +310,8 @@ def run_all(env_counts: Sequence[int], plan: Plan, log: Callable[[str], None]) -
         results.append(result)
         if result.ok:
             log(f"  {result.name} @ {result.num_envs}: {result.agent_steps_per_s:,.0f} "
-                f"agent-steps/s ({result.steps} steps, {result.seconds:.2f} s)")
+                f"agent-steps/s (best of {result.windows} x {result.steps} steps: "
+                f"{result.seconds:.2f} s, spread {result.spread:.2f}x)")
         else:
             log(f"  {result.name}: {result.note}")
 
@@ -370,18 +394,19 @@ def _num(x: float) -> str:
 
 def results_table(results: Sequence[Result]) -> list[str]:
     lines = [
-        "| Environment | Envs | Agent-steps/s | Env-steps/s | Steps timed | Episodes ended "
-        "| Time (s) |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+        "| Environment | Envs | Agent-steps/s | Env-steps/s | Steps / window "
+        "| Episodes ended / window | Best window (s) | Windows (slowest/fastest) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results:
         if r.ok:
             lines.append(
                 f"| {r.name} | {r.num_envs} | {_num(r.agent_steps_per_s)} "
-                f"| {_num(r.env_steps_per_s)} | {r.steps} | {r.episodes} | {r.seconds:.2f} |"
+                f"| {_num(r.env_steps_per_s)} | {r.steps} | {r.episodes} | {r.seconds:.2f} "
+                f"| {r.windows} ({r.spread:.2f}×) |"
             )
         else:
-            lines.append(f"| {r.name} | – | {r.note} | | | | |")
+            lines.append(f"| {r.name} | – | {r.note} | | | | | |")
     return lines
 
 
@@ -430,6 +455,14 @@ def machine(torch_threads: int | None) -> list[str]:
     ]
 
 
+def load_line(when: str) -> str:
+    """The load average: other processes on the machine disturb the timings."""
+    if not hasattr(os, "getloadavg"):
+        return f"load average {when}: unknown"
+    one, five, _ = os.getloadavg()
+    return f"load average {when}: {one:.2f} (1 min), {five:.2f} (5 min)"
+
+
 def report(
     results: Sequence[Result], env_counts: Sequence[int], header: Sequence[str]
 ) -> list[str]:
@@ -451,16 +484,19 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--out", type=Path, help="also write the report as Markdown to this file")
     p.add_argument("--envs", type=int, nargs="+", default=list(ENV_COUNTS),
                    help=f"environment counts for Sim and VMAS (default {list(ENV_COUNTS)})")
-    p.add_argument("--min-episodes", type=int, help="whole episodes per measurement, at least")
-    p.add_argument("--seconds", type=float, help="target time per fast measurement")
+    p.add_argument("--min-steps", type=int, help="steps timed per measurement, at least")
+    p.add_argument("--seconds", type=float, help="time box per measurement (s)")
+    p.add_argument("--max-windows", type=int, help="timed windows per measurement, at most")
     p.add_argument("--torch-threads", type=int, help="torch.set_num_threads (default: cores)")
     args = p.parse_args(argv)
-    if args.min_episodes is None:
-        args.min_episodes = 1 if args.quick else 2
+    if args.min_steps is None:
+        args.min_steps = EPISODE_STEPS if args.quick else 2 * EPISODE_STEPS
     if args.seconds is None:
-        args.seconds = 0.5 if args.quick else 2.0
-    if args.min_episodes < 1 or any(e < 1 for e in args.envs):
-        p.error("--min-episodes and --envs must be >= 1")
+        args.seconds = 1.0 if args.quick else 3.0
+    if args.max_windows is None:
+        args.max_windows = 3 if args.quick else 5
+    if min(args.min_steps, args.max_windows, *args.envs) < 1 or args.seconds <= 0:
+        p.error("--min-steps, --max-windows, --envs and --seconds must be positive")
     return args
 
 
@@ -476,17 +512,19 @@ def set_torch_threads(requested: int | None) -> int | None:
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     torch_threads = set_torch_threads(args.torch_threads)
-    plan = Plan(args.min_episodes, args.seconds)
+    plan = Plan(args.min_steps, args.seconds, args.max_windows)
     header = [
         f"Environment throughput, {dt.date.today().isoformat()} "
-        f"({'quick' if args.quick else 'full'} run: >= {plan.min_episodes} episode(s) of "
-        f"{EPISODE_STEPS} steps per measurement, resets included)",
+        f"({'quick' if args.quick else 'full'} run: windows of whole {EPISODE_STEPS}-step "
+        f"episodes, resets included; per measurement >= {plan.min_steps} steps, "
+        f"{plan.seconds:g} s time box, fastest of <= {plan.max_windows} windows reported)",
         "",
         *machine(torch_threads),
     ]
     print("\n".join(header), flush=True)
-    print("\nmeasuring ...", flush=True)
+    print(f"- {load_line('before')}\n\nmeasuring ...", flush=True)
     results = run_all(args.envs, plan, lambda s: print(s, flush=True))
+    header.append(f"- {load_line('at the end')}")
     lines = report(results, args.envs, header)
     print("\n" + "\n".join(lines[len(header):]))
     if args.out is not None:

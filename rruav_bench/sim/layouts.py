@@ -18,7 +18,10 @@ warning margin:
   each at least ``r_o + r_u + σ`` from every obstacle, and undocked: no aux within
   ``dock_tolerance`` of any slot of the leader;
 * the goal inside ``[-1 + r_u, 1 - r_u]^2``, at least ``r_o + r_u + σ`` from every
-  obstacle and farther than ``goal_tolerance`` from the leader's start;
+  obstacle and farther than ``goal_tolerance`` from the leader's start, and the
+  assembled vehicle fits there: with its leader at the goal every slot is inside
+  the arena and at least ``r_o + r_u + σ`` from every obstacle (else a goal near
+  the edge could not be reached assembled: the "+" keeps its leader within 0.85);
 * a single module can fly from the leader's start to the goal **and to every aux
   start** (so no aux is walled in): :func:`is_feasible`-style grid search, sound.
 
@@ -41,7 +44,9 @@ Choices the design leaves open (copied to docs/model.md):
   leader starts at ``|x| >= LAB_START_MIN_X`` (0.55) on that side, the aux on that
   side at ``|x| >= LAB_AUX_MIN_X`` (0.45) within the 0.5 disc, the goal at
   ``|x| >= 0.55`` on the other side. Whether the square fits through the band is
-  left to chance (it is not forced to split).
+  left to chance, and it always does: :func:`crossing_blocked` for the square was
+  False on all of seeds 0–999, so ``lab`` tests flight through a sparse band, not a
+  forced split (use ``gate`` for that).
 * ``gate`` (N=5, K=12): a straight wall of 12 cylinders through ``(x0, 0)`` with
   ``x0`` uniform in ``[-0.2, 0.2]`` and tilt uniform in ``[-10°, 10°]`` from
   vertical. Along the wall, 2 or 3 (equally likely) of the 11 gaps, at random
@@ -566,8 +571,10 @@ def is_feasible(
     if resolution is None:
         grids = FEASIBILITY_RESOLUTIONS
     else:
-        if not (isinstance(resolution, (int, float)) and math.isfinite(resolution)
-                and resolution > 0):
+        if isinstance(resolution, bool) or not (
+            isinstance(resolution, (int, float, np.integer, np.floating))
+            and math.isfinite(resolution) and resolution > 0
+        ):
             raise ValueError(f"resolution must be a positive number, got {resolution!r}")
         grids = (float(resolution),)
     goal = np.asarray(goal, dtype=np.float64).reshape(1, 2)
@@ -697,25 +704,15 @@ def _modules_attempt(
         ``(ok, starts (N, 2), goal (2,))``; ok includes a sound grid path (single module)
         from the leader's start to every aux start and to the goal.
     """
-    lim = params[0]
-    leader_c = (2.0 * u[:n_pos] - 1.0) * lim
-    goal_c = (2.0 * u[n_pos:2 * n_pos] - 1.0) * lim
-    aux_u = u[2 * n_pos:]
-    aux_off = np.empty_like(aux_u)
-    for i in range(aux_u.shape[0]):
-        r = aux_radius * math.sqrt(aux_u[i, 0])
-        a = 2.0 * math.pi * aux_u[i, 1]
-        aux_off[i, 0], aux_off[i, 1] = r * math.cos(a), r * math.sin(a)
-    ok, starts, goal = _place_modules(
-        obstacles, leader_c, goal_c, aux_off, slots, planes,
-        lim, params[1], params[2], params[3], goal_min, params[4],
-    )
+    ok, starts, goal = _place_modules(obstacles, u, n_pos, aux_radius, slots, planes, params,
+                                      goal_min)
     if not ok or obstacles.shape[0] == 0:  # no obstacles: the rectangle is convex
         return ok, starts, goal
     n_aux = slots.shape[0]
     targets = np.empty((n_aux + 1, 2))
-    targets[:n_aux] = starts[1:]  # the near targets first: the search heads for each in turn
-    targets[n_aux] = goal
+    for j in range(n_aux):  # the near targets first: the search heads for each in turn
+        targets[j, 0], targets[j, 1] = starts[j + 1, 0], starts[j + 1, 1]
+    targets[n_aux, 0], targets[n_aux, 1] = goal[0], goal[1]
     return _grid_connected(obstacles, params[5], rect, n_grid, starts[0], targets), starts, goal
 
 
@@ -755,8 +752,8 @@ def _gate_wall_from(
         x0 = x_jitter * (2.0 * row[1] - 1.0)
         e_bottom, e_top = narrow_max * row[2], narrow_max * row[3]
         n_wide = n_wide_lo + min(int(row[4] * (n_wide_hi - n_wide_lo + 1)), n_wide_hi - n_wide_lo)
-        perm[:] = np.arange(n_gaps)
-        is_wide[:] = False
+        for g in range(n_gaps):
+            perm[g], is_wide[g] = g, False
         for i in range(n_wide):
             j = i + min(int(row[5 + i] * (n_gaps - i)), n_gaps - i - 1)
             perm[i], perm[j] = perm[j], perm[i]
@@ -790,6 +787,24 @@ def _gate_wall_from(
 
 
 @numba.njit(cache=True)
+def _formation_fits(
+    x: float, y: float, slots: np.ndarray, obstacles: np.ndarray, lim: float, clear: float
+) -> bool:
+    """The assembled vehicle with its leader at (x, y): every slot inside
+    ``[-lim, lim]^2`` and ``>= clear`` from every obstacle (the goal must be
+    reachable assembled)."""
+    c2 = clear * clear
+    for f in range(slots.shape[0]):
+        px, py = x + slots[f, 0], y + slots[f, 1]
+        if px < -lim or px > lim or py < -lim or py > lim:
+            return False
+        for k in range(obstacles.shape[0]):
+            if (px - obstacles[k, 0]) ** 2 + (py - obstacles[k, 1]) ** 2 < c2:
+                return False
+    return True
+
+
+@numba.njit(cache=True)
 def _point_ok(
     x: float, y: float, obstacles: np.ndarray, plane: np.ndarray, lim: float, clear: float
 ) -> bool:
@@ -810,50 +825,50 @@ def _point_ok(
 @numba.njit(cache=True)
 def _place_modules(
     obstacles: np.ndarray,
-    leader_c: np.ndarray,
-    goal_c: np.ndarray,
-    aux_off: np.ndarray,
+    u: np.ndarray,
+    n_pos: int,
+    aux_radius: float,
     slots: np.ndarray,
     planes: np.ndarray,
-    lim: float,
-    clear: float,
-    sep: float,
-    dock_tol: float,
+    params: np.ndarray,
     goal_min: float,
-    goal_tol: float,
 ) -> tuple[bool, np.ndarray, np.ndarray]:
-    """First valid leader, goal and aux among the candidates (rejection in order).
+    """First valid leader, goal and aux among the candidates of ``u`` (rejection in order).
 
     Returns:
         ``(ok, starts (N, 2), goal (2,))``.
     """
+    lim, clear, sep, dock_tol, goal_tol = params[0], params[1], params[2], params[3], params[4]
     n_aux = slots.shape[0]
     starts = np.zeros((n_aux + 1, 2))
     goal = np.zeros(2)
     found = False
-    for i in range(leader_c.shape[0]):
-        if _point_ok(leader_c[i, 0], leader_c[i, 1], obstacles, planes[0], lim, clear):
-            starts[0] = leader_c[i]
+    for i in range(n_pos):
+        x, y = (2.0 * u[i, 0] - 1.0) * lim, (2.0 * u[i, 1] - 1.0) * lim
+        if _point_ok(x, y, obstacles, planes[0], lim, clear):
+            starts[0, 0], starts[0, 1] = x, y
             found = True
             break
     if not found:
         return False, starts, goal
     lx, ly = starts[0, 0], starts[0, 1]
     found = False
-    for i in range(goal_c.shape[0]):
-        gx, gy = goal_c[i, 0], goal_c[i, 1]
+    for i in range(n_pos, 2 * n_pos):
+        gx, gy = (2.0 * u[i, 0] - 1.0) * lim, (2.0 * u[i, 1] - 1.0) * lim
         d = math.sqrt((gx - lx) ** 2 + (gy - ly) ** 2)
-        if d >= goal_min and d > goal_tol and _point_ok(gx, gy, obstacles, planes[2], lim, clear):
+        if (d >= goal_min and d > goal_tol and _point_ok(gx, gy, obstacles, planes[2], lim, clear)
+                and _formation_fits(gx, gy, slots, obstacles, lim, clear)):
             goal[0], goal[1] = gx, gy
             found = True
             break
     if not found:
         return False, starts, goal
     k = 1
-    for i in range(aux_off.shape[0]):
+    for i in range(2 * n_pos, u.shape[0]):
         if k == n_aux + 1:
             break
-        px, py = lx + aux_off[i, 0], ly + aux_off[i, 1]
+        r, a = aux_radius * math.sqrt(u[i, 0]), 2.0 * math.pi * u[i, 1]
+        px, py = lx + r * math.cos(a), ly + r * math.sin(a)
         if not _point_ok(px, py, obstacles, planes[1], lim, clear):
             continue
         ok = True
@@ -926,7 +941,9 @@ def _free_grid(discs: np.ndarray, rho: float, rect: np.ndarray, n: int, h: float
     iy0, iy1 = _index_range(rect[2], rect[3], n, h)
     if ix0 > ix1 or iy0 > iy1:
         return grid
-    grid[iy0 + 1:iy1 + 2, ix0 + 1:ix1 + 2] = 0
+    for iy in range(iy0 + 1, iy1 + 2):
+        for ix in range(ix0 + 1, ix1 + 2):
+            grid[iy, ix] = 0
     r2 = rho * rho
     for d in range(discs.shape[0]):
         cx, cy = discs[d, 0], discs[d, 1]
@@ -954,9 +971,10 @@ def _grid_connected(
     h = 2.0 / n
     rho = math.sqrt(radius * radius + 0.25 * h * h) + CLEARANCE_SLACK
     clear = radius + CLEARANCE_SLACK
-    pts = np.empty((targets.shape[0] + 1, 2))
-    pts[0] = start
-    pts[1:] = targets
+    pts = np.empty((targets.shape[0] + 1, 2))  # (no slice assignment: slow to compile)
+    pts[0, 0], pts[0, 1] = start[0], start[1]
+    for i in range(targets.shape[0]):
+        pts[i + 1, 0], pts[i + 1, 1] = targets[i, 0], targets[i, 1]
     if not _all_inside(pts, rect):
         return False
     cells = np.empty(pts.shape[0], np.int64)

@@ -89,6 +89,11 @@ def test_layout_invariants(task):
         to_slot = np.linalg.norm(starts[1:, None] - (starts[0] + slots)[None], axis=-1)
         assert to_slot.min() > cfg.dock_tolerance
         assert np.linalg.norm(goal - starts[0]) > cfg.goal_tolerance
+        # the assembled vehicle fits at the goal: inside the arena, clear of obstacles
+        at_goal = goal + slots
+        assert np.all(np.abs(at_goal) <= lim)
+        if spec.n_obstacles:
+            assert np.linalg.norm(at_goal[:, None] - obs[None], axis=-1).min() >= r_o + r_u + sigma
         assert L.is_feasible(obs, starts[0], goal, cfg, "module")
         for aux in starts[1:]:
             assert L.is_feasible(obs, starts[0], aux, cfg, "module")
