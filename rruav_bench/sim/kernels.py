@@ -227,11 +227,12 @@ def _slot_valid(sx, sy, obstacles, p):
 # rewards (DESIGN §2)
 # ----------------------------------------------------------------------------------
 @nb.njit(**_JIT)
-def terms_env(pos, slot_of, obstacles, goal, offsets, perms, p, or_out, pr_out):
+def terms_env(pos, slot_of, obstacles, goal, offsets, perms, p, or_out, pr_out, dmat):
     """Raw reward terms of one env.
 
     Writes ``or_out[m]`` (each module's own obstacle term, leader first) and
     ``pr_out[i]`` (aux i's pseudo-collision term); returns ``(dr, goal_dist)``.
+    ``dmat (N-1, N-1)`` is scratch for the aux-to-slot distances.
     """
     n = pos.shape[0]
     n_aux = n - 1
@@ -239,29 +240,32 @@ def terms_env(pos, slot_of, obstacles, goal, offsets, perms, p, or_out, pr_out):
     for m in range(n):
         s = 0.0
         for k in range(obstacles.shape[0]):
-            s += _clip0(r_ob - _dist(pos[m, 0], pos[m, 1], obstacles[k, 0], obstacles[k, 1]))
+            d2 = (pos[m, 0] - obstacles[k, 0]) ** 2 + (pos[m, 1] - obstacles[k, 1]) ** 2
+            if d2 < r_ob * r_ob:  # only then is the term non-zero
+                s += r_ob - math.sqrt(d2)
         or_out[m] = s
     lx = pos[0, 0]
     ly = pos[0, 1]
-    # dr: aux-to-slot distances
-    if p.dr_assignment:
+    # dr from the aux-to-slot distances dmat[i, f]
+    for i in range(n_aux):
+        for f in range(n_aux):
+            dmat[i, f] = _dist(pos[i + 1, 0], pos[i + 1, 1], lx + offsets[f, 0], ly + offsets[f, 1])
+    if p.dr_assignment:  # minimum over one-to-one assignments
         best = np.inf
         for q in range(perms.shape[0]):
             s = 0.0
             for i in range(n_aux):
-                f = perms[q, i]
-                s += _dist(pos[i + 1, 0], pos[i + 1, 1], lx + offsets[f, 0], ly + offsets[f, 1])
+                s += dmat[i, perms[q, i]]
             if s < best:
                 best = s
         dr = best
-    else:
+    else:  # the literal Σ_slots min_aux
         dr = 0.0
         for f in range(n_aux):
             m = np.inf
             for i in range(n_aux):
-                d = _dist(pos[i + 1, 0], pos[i + 1, 1], lx + offsets[f, 0], ly + offsets[f, 1])
-                if d < m:
-                    m = d
+                if dmat[i, f] < m:
+                    m = dmat[i, f]
             dr += m
     # pr: pseudo-collision
     r_pc = 2.0 * p.r_u + p.sigma
@@ -303,10 +307,12 @@ def combine_env(dr, goal_dist, or_mod, pr, slot_of, p, rew_out):
 
 
 @nb.njit(parallel=True, **_JIT)
-def rewards_batch(pos, slot_of, obstacles, goal, offsets, perms, p, rew, dr, goal_dist, or_mod, pr):
+def rewards_batch(pos, slot_of, obstacles, goal, offsets, perms, p, rew, dr, goal_dist, or_mod, pr, dmat):
     """Rewards ``rew (E, N)`` and terms of every env (pure: reads state only)."""
     for e in nb.prange(pos.shape[0]):
-        d, g = terms_env(pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e])
+        d, g = terms_env(
+            pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e], dmat[e]
+        )
         dr[e] = d
         goal_dist[e] = g
         combine_env(d, g, or_mod[e], pr[e], slot_of[e], p, rew[e])
@@ -371,18 +377,18 @@ def obs_rows(rows, pos, vel, obstacles, goal, offsets, lead_obs, aux_obs):
 def contacts_env(pos, slot_of, obstacles, p):
     """(module-obstacle contact, overlap of modules not docked together)."""
     n = pos.shape[0]
-    r_c = p.r_o + p.r_u + p.contact_tol
+    r_c2 = (p.r_o + p.r_u + p.contact_tol) ** 2
     obstacle = False
     for m in range(n):
         for k in range(obstacles.shape[0]):
-            if _dist(pos[m, 0], pos[m, 1], obstacles[k, 0], obstacles[k, 1]) <= r_c:
+            if (pos[m, 0] - obstacles[k, 0]) ** 2 + (pos[m, 1] - obstacles[k, 1]) ** 2 <= r_c2:
                 obstacle = True
-    r_m = 2.0 * p.r_u - p.contact_tol
+    r_m2 = (2.0 * p.r_u - p.contact_tol) ** 2
     module = False
     for a in range(n):
         for b in range(a + 1, n):
             together = slot_of[b - 1] >= 0 and (a == 0 or slot_of[a - 1] >= 0)
-            if not together and _dist(pos[a, 0], pos[a, 1], pos[b, 0], pos[b, 1]) < r_m:
+            if not together and (pos[a, 0] - pos[b, 0]) ** 2 + (pos[a, 1] - pos[b, 1]) ** 2 < r_m2:
                 module = True
     return obstacle, module
 
@@ -544,7 +550,7 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
 @nb.njit(parallel=True, **_JIT)
 def step_batch(
     pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-    acc, ret, tail, cmd, old, or_mod, pr, lead_obs, aux_obs, rew, flags,
+    acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
 ):
     """One step of every env: state in place, outputs into preallocated arrays.
 
@@ -562,7 +568,9 @@ def step_batch(
         t[e] += 1
         step = t[e]
         # (5) rewards, collisions, observations of the new state
-        dr, gd = terms_env(pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e])
+        dr, gd = terms_env(
+            pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e], dmat[e]
+        )
         combine_env(dr, gd, or_mod[e], pr[e], slot_of[e], p, rew[e])
         hit_obstacle, hit_module = contacts_env(pos[e], slot_of[e], obstacles[e], p)
         obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])

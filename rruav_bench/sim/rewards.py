@@ -53,7 +53,7 @@ def _compute(state: State, cfg: SimConfig) -> tuple[np.ndarray, RewardTerms]:
     pr = np.empty((e, n - 1))
     kernels.rewards_batch(
         state.pos, state.slot_of, state.obstacles, state.goal, offsets, perms,
-        kernels.kernel_params(cfg), rew, dr, goal_dist, or_mod, pr,
+        kernels.kernel_params(cfg), rew, dr, goal_dist, or_mod, pr, np.empty((e, n - 1, n - 1)),
     )
     return rew, RewardTerms(dr=dr, pr=pr, or_=or_mod, goal_dist=goal_dist)
 

@@ -89,6 +89,7 @@ class Sim:
         self._old = np.zeros((e, n, 2))
         self._or = np.zeros((e, n))
         self._pr = np.zeros((e, n - 1))
+        self._dmat = np.zeros((e, n - 1, n - 1))
         self._flags = np.zeros((e, kernels.N_FLAGS), dtype=np.int8)
         self._zero_noise = np.zeros((e, 2))
         self._needs_reset = np.ones(e, dtype=bool)
@@ -179,7 +180,7 @@ class Sim:
         kernels.step_batch(
             st.pos, st.vel, st.slot_of, st.armed, st.obstacles, st.goal, st.t, actions, noise,
             self._offsets, self._perms, self._params, self._acc, self._ret, self._tail,
-            self._cmd, self._old, self._or, self._pr, obs[0], obs[1], rew, self._flags,
+            self._cmd, self._old, self._or, self._pr, self._dmat, obs[0], obs[1], rew, self._flags,
         )
         terminated = self._flags[:, kernels.FLAG_TERMINATED].astype(bool)
         truncated = self._flags[:, kernels.FLAG_TRUNCATED].astype(bool)

@@ -76,7 +76,7 @@ def step(
         new.pos, new.vel, new.slot_of, new.armed, new.obstacles, new.goal, new.t, actions, noise,
         offsets, perms, kernels.kernel_params(cfg), acc, np.zeros((e, n)),
         np.zeros(e, dtype=np.uint64), np.zeros((e, n, 2)), np.zeros((e, n, 2)),
-        np.zeros((e, n)), np.zeros((e, n - 1)), lead, aux, rew, flags,
+        np.zeros((e, n)), np.zeros((e, n - 1)), np.zeros((e, n - 1, n - 1)), lead, aux, rew, flags,
     )
     events = StepEvents(
         rewards=rew,
