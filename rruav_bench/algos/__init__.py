@@ -1,0 +1,1 @@
+"""The methods compared on the simulator (DESIGN §5)."""

@@ -1,0 +1,106 @@
+"""What every method shares: typed configs that reject unknown keys, and the
+policy interface the evaluation, the runner and the figures use.
+
+Every method acts on the batched observations of
+:class:`~rruav_bench.sim.Sim`: ``predict((leader (E, d_l), aux (E, N-1, d_a)),
+deterministic=True) -> actions (E, N, 2)`` (leader first), so learned and
+scripted controllers are evaluated by the same code on the same layouts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from collections.abc import Mapping
+from typing import Any, ClassVar, Protocol, TypeVar
+
+import numpy as np
+
+Obs = tuple[np.ndarray, np.ndarray]
+C = TypeVar("C", bound="MethodConfig")
+
+
+class Policy(Protocol):
+    """Anything that maps batched observations to batched actions."""
+
+    def predict(self, obs: Obs, deterministic: bool = True) -> np.ndarray: ...
+
+
+@dataclasses.dataclass(frozen=True)
+class MethodConfig:
+    """Base of the methods' hyper-parameter dataclasses.
+
+    Subclasses declare typed fields with defaults and a docstring under each.
+    ``from_dict`` rejects unknown keys and values of the wrong type, naming the
+    field; subclasses add range checks in ``__post_init__`` via :meth:`_require`.
+    """
+
+    #: capability flags (BenchMARL style), read by the registry and the tests
+    learns: ClassVar[bool] = True
+    centralized_critic: ClassVar[bool] = False
+
+    @classmethod
+    def from_dict(cls: type[C], data: Mapping[str, Any], where: str = "") -> C:
+        where = where or cls.__name__
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - set(fields))
+        if unknown:
+            raise ValueError(
+                f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                f"allowed: {', '.join(sorted(fields))}"
+            )
+        hints = typing.get_type_hints(cls)
+        values = dict(data)
+        for key, value in values.items():
+            _check_type(f"{where}.{key}", value, hints[key])
+            if isinstance(value, list):
+                values[key] = tuple(value)
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def _require(self, name: str, ok: bool, allowed: str) -> None:
+        if not ok:
+            raise ValueError(
+                f"{type(self).__name__}.{name}: {getattr(self, name)!r} is out of range; "
+                f"allowed: {allowed}"
+            )
+
+
+def _check_type(name: str, value: Any, hint: Any) -> None:
+    """Check ``value`` against a simple type hint (int, float, bool, str,
+    tuple[int, ...], X | None, Literal[...])."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+        if value is None and type(None) in args:
+            return
+        hint = next(a for a in args if a is not type(None))
+        origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is typing.Literal:
+        if value not in args:
+            raise ValueError(f"{name}: {value!r} is not allowed; allowed: {', '.join(map(str, args))}")
+        return
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)) or not all(
+            isinstance(v, int) and not isinstance(v, bool) for v in value
+        ):
+            raise ValueError(f"{name}: expected a list of integers, got {value!r}")
+        return
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{name}: expected true/false, got {value!r}")
+    elif hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{name}: expected an integer, got {value!r}")
+    elif hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{name}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ValueError(f"{name}: expected a finite number, got {value!r}")
+    elif hint is str and not isinstance(value, str):
+        raise ValueError(f"{name}: expected a string, got {value!r}")
