@@ -1,7 +1,8 @@
 """Fused numba kernels of the R-UAV model: one step of E environments.
 
 Every function here works on one environment (``*_env``) and is composed into
-batch kernels that loop over the environments with ``prange``; the public
+batch kernels that loop over the environments (with ``prange`` on all cores
+for large batches, see :data:`PARALLEL_MIN_ENVS`); the public
 pure functions in :mod:`rewards` and :mod:`observations` and the stateful
 :class:`~rruav_bench.sim.simulator.Sim` all call these, so the model exists
 once. The order of one step is DESIGN §1's: (1) switch, (2) executed
@@ -306,10 +307,10 @@ def combine_env(dr, goal_dist, or_mod, pr, slot_of, p, rew_out):
         )
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(**_JIT)
 def rewards_batch(pos, slot_of, obstacles, goal, offsets, perms, p, rew, dr, goal_dist, or_mod, pr, dmat):
     """Rewards ``rew (E, N)`` and terms of every env (pure: reads state only)."""
-    for e in nb.prange(pos.shape[0]):
+    for e in range(pos.shape[0]):
         d, g = terms_env(
             pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e], dmat[e]
         )
@@ -356,9 +357,9 @@ def obs_env(pos, vel, obstacles, goal, offsets, lead_out, aux_out):
                 c += 2
 
 
-@nb.njit(parallel=True, **_JIT)
+@nb.njit(**_JIT)
 def obs_batch(pos, vel, obstacles, goal, offsets, lead_obs, aux_obs):
-    for e in nb.prange(pos.shape[0]):
+    for e in range(pos.shape[0]):
         obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
 
 
@@ -547,67 +548,104 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
     return released, docked, spread, cnt
 
 
-@nb.njit(parallel=True, **_JIT)
-def step_batch(
-    pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
+#: below this many environments the step runs on one thread: starting the
+#: threads costs more than it saves, and a small batch shares the cores with
+#: the learner (measured: numba's and torch's thread pools fighting for two
+#: cores made one MADDPG update 35x slower)
+PARALLEL_MIN_ENVS = 256
+
+
+@nb.njit(**_JIT)
+def _step_one(
+    e, pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
     acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
 ):
-    """One step of every env: state in place, outputs into preallocated arrays.
-
-    ``acc (E, N_ACC)``, ``ret (E, N)`` and ``tail (E,)`` accumulate the episode
-    statistics; ``flags (E, N_FLAGS)`` receives this step's flags.
-    """
+    """One step of env ``e`` (see :func:`step_batch`)."""
     n = pos.shape[1]
     n_aux = n - 1
     tail_mask = np.uint64(0xFFFFFFFFFFFFFFFF) >> np.uint64(64 - min(p.tail_window, 64))
-    for e in nb.prange(pos.shape[0]):
-        released, docked, spread, members = _step_env(
-            pos[e], vel[e], slot_of[e], armed[e], obstacles[e], goal[e], actions[e], noise[e], offsets,
-            cmd[e], old[e], p,
-        )
-        t[e] += 1
-        step = t[e]
-        # (5) rewards, collisions, observations of the new state
-        dr, gd = terms_env(
-            pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e], dmat[e]
-        )
-        combine_env(dr, gd, or_mod[e], pr[e], slot_of[e], p, rew[e])
-        hit_obstacle, hit_module = contacts_env(pos[e], slot_of[e], obstacles[e], p)
-        obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
+    released, docked, spread, members = _step_env(
+        pos[e], vel[e], slot_of[e], armed[e], obstacles[e], goal[e], actions[e], noise[e], offsets,
+        cmd[e], old[e], p,
+    )
+    t[e] += 1
+    step = t[e]
+    # (5) rewards, collisions, observations of the new state
+    dr, gd = terms_env(
+        pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e], dmat[e]
+    )
+    combine_env(dr, gd, or_mod[e], pr[e], slot_of[e], p, rew[e])
+    hit_obstacle, hit_module = contacts_env(pos[e], slot_of[e], obstacles[e], p)
+    obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
 
-        # episode statistics
-        a = acc[e]
+    # episode statistics
+    a = acc[e]
+    for m in range(n):
+        ret[e, m] += rew[e, m]
+    if a[ACC_REACHED] == 0.0:
         for m in range(n):
-            ret[e, m] += rew[e, m]
-        if a[ACC_REACHED] == 0.0:
-            for m in range(n):
-                a[ACC_PATH] += _dist(pos[e, m, 0], pos[e, m, 1], old[e, m, 0], old[e, m, 1])
-            if gd <= p.goal_tol:
-                a[ACC_REACHED] = 1.0
-                a[ACC_TIME_TO_GOAL] = step
-        if hit_obstacle:
-            a[ACC_OBSTACLE_STEPS] += 1.0
-            if a[ACC_FIRST_CONTACT] < 0.0:
-                a[ACC_FIRST_CONTACT] = step
-        if hit_module:
-            a[ACC_MODULE_STEPS] += 1.0
-        n_docked = 0
-        for i in range(n_aux):
-            if slot_of[e, i] >= 0:
-                n_docked += 1
-        a[ACC_DOCKED_SUM] += n_docked / n_aux
-        full = n_docked == n_aux
-        if full:
-            a[ACC_ASSEMBLED_STEPS] += 1.0
-        tail[e] = ((tail[e] << np.uint64(1)) | np.uint64(1 if full else 0)) & tail_mask
-        if released:
-            a[ACC_SPLITS] += 1.0
-        if docked:
-            a[ACC_MERGES] += 1.0
-        if members >= 2:
-            a[ACC_CONFLICT_SUM] += spread
-            a[ACC_CONFLICT_STEPS] += 1.0
-        flags[e, FLAG_OBSTACLE_CONTACT] = hit_obstacle
-        flags[e, FLAG_MODULE_CONTACT] = hit_module
-        flags[e, FLAG_TERMINATED] = p.terminate_on_collision and hit_obstacle
-        flags[e, FLAG_TRUNCATED] = (step >= p.max_steps) and not flags[e, FLAG_TERMINATED]
+            a[ACC_PATH] += _dist(pos[e, m, 0], pos[e, m, 1], old[e, m, 0], old[e, m, 1])
+        if gd <= p.goal_tol:
+            a[ACC_REACHED] = 1.0
+            a[ACC_TIME_TO_GOAL] = step
+    if hit_obstacle:
+        a[ACC_OBSTACLE_STEPS] += 1.0
+        if a[ACC_FIRST_CONTACT] < 0.0:
+            a[ACC_FIRST_CONTACT] = step
+    if hit_module:
+        a[ACC_MODULE_STEPS] += 1.0
+    n_docked = 0
+    for i in range(n_aux):
+        if slot_of[e, i] >= 0:
+            n_docked += 1
+    a[ACC_DOCKED_SUM] += n_docked / n_aux
+    full = n_docked == n_aux
+    if full:
+        a[ACC_ASSEMBLED_STEPS] += 1.0
+    tail[e] = ((tail[e] << np.uint64(1)) | np.uint64(1 if full else 0)) & tail_mask
+    if released:
+        a[ACC_SPLITS] += 1.0
+    if docked:
+        a[ACC_MERGES] += 1.0
+    if members >= 2:
+        a[ACC_CONFLICT_SUM] += spread
+        a[ACC_CONFLICT_STEPS] += 1.0
+    flags[e, FLAG_OBSTACLE_CONTACT] = hit_obstacle
+    flags[e, FLAG_MODULE_CONTACT] = hit_module
+    flags[e, FLAG_TERMINATED] = p.terminate_on_collision and hit_obstacle
+    flags[e, FLAG_TRUNCATED] = (step >= p.max_steps) and not flags[e, FLAG_TERMINATED]
+
+
+@nb.njit(parallel=True, **_JIT)
+def _step_parallel(
+    pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
+    acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
+):
+    for e in nb.prange(pos.shape[0]):
+        _step_one(e, pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
+                  acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags)
+
+
+@nb.njit(**_JIT)
+def _step_serial(
+    pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
+    acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
+):
+    for e in range(pos.shape[0]):
+        _step_one(e, pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
+                  acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags)
+
+
+def step_batch(
+    pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
+    acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
+) -> None:
+    """One step of every env: state in place, outputs into preallocated arrays.
+
+    ``acc (E, N_ACC)``, ``ret (E, N)`` and ``tail (E,)`` accumulate the episode
+    statistics; ``flags (E, N_FLAGS)`` receives this step's flags. Runs on all
+    threads from :data:`PARALLEL_MIN_ENVS` environments on, else on one.
+    """
+    kernel = _step_parallel if pos.shape[0] >= PARALLEL_MIN_ENVS else _step_serial
+    kernel(pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
+           acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags)

@@ -1,0 +1,397 @@
+"""MADDPG with a centralized critic per agent (paper eqs. 2-5): DMADDPG and
+vanilla MADDPG are this one learner on the env with the leader switch on or off.
+
+Why a standalone learner and not a subclass of SB3's ``OffPolicyAlgorithm``:
+SB3's buffers, rollout collection and ``train`` assume one reward per VecEnv
+slot and one policy; MADDPG needs N rewards per transition, N actors and N
+critics that see the joint action, and it trains on the batched simulator
+directly (E environments per step, no VecEnv copy). Forcing that through
+``OffPolicyAlgorithm`` means overriding the rollout, the buffer and the
+policy at once. So this file reads top to bottom like CleanRL and reuses
+SB3's pieces instead: ``polyak_update``, the ``Logger`` (stdout / CSV /
+TensorBoard), ``set_random_seed`` and ``get_device``, and mirrors SB3's
+interface: ``learn(total_timesteps, callback=None, progress_bar=False)``,
+``predict(obs, deterministic=True)``, ``save(path)`` / ``load(path)``.
+(Exploration noise is drawn from the learner's own seeded
+``numpy.random.Generator``: SB3's ``NormalActionNoise`` draws from numpy's
+global state.)
+
+Design:
+
+- Observations: the leader's is shorter than an aux's; it is zero-padded to
+  the aux size inside the algorithm, so all N actors are one
+  :class:`BatchedMLP` ``(N, B, d) -> (N, B, 2)``.
+- Critics: one per agent, ``Q_i(x, a_1..a_N)`` with ``x`` all padded
+  observations, also one :class:`BatchedMLP` (``centralized=False`` gives each
+  critic only its own observation and action: the independent-critic
+  ablation). With ``share_aux_params`` all aux share one actor and one critic
+  (the critic then also sees a one-hot agent id).
+- Each critic learns its own agent's reward; the replay buffer stores the
+  actions the actors produced, not what the switch executed (DESIGN §1).
+- Truncation at the step limit bootstraps from the real final observation.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+import torch
+from stable_baselines3.common.logger import Logger, configure
+from stable_baselines3.common.utils import get_device, polyak_update, set_random_seed
+
+from rruav_bench import __version__
+from rruav_bench.algos.base import MethodConfig, Obs
+from rruav_bench.algos.buffers import MultiAgentReplayBuffer
+from rruav_bench.algos.networks import BatchedMLP
+from rruav_bench.io import atomic_write, atomic_write_text
+from rruav_bench.sim import Sim, SimConfig
+
+
+@dataclass(frozen=True)
+class MaddpgConfig(MethodConfig):
+    """Hyper-parameters of MADDPG (the paper's Table I values are the ``paper`` profile)."""
+
+    centralized_critic: ClassVar[bool] = True
+
+    hidden: tuple[int, ...] = (128, 128)
+    """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
+    actor_output: Literal["tanh", "none"] = "tanh"
+    """Actor output activation: ``tanh`` (ours) or ``none`` (the paper; the env clips)."""
+    lr_actor: float = 1e-3
+    """Adam learning rate of the actors (paper: 0.01)."""
+    lr_critic: float = 1e-3
+    """Adam learning rate of the critics (paper: 0.01)."""
+    gamma: float = 0.97
+    """Discount factor (paper: 0.97)."""
+    tau: float = 0.01
+    """Polyak coefficient of the target networks (paper eq. 5; value ours)."""
+    buffer_size: int = 1_000_000
+    """Replay capacity in joint transitions (paper: 1e6)."""
+    batch_size: int = 512
+    """Minibatch size (paper: 1256)."""
+    num_envs: int = 32
+    """Environments stepped together by the simulator."""
+    learning_starts: int = 10_000
+    """Transitions of uniform random actions before learning starts."""
+    train_freq: int = 1
+    """Simulator steps (of all envs) between two rounds of updates."""
+    gradient_steps: int = 1
+    """Gradient updates per round."""
+    noise_sigma: float = 0.1
+    """Std of the Gaussian exploration noise added to the actors' actions."""
+    noise_sigma_final: float | None = None
+    """Noise std at the end of training (linear decay); ``None``: constant."""
+    max_grad_norm: float = 10.0
+    """Per-agent gradient-norm clip of actors and critics."""
+    centralized: bool = True
+    """Centralized critics (all observations and actions); ``False``: own only."""
+    share_aux_params: bool = False
+    """One actor and one critic for all aux agents."""
+    device: Literal["cpu", "cuda", "auto"] = "cpu"
+    """Torch device."""
+    torch_threads: int = 1
+    """Threads of torch's CPU kernels (0: torch's default). One by default: on two
+    cores the simulator and the learner share the CPU, and below paper sizes a
+    second thread costs more in contention than it gains."""
+
+    def __post_init__(self) -> None:
+        self._require("hidden", len(self.hidden) >= 1 and all(h >= 1 for h in self.hidden),
+                      "one or more positive sizes")
+        for name in ("lr_actor", "lr_critic"):
+            self._require(name, 0 < getattr(self, name) <= 1, "(0, 1]")
+        self._require("gamma", 0 <= self.gamma <= 1, "[0, 1]")
+        self._require("tau", 0 < self.tau <= 1, "(0, 1]")
+        for name in ("buffer_size", "batch_size", "num_envs", "train_freq", "gradient_steps"):
+            self._require(name, getattr(self, name) >= 1, "[1, inf)")
+        self._require("learning_starts", self.learning_starts >= 0, "[0, inf)")
+        self._require("noise_sigma", self.noise_sigma >= 0, "[0, inf)")
+        self._require("noise_sigma_final", self.noise_sigma_final is None or self.noise_sigma_final >= 0,
+                      "None or [0, inf)")
+        self._require("max_grad_norm", self.max_grad_norm > 0, "(0, inf)")
+        self._require("torch_threads", self.torch_threads >= 0, "[0, inf)")
+
+
+Callback = Callable[["Maddpg"], bool | None]
+
+
+class Maddpg:
+    """MADDPG on the batched simulator.
+
+    Args:
+        cfg: hyper-parameters.
+        sim_cfg: the model (``leader_switch`` on: DMADDPG; off: vanilla MADDPG).
+        task: the task trained on.
+        seed: seeds the networks, the noise, the buffer sampling and the layouts.
+        logger: an SB3 logger (default: none, or stdout with ``verbose``).
+        verbose: 1 prints a progress line every few seconds.
+    """
+
+    def __init__(
+        self,
+        cfg: MaddpgConfig,
+        sim_cfg: SimConfig,
+        task: str,
+        seed: int = 0,
+        logger: Logger | None = None,
+        verbose: int = 0,
+    ) -> None:
+        self.cfg, self.sim_cfg, self.task, self.seed = cfg, sim_cfg, task, int(seed)
+        self.verbose = verbose
+        set_random_seed(self.seed)
+        if cfg.torch_threads:
+            torch.set_num_threads(cfg.torch_threads)
+        self.device = get_device(cfg.device)
+        self.rng = np.random.default_rng([self.seed, 1])
+        gen = torch.Generator().manual_seed(self.seed)
+
+        self.sim = Sim(sim_cfg, task=task, num_envs=cfg.num_envs, seed=self.seed)
+        lay = self.sim.obs_layout
+        n = self.n_agents = sim_cfg.n_modules
+        self.obs_dim = max(lay.leader_dim, lay.aux_dim)
+        groups = [0] + [1 if cfg.share_aux_params else i for i in range(1, n)]
+        critic_in = (n * self.obs_dim + 2 * n) if cfg.centralized else (self.obs_dim + 2)
+        if cfg.share_aux_params:
+            critic_in += n  # one-hot agent id
+        mk = dict(generator=gen)
+        self.actor = BatchedMLP(groups, self.obs_dim, cfg.hidden, 2, cfg.actor_output, **mk).to(self.device)
+        self.critic = BatchedMLP(groups, critic_in, cfg.hidden, 1, "none", **mk).to(self.device)
+        self.actor_target = BatchedMLP(groups, self.obs_dim, cfg.hidden, 2, cfg.actor_output,
+                                       **mk).to(self.device)
+        self.critic_target = BatchedMLP(groups, critic_in, cfg.hidden, 1, "none", **mk).to(self.device)
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr_critic)
+        self.buffer = MultiAgentReplayBuffer(cfg.buffer_size, n, self.obs_dim,
+                                             np.random.default_rng([self.seed, 2]))
+        self.logger = logger or configure(None, ["stdout"] if verbose else [])
+        self._eye = torch.eye(n, dtype=torch.bool, device=self.device)
+        self._agent_id = torch.eye(n, device=self.device)
+        self.num_timesteps = 0
+        self.n_updates = 0
+        self.episodes: list[dict[str, float]] = []  # one row per finished training episode
+
+    # ------------------------------------------------------------------------------
+    # acting
+    # ------------------------------------------------------------------------------
+    def pad(self, obs: Obs) -> np.ndarray:
+        """Batched Sim observations → ``(E, N, d)`` float32, leader zero-padded."""
+        lead, aux = obs
+        out = np.zeros((lead.shape[0], self.n_agents, self.obs_dim), dtype=np.float32)
+        out[:, 0, : lead.shape[1]] = lead
+        out[:, 1:, : aux.shape[2]] = aux
+        return out
+
+    def _act(self, obs_padded: np.ndarray) -> np.ndarray:
+        x = torch.from_numpy(obs_padded).to(self.device).transpose(0, 1)  # (N, E, d)
+        with torch.no_grad():
+            return self.actor(x).transpose(0, 1).cpu().numpy().astype(np.float64)
+
+    def predict(self, obs: Obs, deterministic: bool = True) -> np.ndarray:
+        """Actions ``(E, N, 2)`` for batched observations (noise unless deterministic)."""
+        act = self._act(self.pad(obs))
+        if not deterministic:
+            act = act + self.rng.normal(0.0, self.cfg.noise_sigma, act.shape)
+        return act
+
+    def _noise_sigma(self, progress: float) -> float:
+        end = self.cfg.noise_sigma_final
+        if end is None:
+            return self.cfg.noise_sigma
+        return self.cfg.noise_sigma + (end - self.cfg.noise_sigma) * progress
+
+    # ------------------------------------------------------------------------------
+    # learning
+    # ------------------------------------------------------------------------------
+    def learn(self, total_timesteps: int, callback: Callback | None = None,
+              progress_bar: bool = False) -> Maddpg:
+        """Train for ``total_timesteps`` transitions (summed over environments).
+
+        ``callback(self)`` runs after every simulator step; returning ``False``
+        stops training. ``progress_bar`` prints a progress line to stderr.
+        """
+        cfg, sim, n = self.cfg, self.sim, self.n_agents
+        obs = self.pad(sim.reset(seed=self.seed)[0]) if self.num_timesteps == 0 else self._obs
+        start_steps, t0, last_print = self.num_timesteps, time.perf_counter(), 0.0
+        step = 0
+        while self.num_timesteps < total_timesteps:
+            # ALGO LOGIC: uniform actions during warm-up, then the actors plus noise
+            if self.num_timesteps < cfg.learning_starts:
+                actions = self.rng.uniform(-1.0, 1.0, (sim.num_envs, n, 2))
+            else:
+                sigma = self._noise_sigma(self.num_timesteps / max(total_timesteps, 1))
+                actions = self._act(obs) + self.rng.normal(0.0, sigma, (sim.num_envs, n, 2))
+            next_raw, rewards, terminated, _, info = sim.step(actions)
+            next_obs = self.pad(next_raw)
+            real_next = next_obs.copy()
+            done = info["done_envs"]
+            if len(done):  # the real last observation of each finished episode
+                real_next[done] = self.pad(info["final_obs"])
+                self._record_episodes(info)
+            self.buffer.add(obs, actions, rewards, real_next, terminated)
+            obs = next_obs
+            self.num_timesteps += sim.num_envs
+            step += 1
+
+            if self.num_timesteps >= cfg.learning_starts and step % cfg.train_freq == 0:
+                for _ in range(cfg.gradient_steps):
+                    self.train_step()
+            if callback is not None and callback(self) is False:
+                break
+            now = time.perf_counter() - t0
+            if (progress_bar or self.verbose) and now - last_print >= 5.0:
+                last_print = now
+                self._print_progress(total_timesteps, start_steps, now)
+        self._obs = obs
+        return self
+
+    def train_step(self) -> dict[str, float]:
+        """One gradient update of every critic and actor (eqs. 3-5)."""
+        cfg, n = self.cfg, self.n_agents
+        obs, act, rew, next_obs, term = self.buffer.sample(cfg.batch_size, self.device)
+        obs_a, next_a = obs.transpose(0, 1), next_obs.transpose(0, 1)  # (N, B, d)
+
+        # ALGO LOGIC: critic targets y_i = r_i + γ (1 − done) Q'_i(x', μ'(o'))
+        with torch.no_grad():
+            next_act = self.actor_target(next_a).transpose(0, 1)  # (B, N, 2)
+            q_next = self.critic_target(self._critic_input(next_obs, next_act[None].expand(n, -1, -1, -1)))
+            y = rew.T.unsqueeze(-1) + cfg.gamma * (1.0 - term)[None, :, None] * q_next  # (N, B, 1)
+        q = self.critic(self._critic_input(obs, act[None].expand(n, -1, -1, -1)))
+        critic_loss = ((q - y) ** 2).mean(dim=(1, 2)).sum()
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic.clip_grad_norm_(cfg.max_grad_norm)
+        self.critic_opt.step()
+
+        # ALGO LOGIC: actor i ascends Q_i(x, a_1..μ_i(o_i)..a_N)
+        mu = self.actor(obs_a)  # (N, B, 2)
+        joint = torch.where(self._eye[:, None, :, None], mu[:, :, None, :], act[None])  # (N, B, N, 2)
+        actor_loss = -self.critic(self._critic_input(obs, joint)).mean(dim=(1, 2)).sum()
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor.clip_grad_norm_(cfg.max_grad_norm)
+        self.actor_opt.step()
+
+        # ALGO LOGIC: soft target updates (eq. 5)
+        with torch.no_grad():
+            polyak_update(self.critic.parameters(), self.critic_target.parameters(), cfg.tau)
+            polyak_update(self.actor.parameters(), self.actor_target.parameters(), cfg.tau)
+        self.n_updates += 1
+        stats = {"train/critic_loss": critic_loss.item() / n, "train/actor_loss": actor_loss.item() / n}
+        if self.n_updates % 1000 == 0:
+            for k, v in stats.items():
+                self.logger.record(k, v)
+            self.logger.record("train/n_updates", self.n_updates)
+            self.logger.dump(self.num_timesteps)
+        return stats
+
+    def _critic_input(self, obs: torch.Tensor, joint_act: torch.Tensor) -> torch.Tensor:
+        """Critic inputs ``(N, B, D)`` from observations ``(B, N, d)`` and, per
+        critic i, the joint action it evaluates ``(N, B, N, 2)``."""
+        n, b = self.n_agents, obs.shape[0]
+        if self.cfg.centralized:
+            x = torch.cat([obs.reshape(1, b, -1).expand(n, -1, -1), joint_act.reshape(n, b, -1)], dim=-1)
+        else:
+            own = joint_act[torch.arange(n), :, torch.arange(n)]  # (N, B, 2)
+            x = torch.cat([obs.transpose(0, 1), own], dim=-1)
+        if self.cfg.share_aux_params:
+            x = torch.cat([x, self._agent_id[:, None, :].expand(-1, b, -1)], dim=-1)
+        return x
+
+    # ------------------------------------------------------------------------------
+    # bookkeeping
+    # ------------------------------------------------------------------------------
+    def _record_episodes(self, info: dict[str, Any]) -> None:
+        m = info["metrics"]
+        for j in range(len(info["done_envs"])):
+            row = {k: float(v[j]) for k, v in m.items()}
+            row["episode"] = len(self.episodes)
+            row["timesteps"] = self.num_timesteps
+            self.episodes.append(row)
+
+    def _print_progress(self, total: int, start: int, elapsed: float) -> None:
+        recent = self.episodes[-100:]
+        done = self.num_timesteps - start
+        fps = done / max(elapsed, 1e-9)
+        eta = (total - self.num_timesteps) / max(fps, 1e-9)
+        msg = f"{self.num_timesteps:>10,d}/{total:,d} steps  {fps:8,.0f} steps/s  ETA {eta / 60:5.1f} min"
+        if recent:
+            ret = np.mean([r["return"] for r in recent])
+            reach = np.mean([r["reached"] for r in recent])
+            form = np.mean([r["formation_ratio_tail"] for r in recent])
+            msg += f"  return {ret:7.2f}  reached {reach:4.2f}  assembled(tail) {form:4.2f}"
+        print(msg, file=sys.stderr, flush=True)
+
+    # ------------------------------------------------------------------------------
+    # persistence: weights with torch.save, configuration as JSON, never a pickle
+    # ------------------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write ``path/weights.pt`` (state dicts) and ``path/model.json``."""
+        path = Path(path)
+        meta = {
+            "format": "rruav-bench/maddpg/1",
+            "version": __version__,
+            "task": self.task,
+            "n_agents": self.n_agents,
+            "obs_dim": self.obs_dim,
+            "seed": self.seed,
+            "num_timesteps": self.num_timesteps,
+            "maddpg": self.cfg.to_dict(),
+            "sim": self.sim_cfg.to_dict(),
+        }
+        weights = {name: getattr(self, name).state_dict()
+                   for name in ("actor", "critic", "actor_target", "critic_target")}
+        atomic_write(path / "weights.pt", lambda f: torch.save(weights, f), binary=True)
+        atomic_write_text(path / "model.json", json.dumps(meta, indent=2))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path, task: str | None = None, sim_cfg: SimConfig | None = None,
+             device: str | None = None) -> Maddpg:
+        """Rebuild a saved learner. With ``task`` / ``sim_cfg`` given, a checkpoint
+        made for another task or agent count is refused."""
+        path = Path(path)
+        try:
+            meta = json.loads((path / "model.json").read_text())
+        except FileNotFoundError:
+            raise ValueError(f"{path}: no model.json: not a MADDPG checkpoint") from None
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{path}/model.json: not valid JSON ({err.msg})") from None
+        if meta.get("format") != "rruav-bench/maddpg/1":
+            raise ValueError(f"{path}: not a MADDPG checkpoint (format {meta.get('format')!r})")
+        if task is not None and task != meta["task"]:
+            raise ValueError(f"{path}: checkpoint is for task {meta['task']!r}, not {task!r}")
+        saved_sim = SimConfig.from_dict(meta["sim"])
+        if sim_cfg is not None and sim_cfg.n_modules != saved_sim.n_modules:
+            raise ValueError(f"{path}: checkpoint has {saved_sim.n_modules} agents, the env has "
+                             f"{sim_cfg.n_modules}")
+        cfg_dict = dict(meta["maddpg"])
+        if device is not None:
+            cfg_dict["device"] = device
+        model = cls(MaddpgConfig.from_dict(cfg_dict), sim_cfg or saved_sim, meta["task"], seed=meta["seed"])
+        if model.obs_dim != meta["obs_dim"]:
+            raise ValueError(f"{path}: observation size {meta['obs_dim']} does not match the env's "
+                             f"{model.obs_dim}")
+        try:
+            weights = torch.load(path / "weights.pt", map_location=model.device, weights_only=True)
+            for name in ("actor", "critic", "actor_target", "critic_target"):
+                getattr(model, name).load_state_dict(weights[name])
+        except (RuntimeError, KeyError, EOFError, OSError) as err:
+            raise ValueError(f"{path}/weights.pt: cannot load ({err})") from None
+        model.num_timesteps = int(meta["num_timesteps"])
+        return model
+
+
+def buffer_memory_gib(cfg: MaddpgConfig, sim_cfg: SimConfig, obs_dim: int) -> float:
+    """Memory the replay buffer of ``cfg`` takes, in GiB."""
+    return MultiAgentReplayBuffer.nbytes_for(cfg.buffer_size, sim_cfg.n_modules, obs_dim) / 2**30
+
+
+__all__ = ["Maddpg", "MaddpgConfig", "buffer_memory_gib"]
