@@ -34,6 +34,7 @@ Design:
 from __future__ import annotations
 
 import json
+import pickle
 import sys
 import time
 from collections.abc import Callable
@@ -383,7 +384,7 @@ class Maddpg:
             weights = torch.load(path / "weights.pt", map_location=model.device, weights_only=True)
             for name in ("actor", "critic", "actor_target", "critic_target"):
                 getattr(model, name).load_state_dict(weights[name])
-        except (RuntimeError, KeyError, EOFError, OSError) as err:
+        except (RuntimeError, KeyError, EOFError, OSError, pickle.UnpicklingError) as err:
             raise ValueError(f"{path}/weights.pt: cannot load ({err})") from None
         model.num_timesteps = int(meta["num_timesteps"])
         return model

@@ -1,0 +1,100 @@
+"""MADDPG (DMADDPG and vanilla MADDPG): it learns, deterministically; save and
+load round-trip; bad configurations and foreign checkpoints are refused."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rruav_bench.algos.maddpg import Maddpg, MaddpgConfig
+from rruav_bench.evaluation import evaluate
+from rruav_bench.sim import heldout_seeds, task_config
+
+SIM = task_config("open", n_modules=2, formation="line", max_steps=60)
+SMALL = MaddpgConfig(hidden=(64, 64), num_envs=16, learning_starts=1000, batch_size=256, gradient_steps=2)
+SEEDS = heldout_seeds("open", 20)
+
+
+class RandomPolicy:
+    def __init__(self, seed: int = 0) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def predict(self, obs, deterministic=True):
+        return self.rng.uniform(-1, 1, (obs[0].shape[0], 2, 2))
+
+
+@pytest.fixture(scope="module")
+def trained() -> Maddpg:
+    return Maddpg(SMALL, SIM, "open", seed=0).learn(12_000)
+
+
+def test_learns_clearly_above_random_and_deterministically(trained):
+    random_return = evaluate(RandomPolicy(), SIM, "open", SEEDS)["return"].mean()
+    learned = evaluate(trained, SIM, "open", SEEDS)
+    # measured: random -4.90, trained -3.29 (12k transitions, ~10 s)
+    assert learned["return"].mean() > random_return + 1.0
+    again = evaluate(Maddpg(SMALL, SIM, "open", seed=0).learn(12_000), SIM, "open", SEEDS)
+    pd.testing.assert_frame_equal(learned, again)
+    # 750 steps of 16 envs; updates from step 63 (1008 transitions) on, 2 per step
+    assert len(trained.episodes) == (750 // 60) * 16 and trained.n_updates == (750 - 62) * 2
+
+
+def test_save_load_predict_identical(trained, tmp_path):
+    trained.save(tmp_path / "ckpt")
+    assert json.loads((tmp_path / "ckpt" / "model.json").read_text())["task"] == "open"
+    loaded = Maddpg.load(tmp_path / "ckpt", task="open", sim_cfg=SIM)
+    obs = trained.sim.reset(seed=3)[0]
+    np.testing.assert_array_equal(trained.predict(obs), loaded.predict(obs))
+
+
+def test_load_refuses_foreign_checkpoints(trained, tmp_path):
+    trained.save(tmp_path / "ckpt")
+    with pytest.raises(ValueError, match="for task 'open', not 'gate'"):
+        Maddpg.load(tmp_path / "ckpt", task="gate")
+    with pytest.raises(ValueError, match="2 agents, the env has 5"):
+        Maddpg.load(tmp_path / "ckpt", sim_cfg=task_config("open"))
+    (tmp_path / "ckpt" / "weights.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match=r"weights\.pt: cannot load"):
+        Maddpg.load(tmp_path / "ckpt")
+    with pytest.raises(ValueError, match="not a MADDPG checkpoint"):
+        Maddpg.load(tmp_path / "nothing")
+
+
+@pytest.mark.parametrize(
+    "variant",
+    [dict(share_aux_params=True), dict(centralized=False), dict(actor_output="none"),
+     dict(noise_sigma_final=0.0)],
+)
+def test_variants_train(variant):
+    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), **variant, "learning_starts": 64})
+    m = Maddpg(cfg, task_config("open", max_steps=20), "open", seed=1).learn(320)
+    assert m.n_updates > 0
+    assert np.isfinite(m.train_step()["train/critic_loss"])
+
+
+def test_vanilla_maddpg_is_the_same_learner_on_the_switch_off_env():
+    m = Maddpg(MaddpgConfig.from_dict({**SMALL.to_dict(), "learning_starts": 64}),
+               SIM.replace(leader_switch=False), "open", seed=0).learn(320)
+    assert not m.sim.cfg.leader_switch and m.n_updates > 0
+
+
+@pytest.mark.parametrize(
+    ("bad", "match"),
+    [
+        ({"hiden": [64]}, r"MaddpgConfig: unknown key\(s\) 'hiden'"),
+        ({"hidden": [64.5]}, r"MaddpgConfig\.hidden: expected a list of integers"),
+        ({"hidden": []}, r"MaddpgConfig\.hidden"),
+        ({"gamma": 1.5}, r"MaddpgConfig\.gamma: 1\.5 is out of range; allowed: \[0, 1\]"),
+        ({"batch_size": 0}, r"MaddpgConfig\.batch_size"),
+        ({"lr_actor": "fast"}, r"MaddpgConfig\.lr_actor: expected a number"),
+        ({"actor_output": "sigmoid"}, r"MaddpgConfig\.actor_output: 'sigmoid' is not allowed"),
+        ({"device": "tpu"}, r"MaddpgConfig\.device"),
+        ({"tau": float("nan")}, r"MaddpgConfig\.tau: expected a finite number"),
+    ],
+)
+def test_bad_config(bad, match):
+    with pytest.raises(ValueError, match=match):
+        MaddpgConfig.from_dict(bad)

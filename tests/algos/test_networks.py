@@ -1,0 +1,51 @@
+"""Batched networks against a per-agent loop of separate ``nn.Sequential``s."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from rruav_bench.algos.networks import BatchedMLP
+
+
+@pytest.mark.parametrize(("groups", "output"), [([0, 1, 2, 3, 4], "tanh"), ([0, 1, 1, 1, 1], "none")])
+def test_batched_equals_loop_outputs_and_gradients(groups, output):
+    gen = torch.Generator().manual_seed(0)
+    net = BatchedMLP(groups, in_dim=54, hidden=(64, 32), out_dim=2, output=output, generator=gen)
+    loop = [net.agent_module(a) for a in range(len(groups))]
+    x = torch.randn(len(groups), 17, 54, generator=gen)
+    target = torch.randn(len(groups), 17, 2, generator=gen)
+
+    out = net(x)
+    ref = torch.stack([loop[a](x[a]) for a in range(len(groups))])
+    torch.testing.assert_close(out, ref, atol=1e-5, rtol=1e-5)
+
+    ((out - target) ** 2).sum().backward()
+    ((ref - target) ** 2).sum().backward()
+    for layer in range(3):
+        w_grad = net.weights[layer].grad  # (G, in, out)
+        b_grad = net.biases[layer].grad
+        for g in range(max(groups) + 1):
+            members = [a for a, gg in enumerate(groups) if gg == g]
+            lin = [loop[a][2 * layer] for a in members]  # Linear layers sit at 0, 2, 4
+            torch.testing.assert_close(w_grad[g], sum(m.weight.grad for m in lin).T, atol=1e-5, rtol=1e-5)
+            torch.testing.assert_close(b_grad[g, 0], sum(m.bias.grad for m in lin), atol=1e-5, rtol=1e-5)
+
+
+def test_per_group_gradient_clipping():
+    net = BatchedMLP([0, 1], in_dim=3, hidden=(4,), out_dim=1)
+    x = torch.ones(2, 5, 3)
+    x[1] *= 100.0  # agent 1's gradient is much larger
+    net(x).sum().backward()
+    norms = net.clip_grad_norm_(1.0)
+    after = torch.stack([sum(p.grad[g].pow(2).sum() for p in net.parameters()).sqrt() for g in range(2)])
+    assert norms[1] > 1.0
+    torch.testing.assert_close(after[1], torch.tensor(1.0), atol=1e-4, rtol=1e-4)
+    assert after[0] <= 1.0 + 1e-6
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="output"):
+        BatchedMLP([0], 3, (4,), 1, output="relu")
+    with pytest.raises(ValueError, match="groups"):
+        BatchedMLP([0, 2], 3, (4,), 1)
