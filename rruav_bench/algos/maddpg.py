@@ -93,6 +93,11 @@ class MaddpgConfig(MethodConfig):
     """Per-agent gradient-norm clip of actors and critics."""
     centralized: bool = True
     """Centralized critics (all observations and actions); ``False``: own only."""
+    critic_input: Literal["observations", "state"] = "observations"
+    """What a centralized critic sees besides the joint action: every agent's
+    observation (the paper's x) or ``state``, the leader's observation alone —
+    it already holds every module's position and velocity, the obstacles and
+    the goal relative to the leader, at a fifth of the size."""
     share_aux_params: bool = False
     """One actor and one critic for all aux agents."""
     device: Literal["cpu", "cuda", "auto"] = "cpu"
@@ -157,7 +162,13 @@ class Maddpg:
         n = self.n_agents = sim_cfg.n_modules
         self.obs_dim = max(lay.leader_dim, lay.aux_dim)
         groups = [0] + [1 if cfg.share_aux_params else i for i in range(1, n)]
-        critic_in = (n * self.obs_dim + 2 * n) if cfg.centralized else (self.obs_dim + 2)
+        self.state_dim = lay.leader_dim
+        if not cfg.centralized:
+            critic_in = self.obs_dim + 2
+        elif cfg.critic_input == "state":
+            critic_in = self.state_dim + 2 * n
+        else:
+            critic_in = n * self.obs_dim + 2 * n
         if cfg.share_aux_params:
             critic_in += n  # one-hot agent id
         mk = dict(generator=gen)
@@ -298,7 +309,11 @@ class Maddpg:
         critic i, the joint action it evaluates ``(N, B, N, 2)``."""
         n, b = self.n_agents, obs.shape[0]
         if self.cfg.centralized:
-            x = torch.cat([obs.reshape(1, b, -1).expand(n, -1, -1), joint_act.reshape(n, b, -1)], dim=-1)
+            if self.cfg.critic_input == "state":
+                seen = obs[:, 0, : self.state_dim]  # the leader's observation
+            else:
+                seen = obs.reshape(b, -1)
+            x = torch.cat([seen[None].expand(n, -1, -1), joint_act.reshape(n, b, -1)], dim=-1)
         else:
             own = joint_act[torch.arange(n), :, torch.arange(n)]  # (N, B, 2)
             x = torch.cat([obs.transpose(0, 1), own], dim=-1)

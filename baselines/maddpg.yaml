@@ -1,0 +1,49 @@
+# Vanilla MADDPG: the same learner and hyper-parameters as DMADDPG on the env with the
+# leader switch off: mean command plus disturbance (DESIGN §1; registry entry `maddpg`).
+# One file per method, one block per profile (rl-zoo style). Keys are
+# MaddpgConfig fields plus `n_timesteps` (transitions, summed over envs).
+# "paper" marks a value of the paper (Table I, §III.B.3, §IV.B); every other
+# value is ours.
+
+smoke:            # seconds: checks the plumbing, not learning
+  n_timesteps: 3000
+  hidden: [32, 32]
+  num_envs: 8
+  batch_size: 64
+  buffer_size: 10000
+  learning_starts: 500
+
+quick:
+  n_timesteps: 3000000
+  hidden: [128, 128]
+  actor_output: tanh          # ours: a linear output saturates (DESIGN §5)
+  lr_actor: 0.001
+  lr_critic: 0.001
+  gamma: 0.97                 # paper
+  tau: 0.01
+  buffer_size: 1000000        # paper
+  batch_size: 512
+  num_envs: 32
+  learning_starts: 20000
+  train_freq: 1
+  gradient_steps: 1
+  noise_sigma: 0.1
+  max_grad_norm: 10.0
+
+paper:
+  n_timesteps: 10000000       # paper: 40 000 episodes x 250 steps
+  hidden: [256, 512, 256, 64] # paper: 4 hidden layers, ReLU
+  actor_output: none          # paper: no output activation (the env clips); measured to saturate
+  lr_actor: 0.01              # paper: Adam, 0.01
+  lr_critic: 0.01             # paper
+  gamma: 0.97                 # paper
+  buffer_size: 1000000        # paper: 1e6 (about 2.2 GB for N=5)
+  batch_size: 1256            # paper
+  tau: 0.01                   # ours: not given
+  noise_sigma: 0.1            # ours: not given
+  num_envs: 32                # ours
+  learning_starts: 20000      # ours: "until the buffer reaches a certain threshold"
+  train_freq: 1               # ours: not given
+  gradient_steps: 1           # ours
+  max_grad_norm: 10.0         # ours: not given
+  torch_threads: 0            # ours: all cores at paper sizes

@@ -1,0 +1,70 @@
+"""Learning benchmark: DMADDPG on `open` (N=5) within a wall-clock budget.
+
+Trains DMADDPG (the corrected model, leader switch on) for ``--minutes`` on
+this machine, then evaluates the deterministic policy on 100 held-out `open`
+layouts. Targets (the methods issue): leader reaches the goal in >= 97 %,
+the combination is fully assembled for >= 80 % of the last 50 steps, <= 1
+split per episode. Not a test: it takes as long as its budget.
+
+    python bench/learning_open.py --minutes 20 [--set key=value ...] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import yaml
+
+from rruav_bench.algos.maddpg import Maddpg, MaddpgConfig
+from rruav_bench.evaluation import evaluate
+from rruav_bench.sim import heldout_seeds, task_config
+
+TARGETS = {"reached": (0.97, ">="), "formation_ratio_tail": (0.80, ">="), "splits": (1.0, "<=")}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--minutes", type=float, default=20.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--episodes", type=int, default=100, help="held-out evaluation layouts")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="MaddpgConfig overrides")
+    ap.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE", help="SimConfig overrides")
+    ap.add_argument("--out", help="write the result as JSON here")
+    args = ap.parse_args()
+
+    def kv(items):
+        return {k: yaml.safe_load(v) for k, _, v in (i.partition("=") for i in items)}
+
+    cfg = MaddpgConfig.from_dict({"learning_starts": 20_000, **kv(args.set)})
+    sim_cfg = task_config("open", **kv(args.sim))
+    model = Maddpg(cfg, sim_cfg, "open", seed=args.seed, verbose=1)
+    deadline = time.perf_counter() + 60 * args.minutes
+    t0 = time.perf_counter()
+    model.learn(10**12, callback=lambda m: time.perf_counter() < deadline)
+    train_s = time.perf_counter() - t0
+    ev = evaluate(model, sim_cfg, "open", heldout_seeds("open", args.episodes))
+    means = ev.drop(columns=["layout_seed"]).mean()
+    result = {
+        "minutes": train_s / 60, "transitions": model.num_timesteps, "updates": model.n_updates,
+        "episodes": len(model.episodes), "config": cfg.to_dict(),
+        **{k: float(means[k]) for k in ("reached", "success", "formation_ratio", "formation_ratio_tail",
+                                        "docked_fraction", "splits", "merges", "return",
+                                        "module_collisions")},
+    }
+    print(json.dumps(result, indent=1))
+    ok = True
+    for key, (target, op) in TARGETS.items():
+        met = result[key] >= target if op == ">=" else result[key] <= target
+        ok &= met
+        print(f"{key:22s} {result[key]:6.3f}  target {op} {target}  {'met' if met else 'MISSED'}")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(result, f, indent=1)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
