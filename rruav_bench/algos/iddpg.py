@@ -1,0 +1,287 @@
+"""IDDPG: Stable-Baselines3 DDPG with one policy shared by every agent (DESIGN §5).
+
+Each (env, agent) pair is one slot of an SB3 VecEnv (see
+:mod:`rruav_bench.algos.sb3_adapters`): observations are zero-padded to the
+longest (aux) size and end with an agent indicator, and each slot gets its
+own agent's reward, so every agent learns its own (collaborative) reward with
+a decentralised critic (own observation and action). Training runs on the
+direct VecEnv over the batched Sim by default; ``route="supersuit"`` uses the
+standard PettingZoo → SuperSuit chain with :class:`~rruav_bench.algos.
+sb3_adapters.SupersuitFix`. Both give the same transitions.
+
+SB3's actor always ends in tanh (the ``paper`` profile's "no output
+activation" cannot be reproduced here); hidden layers use ReLU.
+
+Checkpoints hold no pickle: ``weights.pt`` is ``policy.state_dict()``
+(``torch.save``, read back with ``weights_only=True``) and ``config.json``
+both configs, the task and the dimensions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import typing
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+from stable_baselines3 import DDPG
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.vec_env import VecEnv
+
+from rruav_bench.io import atomic_write, atomic_write_text
+from rruav_bench.sim import TASKS, SimConfig
+
+from .base import MethodConfig, Obs, _check_type
+from .sb3_adapters import SimVecEnv, agent_slots, supersuit_vec_env
+
+__all__ = ["CHECKPOINT_FORMAT", "Iddpg", "IddpgConfig"]
+
+CHECKPOINT_FORMAT = "rruav_bench.iddpg/1"
+"""Version tag of ``config.json``; bump it when the checkpoint layout changes."""
+CONFIG_FILE = "config.json"
+WEIGHTS_FILE = "weights.pt"
+
+
+@dataclasses.dataclass(frozen=True)
+class IddpgConfig(MethodConfig):
+    """Hyper-parameters of :class:`Iddpg` (SB3 ``DDPG`` arguments unless stated).
+
+    Counts in timesteps are SB3's: one VecEnv step of E envs with N agents is
+    ``E * N`` timesteps.
+    """
+
+    # --- network and optimiser ---------------------------------------------------------------
+    net_arch: tuple[int, ...] = (256, 512, 256, 64)
+    """Hidden layer sizes of the actor and of the critic (ReLU; paper: 256-512-256-64)."""
+    learning_rate: float = 1e-3
+    """Adam learning rate of actor and critic (paper: 0.01)."""
+    gamma: float = 0.97
+    """Discount factor (paper: 0.97)."""
+    tau: float = 0.005
+    """Polyak coefficient of the target networks (ours)."""
+    # --- replay and updates ------------------------------------------------------------------
+    buffer_size: int = 1_000_000
+    """Replay capacity in transitions, shared by all slots (paper: 1e6)."""
+    batch_size: int = 256
+    """Minibatch size of one gradient step (paper: 1256)."""
+    learning_starts: int = 1000
+    """Timesteps of uniform random actions before the first update."""
+    train_freq: int = 1
+    """VecEnv steps between two rounds of updates."""
+    gradient_steps: int = 1
+    """Gradient steps per round; -1: one per timestep collected (E * N * train_freq)."""
+    noise_sigma: float = 0.1
+    """Std of the Gaussian exploration noise added to each action component (0: none)."""
+    # --- environment and run -----------------------------------------------------------------
+    num_envs: int = 16
+    """E, environments stepped together; the VecEnv has E * N slots."""
+    route: Literal["direct", "supersuit"] = "direct"
+    """``direct``: VecEnv over the batched Sim; ``supersuit``: PettingZoo → SuperSuit chain."""
+    device: Literal["cpu", "cuda", "auto"] = "auto"
+    """Torch device of the networks (``auto``: cuda when available)."""
+    seed: int = 0
+    """Seeds torch, numpy, the action space and the env's layout stream."""
+
+    def __post_init__(self) -> None:
+        hints = typing.get_type_hints(type(self))
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            _check_type(f"{type(self).__name__}.{f.name}", value, hints[f.name])
+            if isinstance(value, list):
+                object.__setattr__(self, f.name, tuple(value))
+        self._check_ranges()
+
+    def _check_ranges(self) -> None:
+        req = self._require
+        req("net_arch", len(self.net_arch) > 0 and all(h >= 1 for h in self.net_arch),
+            "a non-empty list of integers >= 1")
+        req("learning_rate", self.learning_rate > 0, "> 0")
+        req("gamma", 0 < self.gamma <= 1, "0 < gamma <= 1")
+        req("tau", 0 < self.tau <= 1, "0 < tau <= 1")
+        req("buffer_size", self.buffer_size >= 1, ">= 1")
+        req("batch_size", 1 <= self.batch_size <= self.buffer_size, "1 <= batch_size <= buffer_size")
+        req("learning_starts", self.learning_starts >= 0, ">= 0")
+        req("train_freq", self.train_freq >= 1, ">= 1")
+        req("gradient_steps", self.gradient_steps >= 1 or self.gradient_steps == -1, ">= 1 or -1")
+        req("noise_sigma", self.noise_sigma >= 0, ">= 0")
+        req("num_envs", self.num_envs >= 1, ">= 1")
+        req("seed", self.seed >= 0, ">= 0")
+
+
+class Iddpg:
+    """SB3 DDPG, one policy shared by all agents of a task.
+
+    It *is* SB3 underneath (:attr:`model`): SB3 callbacks, loggers and
+    ``model.get_parameters()`` work unchanged.
+
+    Args:
+        cfg: The hyper-parameters.
+        sim_cfg: The model (the registry's ``iddpg`` runs with the leader switch on, DESIGN §5;
+            switch-off runs are an ablation).
+        task: A task of :data:`rruav_bench.sim.TASKS`.
+
+    Raises:
+        ValueError: bad config, unknown task or switch off.
+    """
+
+    def __init__(self, cfg: IddpgConfig, sim_cfg: SimConfig, task: str) -> None:
+        _check_inputs(cfg, sim_cfg, task)
+        self.cfg, self.sim_cfg, self.task = cfg, sim_cfg, task
+        self.slots = agent_slots(sim_cfg, task)
+        self.env = _make_env(cfg, sim_cfg, task)
+        self.model = DDPG(
+            "MlpPolicy", self.env, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
+            learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,
+            gamma=cfg.gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
+            action_noise=_action_noise(cfg.noise_sigma),
+            policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=cfg.seed, device=cfg.device,
+        )
+
+    @property
+    def n_agents(self) -> int:
+        """N, agents per env."""
+        return self.slots.n_agents
+
+    def learn(
+        self, total_timesteps: int, callback: BaseCallback | list | None = None,
+        progress_bar: bool = False,
+    ) -> Iddpg:
+        """Train for ``total_timesteps`` SB3 timesteps (E * N per VecEnv step).
+
+        Args:
+            total_timesteps: Timesteps to collect.
+            callback: Any SB3 callback (or list of them).
+            progress_bar: Show SB3's progress bar (needs ``tqdm`` and ``rich``).
+
+        Returns:
+            ``self``.
+        """
+        self.model.learn(total_timesteps, callback=callback, progress_bar=progress_bar)
+        return self
+
+    def predict(self, obs: Obs, deterministic: bool = True) -> np.ndarray:
+        """Actions of every agent of every env.
+
+        Args:
+            obs: The Sim's ``(leader (E, d_l), aux (E, N-1, d_a))``.
+            deterministic: Unused: a DDPG policy is deterministic (SB3 adds no
+                noise at prediction).
+
+        Returns:
+            ``(E, N, 2)`` float32 actions in ``[-1, 1]``, leader first.
+        """
+        rows = self.slots.rows(obs)
+        actions, _ = self.model.predict(rows, deterministic=deterministic)
+        return actions.reshape(obs[0].shape[0], self.n_agents, 2)
+
+    # --- checkpoints -------------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write ``path/weights.pt`` (state dict) and ``path/config.json``; no pickle.
+
+        The replay buffer and optimiser states are not saved: a loaded model
+        acts like the saved one but does not resume training exactly.
+
+        Returns:
+            The checkpoint folder.
+        """
+        path = Path(path)
+        meta = {
+            "format": CHECKPOINT_FORMAT,
+            "method": "iddpg",
+            "task": self.task,
+            "n_agents": self.n_agents,
+            "obs_dim": int(self.slots.observation_space.shape[0]),
+            "action_dim": 2,
+            "iddpg": self.cfg.to_dict(),
+            "sim": self.sim_cfg.to_dict(),
+        }
+        state = {k: v.detach().cpu() for k, v in self.model.policy.state_dict().items()}
+        atomic_write(path / WEIGHTS_FILE, lambda f: torch.save(state, f), binary=True)
+        atomic_write_text(path / CONFIG_FILE, json.dumps(meta, indent=2, allow_nan=False) + "\n")
+        return path
+
+    @classmethod
+    def load(
+        cls, path: str | Path, task: str | None = None, sim_cfg: SimConfig | None = None,
+        device: Literal["cpu", "cuda", "auto"] | None = None,
+    ) -> Iddpg:
+        """Rebuild a saved model.
+
+        Args:
+            path: A folder written by :meth:`save`.
+            task: If given, the task the caller wants to run it on.
+            sim_cfg: If given, the model to run it on (defaults to the saved one).
+            device: Override the saved device.
+
+        Returns:
+            The model, with the saved weights.
+
+        Raises:
+            ValueError: not an IDDPG checkpoint, or saved for another task,
+                agent count or observation size.
+        """
+        meta = _read_meta(Path(path))
+        _check_compatible(meta, task, sim_cfg)
+        cfg = IddpgConfig.from_dict(meta["iddpg"], where=f"{path}: iddpg")
+        if device is not None:
+            cfg = dataclasses.replace(cfg, device=device)
+        sim = sim_cfg or SimConfig.from_dict(meta["sim"])
+        model = cls(cfg, sim, meta["task"])
+        obs_dim = int(model.slots.observation_space.shape[0])
+        if obs_dim != meta["obs_dim"]:
+            raise ValueError(
+                f"Iddpg.load: {path} expects observations of size {meta['obs_dim']}, "
+                f"this model has {obs_dim}"
+            )
+        weights = torch.load(Path(path) / WEIGHTS_FILE, map_location=model.model.device, weights_only=True)
+        model.model.policy.load_state_dict(weights)
+        return model
+
+
+# --- helpers -------------------------------------------------------------------------------
+def _check_inputs(cfg: IddpgConfig, sim_cfg: SimConfig, task: str) -> None:
+    if not isinstance(cfg, IddpgConfig):
+        raise ValueError(f"Iddpg.cfg: expected an IddpgConfig, got {type(cfg).__name__}")
+    if not isinstance(sim_cfg, SimConfig):
+        raise ValueError(f"Iddpg.sim_cfg: expected a SimConfig, got {type(sim_cfg).__name__}")
+    if not isinstance(task, str) or task not in TASKS:
+        raise ValueError(f"Iddpg.task: unknown task {task!r}; allowed: {', '.join(TASKS)}")
+
+
+def _make_env(cfg: IddpgConfig, sim_cfg: SimConfig, task: str) -> VecEnv:
+    if cfg.route == "direct":
+        return SimVecEnv(sim_cfg, task, cfg.num_envs)
+    return supersuit_vec_env(sim_cfg, task, cfg.num_envs)
+
+
+def _action_noise(sigma: float) -> NormalActionNoise | None:
+    if sigma == 0:
+        return None
+    return NormalActionNoise(mean=np.zeros(2), sigma=np.full(2, sigma))
+
+
+def _read_meta(path: Path) -> dict[str, Any]:
+    try:
+        meta = json.loads((path / CONFIG_FILE).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"Iddpg.load: {path} has no {CONFIG_FILE}; not an IDDPG checkpoint") from None
+    if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
+        got = meta.get("format") if isinstance(meta, dict) else None
+        raise ValueError(f"Iddpg.load: {path}: format {got!r}, expected {CHECKPOINT_FORMAT!r}")
+    return meta
+
+
+def _check_compatible(meta: dict[str, Any], task: str | None, sim_cfg: SimConfig | None) -> None:
+    if task is not None and task != meta["task"]:
+        raise ValueError(
+            f"Iddpg.load: the checkpoint was trained on task {meta['task']!r}, not {task!r}"
+        )
+    if sim_cfg is not None and sim_cfg.n_modules != meta["n_agents"]:
+        raise ValueError(
+            f"Iddpg.load: the checkpoint was trained with {meta['n_agents']} agents, "
+            f"sim_cfg.n_modules is {sim_cfg.n_modules}"
+        )
