@@ -32,8 +32,10 @@ class MethodConfig:
     """Base of the methods' hyper-parameter dataclasses.
 
     Subclasses declare typed fields with defaults and a docstring under each.
-    ``from_dict`` rejects unknown keys and values of the wrong type, naming the
-    field; subclasses add range checks in ``__post_init__`` via :meth:`_require`.
+    Every value is checked against its type when the config is built (lists
+    become tuples); ``from_dict`` also rejects unknown keys. Subclasses add
+    range checks in :meth:`_check_ranges` with :meth:`_require`. Errors name
+    the field and what is allowed.
     """
 
     #: capability flags (BenchMARL style), read by the registry and the tests
@@ -42,6 +44,7 @@ class MethodConfig:
 
     @classmethod
     def from_dict(cls: type[C], data: Mapping[str, Any], where: str = "") -> C:
+        """Build from a mapping; ``where`` names the source in errors (e.g. a file)."""
         where = where or cls.__name__
         if not isinstance(data, Mapping):
             raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
@@ -52,13 +55,19 @@ class MethodConfig:
                 f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
                 f"allowed: {', '.join(sorted(fields))}"
             )
-        hints = typing.get_type_hints(cls)
-        values = dict(data)
-        for key, value in values.items():
-            _check_type(f"{where}.{key}", value, hints[key])
+        return cls(**dict(data))
+
+    def __post_init__(self) -> None:
+        hints = typing.get_type_hints(type(self))
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            _check_type(f"{type(self).__name__}.{f.name}", value, hints[f.name])
             if isinstance(value, list):
-                values[key] = tuple(value)
-        return cls(**values)
+                object.__setattr__(self, f.name, tuple(value))
+        self._check_ranges()
+
+    def _check_ranges(self) -> None:
+        """Range checks of a subclass (types are already checked)."""
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

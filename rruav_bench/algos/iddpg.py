@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import typing
 from pathlib import Path
 from typing import Any, Literal
 
@@ -35,7 +34,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from rruav_bench.io import atomic_write, atomic_write_text
 from rruav_bench.sim import TASKS, SimConfig
 
-from .base import MethodConfig, Obs, _check_type
+from .base import MethodConfig, Obs
 from .sb3_adapters import SimVecEnv, agent_slots, supersuit_vec_env
 
 __all__ = ["CHECKPOINT_FORMAT", "Iddpg", "IddpgConfig"]
@@ -85,15 +84,6 @@ class IddpgConfig(MethodConfig):
     """Torch device of the networks (``auto``: cuda when available)."""
     seed: int = 0
     """Seeds torch, numpy, the action space and the env's layout stream."""
-
-    def __post_init__(self) -> None:
-        hints = typing.get_type_hints(type(self))
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            _check_type(f"{type(self).__name__}.{f.name}", value, hints[f.name])
-            if isinstance(value, list):
-                object.__setattr__(self, f.name, tuple(value))
-        self._check_ranges()
 
     def _check_ranges(self) -> None:
         req = self._require

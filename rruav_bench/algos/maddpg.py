@@ -107,7 +107,7 @@ class MaddpgConfig(MethodConfig):
     cores the simulator and the learner share the CPU, and below paper sizes a
     second thread costs more in contention than it gains."""
 
-    def __post_init__(self) -> None:
+    def _check_ranges(self) -> None:
         self._require("hidden", len(self.hidden) >= 1 and all(h >= 1 for h in self.hidden),
                       "one or more positive sizes")
         for name in ("lr_actor", "lr_critic"):
