@@ -1,0 +1,47 @@
+# IDDPG: Stable-Baselines3 DDPG, one policy shared by all agents, observations
+# padded plus a one-hot agent id (rruav_bench/algos/iddpg.py, registry entry
+# `iddpg`), on the env with the leader switch on. Keys are IddpgConfig fields
+# plus `n_timesteps`, counted as SB3 counts them: one step of E envs with N
+# agents is E x N timesteps (N times MADDPG's joint transitions).
+# "paper" marks a value of the paper; every other value is ours.
+
+smoke:
+  n_timesteps: 8000
+  net_arch: [32, 32]
+  num_envs: 4
+  batch_size: 64
+  buffer_size: 20000
+  learning_starts: 1000
+  device: cpu
+
+quick:
+  n_timesteps: 15000000       # 3M joint transitions x 5 agents, as MADDPG's quick
+  net_arch: [128, 128]
+  learning_rate: 0.001
+  gamma: 0.97                 # paper
+  tau: 0.005
+  buffer_size: 1000000        # paper
+  batch_size: 512
+  learning_starts: 100000
+  train_freq: 1
+  gradient_steps: 1
+  noise_sigma: 0.1
+  num_envs: 32
+  route: direct
+  device: cpu
+
+paper:
+  n_timesteps: 50000000       # paper: 40 000 episodes x 250 steps x 5 agents
+  net_arch: [256, 512, 256, 64]  # paper (SB3's actor ends in tanh: the paper's linear output is not available here)
+  learning_rate: 0.01         # paper
+  gamma: 0.97                 # paper
+  buffer_size: 1000000        # paper
+  batch_size: 1256            # paper
+  tau: 0.005                  # ours: not given
+  noise_sigma: 0.1            # ours: not given
+  learning_starts: 100000     # ours
+  train_freq: 1               # ours
+  gradient_steps: 1           # ours
+  num_envs: 32                # ours
+  route: direct               # ours: the SuperSuit route is equivalent and about 10-300x slower
+  device: auto

@@ -1,0 +1,165 @@
+"""The one registry of methods (DESIGN §5) and their hyper-parameter profiles.
+
+The CLI, the runner and the tests iterate :data:`METHODS`; a method's
+hyper-parameters come from ``baselines/<method>.yaml`` (one block per
+profile, rl-zoo style). DMADDPG and vanilla MADDPG are one learner with two
+entries: the env's leader switch on or off.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from rruav_bench.algos.base import MethodConfig
+from rruav_bench.sim import SimConfig, task_config
+
+PROFILES: tuple[str, ...] = ("smoke", "quick", "paper")
+#: where the hyper-parameter files live (the repository's ``baselines/``)
+BASELINES_DIR = Path(__file__).resolve().parents[2] / "baselines"
+#: the key of a profile that is not a hyper-parameter: the training budget
+BUDGET_KEY = "n_timesteps"
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """One method: its config class, how the env is set for it, how to build it.
+
+    Attributes:
+        name: registry key.
+        description: one line.
+        config: its :class:`MethodConfig` subclass.
+        sim_overrides: ``SimConfig`` fields the method fixes (``leader_switch``).
+        factory: ``(config, sim_cfg, task, seed) -> model`` with ``predict`` (and
+            ``learn`` / ``save`` / ``load`` when the method learns).
+    """
+
+    name: str
+    description: str
+    config: type[MethodConfig]
+    sim_overrides: Mapping[str, Any]
+    factory: Callable[[Any, SimConfig, str, int], Any] = field(repr=False)
+
+    @property
+    def learns(self) -> bool:
+        return self.config.learns
+
+    def sim_config(self, task: str, base: SimConfig | None = None, **overrides: Any) -> SimConfig:
+        """The task's SimConfig with this method's fixed fields applied last."""
+        return task_config(task, base=base, **{**overrides, **self.sim_overrides})
+
+
+def _maddpg(cfg, sim_cfg, task, seed):
+    from rruav_bench.algos.maddpg import Maddpg
+
+    return Maddpg(cfg, sim_cfg, task, seed=seed)
+
+
+def _iddpg(cfg, sim_cfg, task, seed):
+    from rruav_bench.algos.iddpg import Iddpg
+
+    return Iddpg(dataclasses.replace(cfg, seed=seed), sim_cfg, task)
+
+
+def _planner(cfg, sim_cfg, task, seed):
+    from rruav_bench.algos.planner import Planner
+    from rruav_bench.sim import task_spec
+
+    return Planner(sim_cfg, task_spec(task).n_obstacles, **cfg.to_dict())
+
+
+def _specs() -> dict[str, MethodSpec]:
+    from rruav_bench.algos.iddpg import IddpgConfig
+    from rruav_bench.algos.maddpg import MaddpgConfig
+    from rruav_bench.algos.planner import PlannerConfig
+
+    return {
+        "dmaddpg": MethodSpec("dmaddpg", "MADDPG, centralized critics, leader switch on (the paper)",
+                              MaddpgConfig, {"leader_switch": True}, _maddpg),
+        "maddpg": MethodSpec("maddpg", "the same learner with the switch off: mean command + disturbance",
+                             MaddpgConfig, {"leader_switch": False}, _maddpg),
+        "iddpg": MethodSpec("iddpg", "Stable-Baselines3 DDPG, one policy shared by all agents",
+                            IddpgConfig, {"leader_switch": True}, _iddpg),
+        "planner": MethodSpec("planner", "scripted: Hungarian slots, grid paths, split and rejoin",
+                              PlannerConfig, {"leader_switch": True}, _planner),
+    }
+
+
+METHODS: dict[str, MethodSpec] = _specs()
+
+
+def get_method(name: str) -> MethodSpec:
+    """The registry entry of ``name``; a clear error listing the methods otherwise."""
+    try:
+        return METHODS[name]
+    except KeyError:
+        raise ValueError(f"unknown method {name!r}; allowed: {', '.join(METHODS)}") from None
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """YAML without duplicate keys."""
+
+
+def _mapping_no_duplicates(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False):
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise ValueError(f"duplicate key {key!r} at line {key_node.start_mark.line + 1}")
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping_no_duplicates)
+
+
+def read_yaml(path: Path) -> Any:
+    """Parse a YAML file strictly: duplicate keys and syntax errors (tabs
+    included) are one-line ``ValueError``s naming the file."""
+    try:
+        return yaml.load(path.read_text(), Loader=_StrictLoader)  # a SafeLoader subclass
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file") from None
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ValueError(f"{path}:{where}: {problem}") from None
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
+
+
+def load_profile(method: str, profile: str, overrides: Mapping[str, Any] | None = None,
+                 baselines: Path = BASELINES_DIR) -> tuple[MethodConfig, int]:
+    """``(config, n_timesteps)`` of a method's profile, with ``overrides`` applied."""
+    spec = get_method(method)
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; allowed: {', '.join(PROFILES)}")
+    path = baselines / f"{method}.yaml"
+    data = read_yaml(path)
+    if not isinstance(data, dict) or profile not in data:
+        raise ValueError(f"{path}: no profile {profile!r}")
+    values = dict(data[profile] or {})
+    values.update(overrides or {})
+    budget = values.pop(BUDGET_KEY, 0)
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 0:
+        raise ValueError(f"{path}[{profile}].{BUDGET_KEY}: expected an integer >= 0, got {budget!r}")
+    if spec.learns and budget == 0:
+        raise ValueError(f"{path}[{profile}]: a learning method needs {BUDGET_KEY} > 0")
+    return spec.config.from_dict(values, where=f"{path.name}[{profile}]"), budget
+
+
+def build(method: str, task: str, profile: str, seed: int = 0,
+          overrides: Mapping[str, Any] | None = None,
+          sim_overrides: Mapping[str, Any] | None = None,
+          sim_base: SimConfig | None = None) -> tuple[Any, SimConfig, int]:
+    """``(model, sim_cfg, n_timesteps)`` for a method on a task."""
+    spec = get_method(method)
+    cfg, budget = load_profile(method, profile, overrides)
+    sim_cfg = spec.sim_config(task, base=sim_base, **(sim_overrides or {}))
+    return spec.factory(cfg, sim_cfg, task, seed), sim_cfg, budget

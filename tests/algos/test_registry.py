@@ -1,0 +1,89 @@
+"""The registry drives everything: every method builds from every profile,
+the smoke profile trains, predicts and round-trips; bad files are refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rruav_bench.algos import registry
+from rruav_bench.algos.registry import METHODS, PROFILES, build, get_method, load_profile
+from rruav_bench.evaluation import evaluate
+from rruav_bench.sim import heldout_seeds
+
+
+def test_registry_matches_the_design_table():
+    assert list(METHODS) == ["dmaddpg", "maddpg", "iddpg", "planner"]
+    assert METHODS["dmaddpg"].sim_overrides == {"leader_switch": True}
+    assert METHODS["maddpg"].sim_overrides == {"leader_switch": False}
+    assert METHODS["dmaddpg"].config is METHODS["maddpg"].config  # one learner, two entries
+    assert METHODS["dmaddpg"].config.centralized_critic and not METHODS["iddpg"].config.centralized_critic
+    assert not METHODS["planner"].learns
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+@pytest.mark.parametrize("profile", PROFILES)
+def test_every_profile_loads(method, profile):
+    cfg, budget = load_profile(method, profile)
+    assert isinstance(cfg, METHODS[method].config)
+    assert (budget > 0) is METHODS[method].learns
+
+
+def test_paper_profile_holds_table_one():
+    cfg, budget = load_profile("dmaddpg", "paper")
+    assert cfg.hidden == (256, 512, 256, 64) and cfg.actor_output == "none"
+    assert (cfg.lr_actor, cfg.lr_critic, cfg.gamma, cfg.buffer_size, cfg.batch_size) == (
+        0.01, 0.01, 0.97, 1_000_000, 1256)
+    assert budget == 40_000 * 250
+    ip, _ = load_profile("iddpg", "paper")
+    assert ip.net_arch == (256, 512, 256, 64) and ip.learning_rate == 0.01 and ip.batch_size == 1256
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+def test_smoke_profile_trains_predicts_and_round_trips(method, tmp_path):
+    model, sim_cfg, budget = build(method, "open", "smoke", seed=0, sim_overrides={"max_steps": 40})
+    assert sim_cfg.leader_switch is METHODS[method].sim_overrides["leader_switch"]
+    if METHODS[method].learns:
+        model.learn(budget)
+    rows = evaluate(model, sim_cfg, "open", heldout_seeds("open", 4), num_envs=4)
+    assert len(rows) == 4 and np.isfinite(rows["return"]).all()
+    if METHODS[method].learns:
+        model.save(tmp_path / "m")
+        loaded = type(model).load(tmp_path / "m", task="open", sim_cfg=sim_cfg)
+        from rruav_bench.sim import Sim
+
+        obs = Sim(sim_cfg, task="open", num_envs=3, seed=5).reset()[0]
+        np.testing.assert_array_equal(model.predict(obs), loaded.predict(obs))
+
+
+def test_bad_names():
+    with pytest.raises(ValueError, match="unknown method 'mappo'; allowed: dmaddpg, maddpg, iddpg, planner"):
+        get_method("mappo")
+    with pytest.raises(ValueError, match="unknown profile 'huge'; allowed: smoke, quick, paper"):
+        load_profile("dmaddpg", "huge")
+    with pytest.raises(ValueError, match=r"MaddpgConfig|dmaddpg\.yaml\[smoke\]: unknown key\(s\) 'lr'"):
+        load_profile("dmaddpg", "smoke", overrides={"lr": 0.1})
+    with pytest.raises(ValueError, match=r"\.gamma: expected a number"):
+        load_profile("dmaddpg", "smoke", overrides={"gamma": "high"})
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("smoke:\n  n_timesteps: 10\n  n_timesteps: 20\n", "duplicate key 'n_timesteps' at line 3"),
+        ("smoke:\n\tn_timesteps: 10\n", "line 2"),
+        ("smoke: [unclosed\n", "dmaddpg.yaml"),
+        ("quick: {}\n", "no profile 'smoke'"),
+        ("smoke:\n  n_timesteps: -5\n", r"n_timesteps: expected an integer >= 0"),
+        ("smoke:\n  n_timesteps: 0\n", "needs n_timesteps > 0"),
+        ("smoke:\n  n_timesteps: 10\n  batch_size: 0\n", r"MaddpgConfig\.batch_size: 0 is out of range"),
+    ],
+)
+def test_bad_hyperparameter_files(tmp_path, text, match):
+    (tmp_path / "dmaddpg.yaml").write_text(text)
+    with pytest.raises(ValueError, match=match):
+        load_profile("dmaddpg", "smoke", baselines=tmp_path)
+
+
+def test_baselines_dir_is_the_repository_folder():
+    assert (registry.BASELINES_DIR / "dmaddpg.yaml").is_file()
