@@ -63,7 +63,13 @@ def cmd_list(args: argparse.Namespace) -> int:
     for name, spec in TASKS.items():
         print(f"{name:8s} {spec.n_modules:2d} {spec.n_obstacles:3d}  {spec.formation:9s}  "
               f"{spec.description}")
-    print(f"\npolicies (rollout): {', '.join(POLICIES)}")
+    from rruav_bench.algos.registry import METHODS, PROFILES
+
+    print(f"\n{'method':8s} learns  description")
+    for name, spec in METHODS.items():
+        print(f"{name:8s} {'yes' if spec.learns else 'no ':6s}  {spec.description}")
+    print(f"\nprofiles: {', '.join(PROFILES)} (baselines/<method>.yaml)")
+    print(f"policies (rollout): {', '.join(POLICIES)}")
     return 0
 
 
@@ -158,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"rruav-bench {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("list", help="list the tasks and policies")
+    p = sub.add_parser("list", help="list the tasks, methods, profiles and hand policies")
     p.set_defaults(func=cmd_list)
 
     p = sub.add_parser("rollout", help="run a hand policy on a task and report episode metrics")

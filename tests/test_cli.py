@@ -1,0 +1,48 @@
+"""The command line: each subcommand works, and bad input is one line on
+stderr with exit status 2, never a traceback."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from rruav_bench.cli import main
+
+
+def test_list(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for word in ("gate", "lab", "dmaddpg", "planner", "smoke"):
+        assert word in out
+
+
+def test_rollout_writes_metrics(tmp_path, capsys):
+    out = tmp_path / "r.csv"
+    assert main(["rollout", "--task", "open", "--episodes", "3", "--num-envs", "2", "--heldout",
+                 "--set", "max_steps=30", "--out", str(out)]) == 0
+    rows = pd.read_csv(out)
+    assert len(rows) == 3 and (rows["steps"] == 30).all()
+    assert "formation_ratio" in capsys.readouterr().out
+
+
+def test_render_writes_png(tmp_path):
+    out = tmp_path / "g.png"
+    assert main(["render", "--task", "gate", "--steps", "5", "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["rollout", "--task", "maze"], "unknown task 'maze'"),
+        (["rollout", "--set", "k=3"], "SimConfig.k: 3 is out of range"),
+        (["rollout", "--set", "n_modulez=4"], "unknown key(s) 'n_modulez'"),
+        (["rollout", "--set", "novalue"], "expected KEY=VALUE"),
+        (["rollout", "--episodes", "0"], "--episodes"),
+        (["render", "--steps", "999", "--out", "x.png"], "--steps must be in [0, 250]"),
+    ],
+)
+def test_bad_input_is_one_line(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
