@@ -33,6 +33,9 @@ def main() -> int:
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="MaddpgConfig overrides")
     ap.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE", help="SimConfig overrides")
     ap.add_argument("--out", help="write the result as JSON here")
+    ap.add_argument("--save", help="save the trained model to this folder")
+    ap.add_argument("--train-max-steps", type=int, default=None,
+                    help="episode length while training (evaluation always uses the task's 250)")
     args = ap.parse_args()
 
     def kv(items):
@@ -40,11 +43,14 @@ def main() -> int:
 
     cfg = MaddpgConfig.from_dict({"learning_starts": 20_000, **kv(args.set)})
     sim_cfg = task_config("open", **kv(args.sim))
-    model = Maddpg(cfg, sim_cfg, "open", seed=args.seed, verbose=1)
+    train_cfg = sim_cfg if args.train_max_steps is None else sim_cfg.replace(max_steps=args.train_max_steps)
+    model = Maddpg(cfg, train_cfg, "open", seed=args.seed, verbose=1)
     deadline = time.perf_counter() + 60 * args.minutes
     t0 = time.perf_counter()
     model.learn(10**12, callback=lambda m: time.perf_counter() < deadline)
     train_s = time.perf_counter() - t0
+    if args.save:
+        model.save(args.save)
     ev = evaluate(model, sim_cfg, "open", heldout_seeds("open", args.episodes))
     means = ev.drop(columns=["layout_seed"]).mean()
     result = {
