@@ -179,8 +179,9 @@ class Maddpg:
         self.critic_target = BatchedMLP(groups, critic_in, cfg.hidden, 1, "none", **mk).to(self.device)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.critic_target.load_state_dict(self.critic.state_dict())
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr_critic)
+        fused = self.device.type in ("cpu", "cuda")
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=fused)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr_critic, fused=fused)
         self.buffer = MultiAgentReplayBuffer(cfg.buffer_size, n, self.obs_dim,
                                              np.random.default_rng([self.seed, 2]))
         self.logger = logger or configure(None, ["stdout"] if verbose else [])
@@ -282,12 +283,15 @@ class Maddpg:
         self.critic.clip_grad_norm_(cfg.max_grad_norm)
         self.critic_opt.step()
 
-        # ALGO LOGIC: actor i ascends Q_i(x, a_1..μ_i(o_i)..a_N)
+        # ALGO LOGIC: actor i ascends Q_i(x, a_1..μ_i(o_i)..a_N); the critics are
+        # frozen for this pass (their weight gradients would be thrown away)
         mu = self.actor(obs_a)  # (N, B, 2)
         joint = torch.where(self._eye[:, None, :, None], mu[:, :, None, :], act[None])  # (N, B, N, 2)
+        self.critic.requires_grad_(False)
         actor_loss = -self.critic(self._critic_input(obs, joint)).mean(dim=(1, 2)).sum()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
+        self.critic.requires_grad_(True)
         self.actor.clip_grad_norm_(cfg.max_grad_norm)
         self.actor_opt.step()
 
