@@ -211,15 +211,14 @@ def _move_fraction(px, py, dx, dy, obstacles, p):
 
 @nb.njit(**_JIT)
 def _slot_valid(sx, sy, obstacles, p):
-    """A slot can take a module: inside the arena and (hard obstacles) not
-    inside a cylinder."""
-    eps = p.contact_tol
-    if sx < p.arena_lo - eps or sx > p.arena_hi + eps or sy < p.arena_lo - eps or sy > p.arena_hi + eps:
+    """A slot can take a module: inside the arena and (hard obstacles) clear of
+    contact with every cylinder, so that a docking snap never creates a contact."""
+    if sx < p.arena_lo or sx > p.arena_hi or sy < p.arena_lo or sy > p.arena_hi:
         return False
     if p.hard:
-        rmin = p.r_o + p.r_u - eps
+        r_c2 = (p.r_o + p.r_u + p.contact_tol) ** 2
         for k in range(obstacles.shape[0]):
-            if _dist(sx, sy, obstacles[k, 0], obstacles[k, 1]) < rmin:
+            if (sx - obstacles[k, 0]) ** 2 + (sy - obstacles[k, 1]) ** 2 <= r_c2:
                 return False
     return True
 

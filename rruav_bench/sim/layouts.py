@@ -291,6 +291,8 @@ def make_layout(task: str, seed: int, cfg: SimConfig | None = None) -> Layout:
     spec = task_spec(task)
     seed = _check_seed(seed)
     geom = _geometry(_default_config(task) if cfg is None else cfg)
+    if task == "gate":
+        _check_gate_formation(geom)
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([TASK_STREAMS[task], seed])))
     draw = _DRAWERS[task]
     for _ in range(MAX_DRAWS):
@@ -305,6 +307,17 @@ def make_layout(task: str, seed: int, cfg: SimConfig | None = None) -> Layout:
         f"(geometry: {geom.footprint.shape[0]} modules, r_u={geom.r_u}, "
         f"r_o={geom.r_o}, sigma={geom.sigma})"
     )
+
+
+def _check_gate_formation(geom: _Geometry) -> None:
+    """The gate is built to block the assembled vehicle: it must be taller than
+    the widest gap, else no draw can ever be accepted."""
+    height = float(np.ptp(geom.footprint[:, 1])) + 2.0 * geom.r_u
+    if height <= GATE_WIDE_GAP[1]:
+        raise ValueError(
+            f"task 'gate': the assembled vehicle is {height:.2f} tall, no taller than the widest "
+            f"gate gap ({GATE_WIDE_GAP[1]}), so no wall can block it; use formation='plus'"
+        )
 
 
 def _check_seed(seed: object) -> int:

@@ -300,3 +300,10 @@ def test_make_layout_other_geometry():
     lay = L.make_layout("paper", 4, cfg)
     assert lay.starts.shape == (2, 2)
     assert lay != L.make_layout("paper", 4)
+
+
+@pytest.mark.parametrize(("n", "formation"), [(2, "line"), (4, "square")])
+def test_gate_refuses_a_formation_it_cannot_block(n, formation):
+    cfg = L.task_config("gate", n_modules=n, formation=formation)
+    with pytest.raises(ValueError, match="no wall can block it"):
+        L.make_layout("gate", 0, cfg)

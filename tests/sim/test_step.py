@@ -90,6 +90,14 @@ def test_no_docking_into_a_slot_inside_a_cylinder(cfg):
     new, ev = step(st, hold, cfg)
     assert not ev.docked[0] and new.slot_of[0, 0] == -1
     assert step(st, hold, cfg.replace(hard_obstacles=False))[0].slot_of[0, 0] == N
+    # a slot exactly at contact distance would be a contact after the snap: refused too
+    # (aux 0.03 east of slot N, the cylinder west of the slot)
+    touching = make_state([(0, 0), (0.03, 0.1), *FAR, (0.5, -0.5)], obstacles=[(-0.1000005, 0.1)])
+    new, ev = step(touching, hold, cfg)
+    assert not ev.docked[0] and not ev.obstacle_contact[0]
+    clear = make_state([(0, 0), (0.03, 0.1), *FAR, (0.5, -0.5)], obstacles=[(-0.1000011, 0.1)])
+    new, ev = step(clear, hold, cfg)
+    assert ev.docked[0] and not ev.obstacle_contact[0]
 
 
 # --- the switch: staying docked and releasing -------------------------------------------
