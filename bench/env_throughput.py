@@ -28,8 +28,9 @@ cycles through.
 Each measurement is warmed up (the numba kernels, reset path included, are compiled once
 up front), then timed with ``time.perf_counter`` over *windows*. A window starts from a
 fresh reset and spans a whole number of episodes, so it holds exactly the share of
-resets of steady-state training (one per 250 steps): one episode, or more for fast
-configurations so that a window lasts about ``--seconds / --max-windows``. Windows are
+resets of steady-state training (one per 250 steps): the first is one episode, the
+next ones are sized from the fastest so far to last about ``--seconds / --max-windows``
+(more episodes for fast configurations). Windows are
 repeated until at least ``--min-steps`` steps were timed (500: two episode ends) and
 either the ``--seconds`` time box (3 s) is used up or ``--max-windows`` (5) were timed;
 the fastest window is reported, with the slowest/fastest spread, because the machine
@@ -219,6 +220,19 @@ def make_mpe_env() -> Any:
 # Measuring
 # =====================================================================================
 @dataclass(frozen=True)
+class Window:
+    """One timed stretch: ``steps`` steps from a fresh reset."""
+
+    steps: int
+    seconds: float
+    episodes: int  # ended inside it, summed over the environments
+
+    @property
+    def seconds_per_step(self) -> float:
+        return self.seconds / self.steps
+
+
+@dataclass(frozen=True)
 class Plan:
     """How long to measure (see the module docstring)."""
 
@@ -232,35 +246,53 @@ class Plan:
         fit = math.floor(target / max(seconds_per_step, 1e-9) / EPISODE_STEPS)
         return EPISODE_STEPS * min(MAX_EPISODES, max(1, fit))
 
-    def more(self, windows: int, steps: int, spent: float) -> bool:
-        """Whether to time another window after ``windows`` windows of ``steps`` steps."""
-        if windows * steps < self.min_steps:
+    def more(self, windows: Sequence[Window]) -> bool:
+        """Whether to time another window after ``windows``."""
+        if sum(w.steps for w in windows) < self.min_steps:
             return True
-        return windows < self.max_windows and spent < self.seconds
+        return len(windows) < self.max_windows and sum(w.seconds for w in windows) < self.seconds
 
 
 @dataclass(frozen=True)
 class Result:
     name: str
     num_envs: int | None  # None: not measured
-    steps: int = 0  # per window
-    episodes: int = 0  # ended in the reported window, over all envs
-    seconds: float = 0.0  # of the reported (fastest) window
-    windows: int = 0
-    spread: float = 0.0  # slowest / fastest window
+    windows: tuple[Window, ...] = ()
     note: str = ""
 
     @property
     def ok(self) -> bool:
-        return self.seconds > 0.0
+        return bool(self.windows)
+
+    @property
+    def best(self) -> Window:
+        return min(self.windows, key=lambda w: w.seconds_per_step)
 
     @property
     def env_steps_per_s(self) -> float:
-        return self.steps * (self.num_envs or 0) / self.seconds if self.ok else math.nan
+        """Of the fastest window."""
+        return (self.num_envs or 0) / self.best.seconds_per_step if self.ok else math.nan
 
     @property
     def agent_steps_per_s(self) -> float:
         return N_AGENTS * self.env_steps_per_s
+
+    @property
+    def spread(self) -> float:
+        """Slowest over fastest window, per step: 1 on a quiet machine."""
+        return max(w.seconds_per_step for w in self.windows) / self.best.seconds_per_step
+
+    @property
+    def steps(self) -> int:
+        return sum(w.steps for w in self.windows)
+
+    @property
+    def episodes(self) -> int:
+        return sum(w.episodes for w in self.windows)
+
+    @property
+    def seconds(self) -> float:
+        return sum(w.seconds for w in self.windows)
 
 
 def time_steps(runner: Runner, steps: int) -> tuple[float, int]:
@@ -277,16 +309,16 @@ def time_steps(runner: Runner, steps: int) -> tuple[float, int]:
 def measure(
     name: str, num_envs: int, factory: Callable[[int], Runner], plan: Plan
 ) -> Result:
-    """Warm up, size the window, time windows. ``factory(steps)`` builds the runner."""
+    """Warm up, then time windows: the first is one episode, the others are sized from
+    the fastest so far. ``factory(steps)`` builds the runner."""
     runner = factory(POOL_STEPS)
-    warm, _ = time_steps(runner, WARMUP_STEPS)
-    steps = plan.window_steps(warm / WARMUP_STEPS)
-    timings: list[tuple[float, int]] = []
-    while plan.more(len(timings), steps, sum(t for t, _ in timings)):
-        timings.append(time_steps(runner, steps))
-    best, ended = min(timings)
-    worst = max(t for t, _ in timings)
-    return Result(name, num_envs, steps, ended, best, len(timings), worst / best)
+    time_steps(runner, WARMUP_STEPS)
+    windows: list[Window] = []
+    steps = EPISODE_STEPS
+    while plan.more(windows):
+        windows.append(Window(steps, *time_steps(runner, steps)))
+        steps = plan.window_steps(min(w.seconds_per_step for w in windows))
+    return Result(name, num_envs, tuple(windows))
 
 
 def warm_up_sim() -> None:
@@ -310,8 +342,8 @@ def run_all(env_counts: Sequence[int], plan: Plan, log: Callable[[str], None]) -
         results.append(result)
         if result.ok:
             log(f"  {result.name} @ {result.num_envs}: {result.agent_steps_per_s:,.0f} "
-                f"agent-steps/s (best of {result.windows} x {result.steps} steps: "
-                f"{result.seconds:.2f} s, spread {result.spread:.2f}x)")
+                f"agent-steps/s (fastest of {len(result.windows)} windows, "
+                f"{result.steps} steps in {result.seconds:.2f} s, spread {result.spread:.2f}x)")
         else:
             log(f"  {result.name}: {result.note}")
 
@@ -394,8 +426,8 @@ def _num(x: float) -> str:
 
 def results_table(results: Sequence[Result]) -> list[str]:
     lines = [
-        "| Environment | Envs | Agent-steps/s | Env-steps/s | Steps / window "
-        "| Episodes ended / window | Best window (s) | Windows (slowest/fastest) |",
+        "| Environment | Envs | Agent-steps/s | Env-steps/s | Steps timed "
+        "| Episodes ended | Time (s) | Windows (slowest/fastest) |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results:
@@ -403,7 +435,7 @@ def results_table(results: Sequence[Result]) -> list[str]:
             lines.append(
                 f"| {r.name} | {r.num_envs} | {_num(r.agent_steps_per_s)} "
                 f"| {_num(r.env_steps_per_s)} | {r.steps} | {r.episodes} | {r.seconds:.2f} "
-                f"| {r.windows} ({r.spread:.2f}×) |"
+                f"| {len(r.windows)} ({r.spread:.2f}×) |"
             )
         else:
             lines.append(f"| {r.name} | – | {r.note} | | | | | |")
