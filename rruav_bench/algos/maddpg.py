@@ -91,6 +91,9 @@ class MaddpgConfig(MethodConfig):
     """Noise std at the end of training (linear decay); ``None``: constant."""
     max_grad_norm: float = 10.0
     """Per-agent gradient-norm clip of actors and critics."""
+    action_l2: float = 0.0
+    """Weight of a mean squared-action penalty in the actor loss (a policy-side
+    preference for small commands where the critic is flat; 0: off, the paper)."""
     centralized: bool = True
     """Centralized critics (all observations and actions); ``False``: own only."""
     critic_input: Literal["observations", "state"] = "observations"
@@ -121,6 +124,7 @@ class MaddpgConfig(MethodConfig):
         self._require("noise_sigma_final", self.noise_sigma_final is None or self.noise_sigma_final >= 0,
                       "None or [0, inf)")
         self._require("max_grad_norm", self.max_grad_norm > 0, "(0, inf)")
+        self._require("action_l2", self.action_l2 >= 0, "[0, inf)")
         self._require("torch_threads", self.torch_threads >= 0, "[0, inf)")
 
 
@@ -289,6 +293,8 @@ class Maddpg:
         joint = torch.where(self._eye[:, None, :, None], mu[:, :, None, :], act[None])  # (N, B, N, 2)
         self.critic.requires_grad_(False)
         actor_loss = -self.critic(self._critic_input(obs, joint)).mean(dim=(1, 2)).sum()
+        if cfg.action_l2:
+            actor_loss = actor_loss + cfg.action_l2 * mu.pow(2).sum(-1).mean(-1).sum()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.critic.requires_grad_(True)
