@@ -45,9 +45,8 @@ def main() -> int:
     sim_cfg = task_config("open", **kv(args.sim))
     train_cfg = sim_cfg if args.train_max_steps is None else sim_cfg.replace(max_steps=args.train_max_steps)
     model = Maddpg(cfg, train_cfg, "open", seed=args.seed, verbose=1)
-    deadline = time.perf_counter() + 60 * args.minutes
     t0 = time.perf_counter()
-    model.learn(10**12, callback=lambda m: time.perf_counter() < deadline)
+    model.learn(10**12, max_seconds=60 * args.minutes)
     train_s = time.perf_counter() - t0
     if args.save:
         model.save(args.save)

@@ -218,6 +218,11 @@ class Maddpg:
             act = act + self.rng.normal(0.0, self.cfg.noise_sigma, act.shape)
         return act
 
+    def _progress(self, total: int, elapsed: float, max_seconds: float | None) -> float:
+        """Fraction of training done: of the transitions, or of the time budget."""
+        done = self.num_timesteps / max(total, 1)
+        return done if max_seconds is None else max(done, elapsed / max_seconds)
+
     def _noise_sigma(self, progress: float) -> float:
         end = self.cfg.noise_sigma_final
         if end is None:
@@ -228,22 +233,28 @@ class Maddpg:
     # learning
     # ------------------------------------------------------------------------------
     def learn(self, total_timesteps: int, callback: Callback | None = None,
-              progress_bar: bool = False) -> Maddpg:
-        """Train for ``total_timesteps`` transitions (summed over environments).
+              progress_bar: bool = False, max_seconds: float | None = None) -> Maddpg:
+        """Train for ``total_timesteps`` transitions (summed over environments),
+        or until ``max_seconds`` of wall-clock time have passed.
 
         ``callback(self)`` runs after every simulator step; returning ``False``
         stops training. ``progress_bar`` prints a progress line to stderr.
+        Schedules (the noise decay) follow the larger of the two fractions done.
         """
         cfg, sim, n = self.cfg, self.sim, self.n_agents
         obs = self.pad(sim.reset(seed=self.seed)[0]) if self.num_timesteps == 0 else self._obs
         start_steps, t0, last_print = self.num_timesteps, time.perf_counter(), 0.0
         step = 0
         while self.num_timesteps < total_timesteps:
+            elapsed = time.perf_counter() - t0
+            if max_seconds is not None and elapsed >= max_seconds:
+                break
+            progress = self._progress(total_timesteps, elapsed, max_seconds)
             # ALGO LOGIC: uniform actions during warm-up, then the actors plus noise
             if self.num_timesteps < cfg.learning_starts:
                 actions = self.rng.uniform(-1.0, 1.0, (sim.num_envs, n, 2))
             else:
-                sigma = self._noise_sigma(self.num_timesteps / max(total_timesteps, 1))
+                sigma = self._noise_sigma(progress)
                 actions = self._act(obs) + self.rng.normal(0.0, sigma, (sim.num_envs, n, 2))
             next_raw, rewards, terminated, _, info = sim.step(actions)
             next_obs = self.pad(next_raw)
@@ -265,7 +276,7 @@ class Maddpg:
             now = time.perf_counter() - t0
             if (progress_bar or self.verbose) and now - last_print >= 5.0:
                 last_print = now
-                self._print_progress(total_timesteps, start_steps, now)
+                self._print_progress(total_timesteps, start_steps, now, max_seconds)
         self._obs = obs
         return self
 
@@ -342,11 +353,13 @@ class Maddpg:
             row["timesteps"] = self.num_timesteps
             self.episodes.append(row)
 
-    def _print_progress(self, total: int, start: int, elapsed: float) -> None:
+    def _print_progress(self, total: int, start: int, elapsed: float, max_seconds: float | None) -> None:
         recent = self.episodes[-100:]
         done = self.num_timesteps - start
         fps = done / max(elapsed, 1e-9)
         eta = (total - self.num_timesteps) / max(fps, 1e-9)
+        if max_seconds is not None:
+            eta = min(eta, max_seconds - elapsed)
         msg = f"{self.num_timesteps:>10,d}/{total:,d} steps  {fps:8,.0f} steps/s  ETA {eta / 60:5.1f} min"
         if recent:
             ret = np.mean([r["return"] for r in recent])

@@ -99,3 +99,14 @@ def test_vanilla_maddpg_is_the_same_learner_on_the_switch_off_env():
 def test_bad_config(bad, match):
     with pytest.raises(ValueError, match=match):
         MaddpgConfig.from_dict(bad)
+
+
+def test_wall_clock_budget_stops_training_and_drives_the_schedule():
+    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "learning_starts": 64, "noise_sigma_final": 0.0})
+    m = Maddpg(cfg, SIM, "open", seed=0)
+    m.learn(10**12, max_seconds=1.0)
+    assert 0 < m.num_timesteps < 10**12
+    # with a time budget the schedule follows the time (a huge step budget alone would not move)
+    assert m._progress(10**12, elapsed=0.75, max_seconds=1.0) == 0.75
+    assert m._progress(10**12, elapsed=0.75, max_seconds=None) < 1e-6
+    assert m._noise_sigma(m._progress(10**12, 1.0, 1.0)) == 0.0 and m._noise_sigma(0.0) == cfg.noise_sigma
