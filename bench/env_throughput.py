@@ -471,20 +471,33 @@ def versions() -> str:
     return ", ".join(out)
 
 
-def machine(torch_threads: int | None) -> list[str]:
+def machine(torch_threads: int | None, requested: bool) -> list[str]:
     import numba
 
     cores = os.cpu_count() or 1
     usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else cores
-    torch_line = (
-        f"{torch_threads} (torch.set_num_threads, default = cores)"
-        if torch_threads is not None else "torch not installed"
-    )
+    if torch_threads is None:
+        torch_line = "torch not installed"
+    else:
+        why = "--torch-threads" if requested else "the default: the core count"
+        torch_line = f"{torch_threads} (torch.set_num_threads, {why})"
+    numba_why = "NUMBA_NUM_THREADS" if "NUMBA_NUM_THREADS" in os.environ else "numba's default"
     return [
         f"- CPU: {cpu_model()}; {cores} logical cores ({usable} usable)",
-        f"- torch threads: {torch_line}; numba threads: {numba.get_num_threads()}",
+        f"- torch threads: {torch_line}; numba threads: {numba.get_num_threads()} "
+        f"({numba_why}, threading layer {numba_layer()})",
         f"- versions: {versions()}",
     ]
+
+
+def numba_layer() -> str:
+    """numba's threading layer, known only once a parallel kernel has run."""
+    import numba
+
+    try:
+        return str(numba.threading_layer())
+    except ValueError:
+        return "not yet chosen"
 
 
 def load_line(when: str) -> str:
@@ -545,20 +558,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     torch_threads = set_torch_threads(args.torch_threads)
     plan = Plan(args.min_steps, args.seconds, args.max_windows)
+    load_before = load_line("before")
+    print("measuring ...", flush=True)
+    results = run_all(args.envs, plan, lambda s: print(s, flush=True))
     header = [
         f"Environment throughput, {dt.date.today().isoformat()} "
         f"({'quick' if args.quick else 'full'} run: windows of whole {EPISODE_STEPS}-step "
         f"episodes, resets included; per measurement >= {plan.min_steps} steps, "
         f"{plan.seconds:g} s time box, fastest of <= {plan.max_windows} windows reported)",
         "",
-        *machine(torch_threads),
+        *machine(torch_threads, args.torch_threads is not None),
+        f"- {load_before}; {load_line('at the end')}",
     ]
-    print("\n".join(header), flush=True)
-    print(f"- {load_line('before')}\n\nmeasuring ...", flush=True)
-    results = run_all(args.envs, plan, lambda s: print(s, flush=True))
-    header.append(f"- {load_line('at the end')}")
     lines = report(results, args.envs, header)
-    print("\n" + "\n".join(lines[len(header):]))
+    print("\n" + "\n".join(lines))
     if args.out is not None:
         args.out.write_text("\n".join(lines) + "\n")
         print(f"\nwrote {args.out}")
