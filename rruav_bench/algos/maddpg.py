@@ -428,9 +428,4 @@ class Maddpg:
         return model
 
 
-def buffer_memory_gib(cfg: MaddpgConfig, sim_cfg: SimConfig, obs_dim: int) -> float:
-    """Memory the replay buffer of ``cfg`` takes, in GiB."""
-    return MultiAgentReplayBuffer.nbytes_for(cfg.buffer_size, sim_cfg.n_modules, obs_dim) / 2**30
-
-
-__all__ = ["Maddpg", "MaddpgConfig", "buffer_memory_gib"]
+__all__ = ["Maddpg", "MaddpgConfig"]

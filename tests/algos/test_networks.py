@@ -49,3 +49,14 @@ def test_bad_arguments():
         BatchedMLP([0], 3, (4,), 1, output="relu")
     with pytest.raises(ValueError, match="groups"):
         BatchedMLP([0, 2], 3, (4,), 1)
+
+
+def test_replay_buffer_size_formula_matches_its_arrays():
+    import numpy as np
+
+    from rruav_bench.algos.buffers import MultiAgentReplayBuffer
+
+    buf = MultiAgentReplayBuffer(1000, 5, 54, np.random.default_rng(0))
+    assert MultiAgentReplayBuffer.nbytes_for(1000, 5, 54) == buf.nbytes
+    # the paper's 1e6 transitions for N = 5 (README): 2.07 GiB
+    assert round(MultiAgentReplayBuffer.nbytes_for(1_000_000, 5, 54) / 2**30, 2) == 2.07
