@@ -289,7 +289,7 @@ def make_layout(task: str, seed: int, cfg: SimConfig | None = None) -> Layout:
         RuntimeError: no valid layout in :data:`MAX_DRAWS` draws (never for the defaults).
     """
     spec = task_spec(task)
-    seed = _check_seed(seed)
+    seed = check_seed(seed)
     geom = _geometry(_default_config(task) if cfg is None else cfg)
     if task == "gate":
         _check_gate_formation(geom)
@@ -320,11 +320,11 @@ def _check_gate_formation(geom: _Geometry) -> None:
         )
 
 
-def _check_seed(seed: object) -> int:
-    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"layout seed must be a non-negative integer, got {seed!r}")
-    if seed < 0:
-        raise ValueError(f"layout seed must be a non-negative integer, got {seed!r}")
+def check_seed(seed: object, name: str = "layout seed") -> int:
+    """``seed`` as an int; a ``ValueError`` naming ``name`` unless it is a
+    non-negative integer (bools refused). Shared with :class:`Sim`."""
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"{name}: expected a non-negative integer, got {seed!r}")
     return int(seed)
 
 

@@ -63,7 +63,7 @@ class Sim:
             raise ValueError(f"Sim.cfg: expected a SimConfig, got {type(self.cfg).__name__}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"Sim.num_envs: expected an integer >= 1, got {num_envs!r}")
-        _check_seed(seed, "Sim.seed")
+        layouts.check_seed(seed, "Sim.seed")
         if layout_seeds is not None:
             layout_seeds = np.asarray(layout_seeds)
             if layout_seeds.ndim != 1 or len(layout_seeds) == 0 or layout_seeds.dtype.kind not in "iu":
@@ -150,7 +150,7 @@ class Sim:
         """Start a new episode in every env. With ``seed``, reseed first (the
         same seed then gives the same layouts and the same trajectories)."""
         if seed is not None:
-            _check_seed(seed, "Sim.reset(seed)")
+            layouts.check_seed(seed, "Sim.reset(seed)")
             self._seed(seed)
         self._reset_rows(np.arange(self.num_envs))
         obs = self._empty_obs()
@@ -220,8 +220,3 @@ class Sim:
                 f"Sim.step: actions contain NaN or inf (first at env {e}, agent {self.agents[m]!r})"
             )
         return np.ascontiguousarray(a)
-
-
-def _check_seed(seed: Any, name: str) -> None:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"{name}: expected a non-negative integer, got {seed!r}")
