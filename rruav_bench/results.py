@@ -1,0 +1,113 @@
+"""The results folder as data: where each run lives and how to read its files.
+
+The layout is DESIGN §7, described field by field in ``docs/results.md``. The
+runner writes it; the statistics and the figures read it through this module
+only, so that every table and figure is a function of ``results/``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+RUN_FORMAT = "rruav-bench/run/1"
+CONFIG_FILE = "config.json"
+PROGRESS_FILE = "progress.csv"
+EVAL_FILE = "eval.csv"
+TRAJECTORIES_FILE = "trajectories.npz"
+DONE_FILE = "run.json"
+CHECKPOINT_DIR = "checkpoint"
+SUMMARY_CSV = "summary.csv"
+SUMMARY_MD = "summary.md"
+
+
+@dataclass(frozen=True, order=True)
+class RunKey:
+    """One run of the suite: ``(profile, task, method, seed)``."""
+
+    profile: str
+    task: str
+    method: str
+    seed: int
+
+    def path(self, root: str | Path) -> Path:
+        """``root/<profile>/<task>/<method>/seed_<n>``."""
+        return Path(root) / self.profile / self.task / self.method / f"seed_{self.seed}"
+
+    def __str__(self) -> str:
+        return f"{self.profile}/{self.task}/{self.method}/seed_{self.seed}"
+
+
+def find_runs(root: str | Path, profile: str, finished_only: bool = True) -> list[RunKey]:
+    """Every run folder under ``root/<profile>`` (finished ones: with ``run.json``), sorted."""
+    base = Path(root) / profile
+    keys = []
+    for cfg in base.glob(f"*/*/seed_*/{CONFIG_FILE}"):
+        run = cfg.parent
+        if finished_only and not (run / DONE_FILE).is_file():
+            continue
+        try:
+            seed = int(run.name.removeprefix("seed_"))
+        except ValueError:
+            continue
+        keys.append(RunKey(profile, run.parent.parent.name, run.parent.name, seed))
+    return sorted(keys)
+
+
+def require_runs(root: str | Path, profile: str) -> list[RunKey]:
+    """:func:`find_runs`, or a clear error saying how to make some."""
+    keys = find_runs(root, profile)
+    if not keys:
+        raise ValueError(f"{Path(root) / profile}: no finished runs; make them with "
+                         f"`rruav-bench reproduce --profile {profile}`")
+    return keys
+
+
+def _need(path: Path) -> Path:
+    if not path.is_file():
+        raise ValueError(f"{path}: missing (an unfinished or damaged run?)")
+    return path
+
+
+def read_config(run: Path) -> dict[str, Any]:
+    """A run's ``config.json``."""
+    try:
+        data = json.loads(_need(run / CONFIG_FILE).read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{run / CONFIG_FILE}: not valid JSON ({err.msg})") from None
+    if not isinstance(data, dict) or data.get("format") != RUN_FORMAT:
+        raise ValueError(f"{run / CONFIG_FILE}: not a run configuration (format {RUN_FORMAT!r})")
+    return data
+
+
+def read_eval(run: Path) -> pd.DataFrame:
+    """A run's ``eval.csv``: one row per held-out layout."""
+    return pd.read_csv(_need(run / EVAL_FILE))
+
+
+def read_progress(run: Path) -> pd.DataFrame:
+    """A run's ``progress.csv``: one row per finished training episode."""
+    return pd.read_csv(_need(run / PROGRESS_FILE))
+
+
+def read_trajectories(run: Path) -> dict[str, np.ndarray]:
+    """A run's ``trajectories.npz`` as a dict of arrays (no pickles)."""
+    with np.load(_need(run / TRAJECTORIES_FILE), allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def read_done(run: Path) -> dict[str, Any]:
+    """A run's ``run.json`` (present once it finished)."""
+    return json.loads(_need(run / DONE_FILE).read_text())
+
+
+__all__ = [
+    "CHECKPOINT_DIR", "CONFIG_FILE", "DONE_FILE", "EVAL_FILE", "PROGRESS_FILE", "RUN_FORMAT",
+    "SUMMARY_CSV", "SUMMARY_MD", "TRAJECTORIES_FILE", "RunKey", "find_runs", "read_config",
+    "read_done", "read_eval", "read_progress", "read_trajectories", "require_runs",
+]
