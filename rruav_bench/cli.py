@@ -1,15 +1,18 @@
 """`rruav-bench`: the command line.
 
-Subcommands so far: ``list`` (tasks), ``rollout`` (run a hand policy on a
-task and report the DESIGN §6 metrics) and ``render`` (draw a layout or a
-short rollout to PNG). Training and the comparison suite come with the
-methods and the runner. Bad input prints one line naming the problem and
-exits with status 2.
+Subcommands: ``list`` (tasks, methods, profiles), ``train`` (one run: train,
+evaluate, write its folder), ``eval`` (a trained run on held-out layouts),
+``reproduce`` (the whole suite of a profile, then summary and figures),
+``figs`` (summary and figures from ``results/`` only), ``replay`` (one
+recorded episode as a GIF), ``rollout`` (a hand policy's metrics) and
+``render`` (a layout or short rollout to PNG). Bad input prints one line
+naming the problem and exits with status 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -143,6 +146,124 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- the suite ---------------------------------------------------------------------
+def _key(args: argparse.Namespace):
+    from rruav_bench.results import RunKey
+
+    return RunKey(args.profile, args.task, args.method, args.seed)
+
+
+def default_figs_dir(profile: str) -> Path:
+    """``paper_figs/`` for the committed ``quick`` figures, ``paper_figs/<profile>/`` otherwise."""
+    return Path("paper_figs") if profile == "quick" else Path("paper_figs") / profile
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from rruav_bench.runner import load_suite, run
+    from rruav_bench.sweep import headline
+
+    key = _key(args)
+    started = time.perf_counter()
+
+    def report(fraction: float, message: str) -> None:
+        print(f"{key}  {fraction:4.0%}  {message}", file=sys.stderr, flush=True)
+
+    done = run(key, args.results, load_suite(args.profile), report=report)
+    what = "already finished" if done["skipped"] else f"{(time.perf_counter() - started) / 60:.1f} min"
+    print(f"{key}: {what}  {headline(done)}")
+    print(f"results in {key.path(args.results)}")
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from rruav_bench.algos.registry import build, get_method
+    from rruav_bench.evaluation import evaluate
+    from rruav_bench.io import atomic_write_csv
+    from rruav_bench.results import read_config
+    from rruav_bench.runner import MODEL_DIR
+    from rruav_bench.sim import SimConfig, heldout_seeds
+
+    key = _key(args)
+    run_dir = key.path(args.results)
+    cfg = read_config(run_dir)
+    sim_cfg = SimConfig.from_dict(cfg["sim_config"])
+    spec = get_method(key.method)
+    if spec.learns:
+        if not (run_dir / MODEL_DIR).is_dir():
+            raise ValueError(f"{run_dir}: no trained model (train it first: `rruav-bench train ...`)")
+        model_cls = type(build(key.method, key.task, key.profile, seed=key.seed)[0])
+        model = model_cls.load(run_dir / MODEL_DIR, task=key.task, sim_cfg=sim_cfg)
+    else:
+        model = build(key.method, key.task, key.profile, seed=key.seed)[0]
+    n = args.episodes or cfg["eval"]["episodes"]
+    frame = evaluate(model, sim_cfg, key.task, heldout_seeds(key.task, n))
+    print(f"{key}: {n} held-out layouts, deterministic policy")
+    print(frame.drop(columns=["layout_seed"]).mean().to_string(float_format=lambda x: f"{x:9.3f}"))
+    if args.out:
+        atomic_write_csv(args.out, frame)
+        print(f"wrote {args.out}")
+    return 0
+
+
+def _write_figs(results: Path, profile: str, figs: Path | None) -> None:
+    from rruav_bench.figures import make_figures
+    from rruav_bench.stats import write_summary
+
+    csv, md = write_summary(results, profile)
+    print(f"wrote {csv} and {md}")
+    for path in make_figures(results, profile, figs or default_figs_dir(profile)):
+        print(f"wrote {path}")
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from rruav_bench.runner import load_suite
+    from rruav_bench.sweep import sweep
+
+    suite = load_suite(args.profile)
+    keys = [k for k in suite.keys(args.profile)
+            if (not args.methods or k.method in args.methods) and (not args.tasks or k.task in args.tasks)]
+    started = time.perf_counter()
+    result = sweep(keys, args.results, suite, jobs=args.jobs)
+    print(f"{args.profile}: {len(result.finished)} run(s) finished, {len(result.failed)} failed, "
+          f"{(time.perf_counter() - started) / 60:.1f} min", file=sys.stderr)
+    if result.finished:
+        _write_figs(args.results, args.profile, args.figs)
+    for key, err in result.failed.items():
+        print(f"failed: {key}: {err}", file=sys.stderr)
+    return 0 if result.ok else 1
+
+
+def cmd_figs(args: argparse.Namespace) -> int:
+    _write_figs(args.results, args.profile, args.figs)
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from rruav_bench.replay import replay_gif
+
+    key = _key(args)
+    out = args.out or Path(f"replay_{key.task}_{key.method}_seed{key.seed}_ep{args.episode}.gif")
+    print(f"wrote {replay_gif(key.path(args.results), out, episode=args.episode)}")
+    return 0
+
+
+def _add_suite_args(p: argparse.ArgumentParser) -> None:
+    from rruav_bench.algos.registry import PROFILES
+
+    p.add_argument("--profile", choices=PROFILES, default="smoke", help="profile (default smoke)")
+    p.add_argument("--results", type=Path, default=Path("results"), help="results folder (default results/)")
+
+
+def _add_run_args(p: argparse.ArgumentParser) -> None:
+    from rruav_bench.algos.registry import METHODS
+    from rruav_bench.sim import TASKS
+
+    p.add_argument("--method", choices=list(METHODS), required=True, help="method of the registry")
+    p.add_argument("--task", choices=list(TASKS), required=True, help="task")
+    p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    _add_suite_args(p)
+
+
 # --- parser ------------------------------------------------------------------------
 def _add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", default="gate", help="task (see `rruav-bench list`); default gate")
@@ -163,9 +284,43 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"rruav-bench {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    from rruav_bench.algos.registry import METHODS
+    from rruav_bench.sim import TASKS
 
     p = sub.add_parser("list", help="list the tasks, methods, profiles and hand policies")
     p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("train", help="one run: train a method (resuming if interrupted), evaluate, write")
+    _add_run_args(p)
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("eval", help="evaluate a trained run on its task's held-out layouts")
+    _add_run_args(p)
+    p.add_argument("--episodes", type=int, default=None, help="held-out layouts (default: the run's)")
+    p.add_argument("--out", type=Path, help="write one CSV row per layout here (results/ is not touched)")
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("reproduce", help="the whole suite of a profile, then summary and figures")
+    _add_suite_args(p)
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                   help="runs at once on this machine (default: one per core)")
+    p.add_argument("--methods", nargs="*", choices=list(METHODS), help="only these methods")
+    p.add_argument("--tasks", nargs="*", choices=list(TASKS), help="only these tasks")
+    p.add_argument("--figs", type=Path, default=None,
+                   help="figures folder (default paper_figs/ for quick, paper_figs/<profile>/ otherwise)")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("figs", help="summary and figures of a profile from results/ only")
+    _add_suite_args(p)
+    p.add_argument("--figs", type=Path, default=None,
+                   help="figures folder (default paper_figs/ for quick, paper_figs/<profile>/ otherwise)")
+    p.set_defaults(func=cmd_figs)
+
+    p = sub.add_parser("replay", help="one recorded held-out episode of a run as an animated GIF")
+    _add_run_args(p)
+    p.add_argument("--episode", type=int, default=0, help="index in trajectories.npz (default 0)")
+    p.add_argument("--out", type=Path, default=None, help="GIF file (default replay_<task>_<method>_...gif)")
+    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("rollout", help="run a hand policy on a task and report episode metrics")
     _add_model_args(p)

@@ -44,3 +44,53 @@ def evaluate(
                 if order not in rows:
                     rows[order] = {"layout_seed": int(seed), **{k: float(v[j]) for k, v in m.items()}}
     return pd.DataFrame([rows[i] for i in range(len(seeds))])
+
+
+def record_episodes(
+    policy: Policy,
+    cfg: SimConfig,
+    task: str,
+    layout_seeds: Sequence[int],
+    deterministic: bool = True,
+) -> dict[str, np.ndarray]:
+    """Episodes step by step, one per layout seed: the arrays of
+    ``trajectories.npz`` (``docs/results.md``). Each episode runs alone, so it
+    is the same episode :func:`evaluate` scores for that seed."""
+    seeds = [int(s) for s in layout_seeds]
+    t_max, n, k = cfg.max_steps, cfg.n_modules, None
+    out: dict[str, list[np.ndarray]] = {key: [] for key in
+                                        ("pos", "slot_of", "actions", "rewards", "obstacles", "goal")}
+    lengths = []
+    for seed in seeds:
+        sim = Sim(cfg, task=task, num_envs=1, layout_seeds=[seed], autoreset=False)
+        obs, _ = sim.reset()
+        if hasattr(policy, "reset"):
+            policy.reset()
+        st = sim.state
+        k = st.obstacles.shape[1]
+        pos = np.zeros((t_max + 1, n, 2), dtype=np.float32)
+        slot = np.full((t_max + 1, n - 1), -1, dtype=np.int8)
+        act = np.zeros((t_max, n, 2), dtype=np.float32)
+        rew = np.zeros((t_max, n), dtype=np.float32)
+        pos[0], slot[0] = st.pos[0], st.slot_of[0]
+        out["obstacles"].append(st.obstacles[0].astype(np.float32))
+        out["goal"].append(st.goal[0].astype(np.float32))
+        t = 0
+        while t < t_max:
+            a = np.asarray(policy.predict(obs, deterministic=deterministic), dtype=np.float64)
+            obs, r, term, trunc, _ = sim.step(a)
+            act[t], rew[t] = a[0], r[0]
+            t += 1
+            pos[t], slot[t] = st.pos[0], st.slot_of[0]
+            if term[0] or trunc[0]:
+                break
+        pos[t + 1:], slot[t + 1:] = pos[t], slot[t]
+        lengths.append(t)
+        for key, arr in (("pos", pos), ("slot_of", slot), ("actions", act), ("rewards", rew)):
+            out[key].append(arr)
+    result = {key: np.stack(v) for key, v in out.items()}
+    if k == 0:
+        result["obstacles"] = np.zeros((len(seeds), 0, 2), dtype=np.float32)
+    result["layout_seed"] = np.asarray(seeds, dtype=np.int64)
+    result["length"] = np.asarray(lengths, dtype=np.int64)
+    return result

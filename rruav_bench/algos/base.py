@@ -82,7 +82,7 @@ class MethodConfig:
 
 def _check_type(name: str, value: Any, hint: Any) -> None:
     """Check ``value`` against a simple type hint (int, float, bool, str,
-    tuple[int, ...], X | None, Literal[...])."""
+    tuple[int | str | float, ...], X | None, Literal[...])."""
     origin = typing.get_origin(hint)
     args = typing.get_args(hint)
     if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
@@ -95,10 +95,15 @@ def _check_type(name: str, value: Any, hint: Any) -> None:
             raise ValueError(f"{name}: {value!r} is not allowed; allowed: {', '.join(map(str, args))}")
         return
     if origin is tuple:
-        if not isinstance(value, (list, tuple)) or not all(
-            isinstance(v, int) and not isinstance(v, bool) for v in value
-        ):
-            raise ValueError(f"{name}: expected a list of integers, got {value!r}")
+        item = args[0] if args else int
+        what = {int: "integers", str: "strings", float: "numbers"}.get(item, "values")
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"{name}: expected a list of {what}, got {value!r}")
+        for v in value:
+            try:
+                _check_type(name, v, item)
+            except ValueError:
+                raise ValueError(f"{name}: expected a list of {what}, got {value!r}") from None
         return
     if hint is bool:
         if not isinstance(value, bool):

@@ -42,6 +42,7 @@ __all__ = ["CHECKPOINT_FORMAT", "Iddpg", "IddpgConfig"]
 CHECKPOINT_FORMAT = "rruav_bench.iddpg/1"
 """Version tag of ``config.json``; bump it when the checkpoint layout changes."""
 CONFIG_FILE = "config.json"
+TRAINING_FILE = "training.pt"
 WEIGHTS_FILE = "weights.pt"
 
 
@@ -138,20 +139,27 @@ class Iddpg:
 
     def learn(
         self, total_timesteps: int, callback: BaseCallback | list | None = None,
-        progress_bar: bool = False,
+        progress_bar: bool = False, reset_num_timesteps: bool = True,
     ) -> Iddpg:
         """Train for ``total_timesteps`` SB3 timesteps (E * N per VecEnv step).
 
         Args:
-            total_timesteps: Timesteps to collect.
+            total_timesteps: Timesteps to collect (more, with ``reset_num_timesteps=False``).
             callback: Any SB3 callback (or list of them).
             progress_bar: Show SB3's progress bar (needs ``tqdm`` and ``rich``).
+            reset_num_timesteps: SB3's flag: ``False`` continues the count (a resumed run).
 
         Returns:
             ``self``.
         """
-        self.model.learn(total_timesteps, callback=callback, progress_bar=progress_bar)
+        self.model.learn(total_timesteps, callback=callback, progress_bar=progress_bar,
+                         reset_num_timesteps=reset_num_timesteps)
         return self
+
+    @property
+    def num_timesteps(self) -> int:
+        """SB3 timesteps collected so far."""
+        return int(self.model.num_timesteps)
 
     def predict(self, obs: Obs, deterministic: bool = True) -> np.ndarray:
         """Actions of every agent of every env.
@@ -229,6 +237,40 @@ class Iddpg:
             )
         weights = torch.load(Path(path) / WEIGHTS_FILE, map_location=model.model.device, weights_only=True)
         model.model.policy.load_state_dict(weights)
+        return model
+
+    # --- resuming ----------------------------------------------------------------------------
+    def save_checkpoint(self, path: str | Path) -> Path:
+        """:meth:`save` plus ``training.pt``: both optimisers and SB3's counters.
+
+        The replay buffer is not in it (SB3 stores buffers as pickles): a resumed
+        model collects ``learning_starts`` fresh transitions before it updates again.
+        """
+        path = self.save(path)
+        m = self.model
+        state = {"actor_opt": m.actor.optimizer.state_dict(), "critic_opt": m.critic.optimizer.state_dict(),
+                 "num_timesteps": int(m.num_timesteps), "n_updates": int(m._n_updates)}
+        atomic_write(path / TRAINING_FILE, lambda f: torch.save(state, f), binary=True)
+        return path
+
+    @classmethod
+    def load_checkpoint(cls, path: str | Path, task: str | None = None,
+                        sim_cfg: SimConfig | None = None) -> Iddpg:
+        """A model rebuilt from :meth:`save_checkpoint`; continue it with
+        ``learn(total - num_timesteps, reset_num_timesteps=False)``."""
+        model = cls.load(path, task=task, sim_cfg=sim_cfg)
+        try:
+            state = torch.load(Path(path) / TRAINING_FILE, map_location="cpu", weights_only=True)
+            m = model.model
+            m.actor.optimizer.load_state_dict(state["actor_opt"])
+            m.critic.optimizer.load_state_dict(state["critic_opt"])
+            m.num_timesteps = int(state["num_timesteps"])
+            m._n_updates = int(state["n_updates"])
+        except FileNotFoundError:
+            raise ValueError(f"{path}: not a training checkpoint ({TRAINING_FILE} missing)") from None
+        except (RuntimeError, KeyError, ValueError, EOFError, OSError) as err:
+            raise ValueError(f"{path}: cannot resume from this checkpoint ({err})") from None
+        m.learning_starts = m.num_timesteps + model.cfg.learning_starts  # the buffer starts empty
         return model
 
 

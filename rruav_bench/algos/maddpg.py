@@ -242,7 +242,11 @@ class Maddpg:
         Schedules (the noise decay) follow the larger of the two fractions done.
         """
         cfg, sim, n = self.cfg, self.sim, self.n_agents
-        obs = self.pad(sim.reset(seed=self.seed)[0]) if self.num_timesteps == 0 else self._obs
+        obs = getattr(self, "_obs", None)
+        if obs is None:  # a fresh learner, or one resumed from a checkpoint (new episodes)
+            seed = self.seed if self.num_timesteps == 0 else _resume_seed(self.seed, self.num_timesteps)
+            obs = self.pad(sim.reset(seed=seed)[0])
+        warm = min(cfg.learning_starts, self.buffer.capacity)  # updates wait for this many transitions
         start_steps, t0, last_print = self.num_timesteps, time.perf_counter(), 0.0
         step = 0
         while self.num_timesteps < total_timesteps:
@@ -268,7 +272,7 @@ class Maddpg:
             self.num_timesteps += sim.num_envs
             step += 1
 
-            if self.num_timesteps >= cfg.learning_starts and step % cfg.train_freq == 0:
+            if self.buffer.size >= max(warm, 1) and step % cfg.train_freq == 0:
                 for _ in range(cfg.gradient_steps):
                     self.train_step()
             if callback is not None and callback(self) is False:
@@ -426,6 +430,64 @@ class Maddpg:
             raise ValueError(f"{path}/weights.pt: cannot load ({err})") from None
         model.num_timesteps = int(meta["num_timesteps"])
         return model
+
+    # ------------------------------------------------------------------------------
+    # resuming: a checkpoint is the model plus everything training carries along
+    # ------------------------------------------------------------------------------
+    def save_checkpoint(self, path: str | Path, include_buffer: bool = True) -> Path:
+        """:meth:`save` plus ``training.pt`` (both optimisers, the update count,
+        the noise, sampling and torch RNG states) and, by default, the filled
+        part of the replay buffer as ``buffer.npz``.
+
+        What is not in it: the episodes in progress. A resumed learner starts new
+        episodes (layouts drawn from a seed derived from ``(seed, num_timesteps)``),
+        so it is not bit-identical to an uninterrupted run; without the buffer it
+        also refills ``learning_starts`` transitions before updating again.
+        """
+        path = self.save(path)
+        state = {
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "n_updates": self.n_updates,
+            "rng": self.rng.bit_generator.state,
+            "buffer_rng": self.buffer.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+        }
+        atomic_write(path / "training.pt", lambda f: torch.save(state, f), binary=True)
+        if include_buffer:
+            atomic_write(path / "buffer.npz", lambda f: np.savez(f, **self.buffer.state_dict()), binary=True)
+        else:
+            (path / "buffer.npz").unlink(missing_ok=True)
+        return path
+
+    @classmethod
+    def load_checkpoint(cls, path: str | Path, task: str | None = None,
+                        sim_cfg: SimConfig | None = None) -> Maddpg:
+        """A learner rebuilt from :meth:`save_checkpoint`, ready to ``learn`` on."""
+        path = Path(path)
+        model = cls.load(path, task=task, sim_cfg=sim_cfg)
+        try:
+            state = torch.load(path / "training.pt", map_location="cpu", weights_only=True)
+            model.actor_opt.load_state_dict(state["actor_opt"])
+            model.critic_opt.load_state_dict(state["critic_opt"])
+            model.n_updates = int(state["n_updates"])
+            model.rng.bit_generator.state = state["rng"]
+            model.buffer.rng.bit_generator.state = state["buffer_rng"]
+            torch.set_rng_state(state["torch_rng"])
+            if (path / "buffer.npz").is_file():
+                with np.load(path / "buffer.npz", allow_pickle=False) as data:
+                    model.buffer.load_state_dict({k: data[k] for k in data.files})
+        except FileNotFoundError as err:
+            missing = Path(err.filename).name
+            raise ValueError(f"{path}: not a training checkpoint ({missing} missing)") from None
+        except (RuntimeError, KeyError, ValueError, EOFError, OSError, pickle.UnpicklingError) as err:
+            raise ValueError(f"{path}: cannot resume from this checkpoint ({err})") from None
+        return model
+
+
+def _resume_seed(seed: int, num_timesteps: int) -> int:
+    """Layout seed of the episodes a resumed learner starts (distinct from the first ones)."""
+    return int(np.random.SeedSequence([seed, num_timesteps]).generate_state(1)[0])
 
 
 __all__ = ["Maddpg", "MaddpgConfig"]

@@ -1,0 +1,28 @@
+# The comparison suite (`rruav-bench reproduce --profile P`): which runs a
+# profile holds and how each is evaluated. The methods' own hyper-parameters
+# and training budgets are in baselines/<method>.yaml under the same profile
+# name. Keys are the fields of rruav_bench.runner.SuiteProfile.
+
+smoke:            # the plumbing end to end in a few minutes on 2 cores (not learning)
+  tasks: [gate]
+  methods: [dmaddpg, maddpg, iddpg, planner]
+  seeds: [0]
+  eval_episodes: 4
+  trajectory_episodes: 1
+  checkpoint_every: 2000
+
+quick:            # four methods x 3 seeds on gate and paper, about an hour on 2 cores
+  tasks: [gate, paper]
+  methods: [dmaddpg, maddpg, iddpg, planner]
+  seeds: [0, 1, 2]
+  eval_episodes: 100
+  trajectory_episodes: 2
+  checkpoint_every: 50000
+
+paper:            # the paper's schedule (hours per run on 2 cores: a GPU or a cluster)
+  tasks: [gate, paper]
+  methods: [dmaddpg, maddpg, iddpg, planner]
+  seeds: [0, 1, 2, 3, 4]
+  eval_episodes: 100
+  trajectory_episodes: 3
+  checkpoint_every: 500000

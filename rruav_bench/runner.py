@@ -1,0 +1,309 @@
+"""One run of the comparison suite: train (with checkpoints), evaluate, write.
+
+A run is a :class:`~rruav_bench.results.RunKey` ``(profile, task, method,
+seed)``. :func:`run` resolves its full configuration (the suite profile of
+``baselines/suite.yaml``, the method's profile of ``baselines/<method>.yaml``,
+the task's ``SimConfig``), then writes the run folder of ``docs/results.md``:
+
+1. ``config.json`` first. A folder that already holds a different
+   configuration is refused; one with ``run.json`` is finished and skipped.
+2. Training in chunks of ``checkpoint_every`` (the method's own timestep unit),
+   a checkpoint after each under ``checkpoints/step_<n>/`` (a folder is only
+   used once its ``complete`` marker exists; older ones are then removed), with
+   the training curve so far beside it. An interrupted run resumes from the
+   last complete checkpoint (see ``Maddpg.save_checkpoint`` for what a resume
+   does and does not restore).
+3. Evaluation of the deterministic policy on the task's held-out layouts
+   (``eval.csv``), a recording of the first few (``trajectories.npz``), the
+   final model (``model/``), and ``run.json`` last.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import platform
+import shutil
+import subprocess
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from rruav_bench import __version__
+from rruav_bench.algos.base import MethodConfig
+from rruav_bench.algos.registry import BASELINES_DIR, PROFILES, build, get_method, load_profile, read_yaml
+from rruav_bench.evaluation import evaluate, record_episodes
+from rruav_bench.io import atomic_write, atomic_write_csv, atomic_write_text
+from rruav_bench.results import (
+    CONFIG_FILE,
+    DONE_FILE,
+    EVAL_FILE,
+    PROGRESS_FILE,
+    RUN_FORMAT,
+    TRAJECTORIES_FILE,
+    RunKey,
+)
+from rruav_bench.sim import TASKS, SimConfig, heldout_seeds
+from rruav_bench.sim.metrics import metric_names
+
+#: ``report(fraction_done, message)``: progress of one run, for the sweep's display
+Report = Callable[[float, str], None]
+CHECKPOINTS = "checkpoints"
+MODEL_DIR = "model"
+HEADLINE = ("success", "reached", "formation_ratio", "obstacle_collisions", "splits", "return")
+
+
+@dataclasses.dataclass(frozen=True)
+class SuiteProfile(MethodConfig):
+    """What a profile of the suite runs (``baselines/suite.yaml``)."""
+
+    tasks: tuple[str, ...] = ("gate",)
+    """Tasks of :data:`rruav_bench.sim.TASKS`."""
+    methods: tuple[str, ...] = ("dmaddpg", "maddpg", "iddpg", "planner")
+    """Methods of the registry."""
+    seeds: tuple[int, ...] = (0,)
+    """Training seeds (one run per method, task and seed)."""
+    eval_episodes: int = 100
+    """Held-out layouts each run is evaluated on (``heldout_seeds(task, n)``)."""
+    trajectory_episodes: int = 2
+    """Held-out episodes recorded step by step in ``trajectories.npz``."""
+    eval_num_envs: int = 25
+    """Environments stepped together in evaluation (the results do not depend on it)."""
+    checkpoint_every: int = 50_000
+    """Training timesteps between checkpoints (the method's unit)."""
+
+    def _check_ranges(self) -> None:
+        self._require("tasks", len(self.tasks) > 0 and all(t in TASKS for t in self.tasks),
+                      f"a non-empty list of {', '.join(TASKS)}")
+        from rruav_bench.algos.registry import METHODS
+
+        self._require("methods", len(self.methods) > 0 and all(m in METHODS for m in self.methods),
+                      f"a non-empty list of {', '.join(METHODS)}")
+        self._require("seeds", len(self.seeds) > 0 and len(set(self.seeds)) == len(self.seeds)
+                      and all(0 <= s < 2**31 for s in self.seeds), "distinct integers in [0, 2^31)")
+        self._require("eval_episodes", self.eval_episodes >= 1, "[1, inf)")
+        self._require("trajectory_episodes", 0 <= self.trajectory_episodes <= self.eval_episodes,
+                      "[0, eval_episodes]")
+        self._require("eval_num_envs", self.eval_num_envs >= 1, "[1, inf)")
+        self._require("checkpoint_every", self.checkpoint_every >= 1, "[1, inf)")
+
+    def keys(self, profile: str) -> list[RunKey]:
+        """Every run of the profile, tasks x methods x seeds, in that order."""
+        return [RunKey(profile, t, m, s) for t in self.tasks for m in self.methods for s in self.seeds]
+
+
+def load_suite(profile: str, baselines: Path = BASELINES_DIR) -> SuiteProfile:
+    """The suite profile ``profile`` of ``baselines/suite.yaml``."""
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; allowed: {', '.join(PROFILES)}")
+    path = baselines / "suite.yaml"
+    data = read_yaml(path)
+    if not isinstance(data, dict) or profile not in data:
+        raise ValueError(f"{path}: no profile {profile!r}")
+    return SuiteProfile.from_dict(data[profile] or {}, where=f"{path.name}[{profile}]")
+
+
+# --- configuration --------------------------------------------------------------------------
+def resolve(key: RunKey, suite: SuiteProfile) -> dict[str, Any]:
+    """The full configuration of a run: what ``config.json`` holds."""
+    spec = get_method(key.method)
+    if key.task not in TASKS:
+        raise ValueError(f"unknown task {key.task!r}; allowed: {', '.join(TASKS)}")
+    cfg, budget = load_profile(key.method, key.profile)
+    sim_cfg = spec.sim_config(key.task)
+    return {
+        "format": RUN_FORMAT,
+        "profile": key.profile,
+        "task": key.task,
+        "method": key.method,
+        "seed": key.seed,
+        "n_timesteps": budget,
+        "method_config": cfg.to_dict(),
+        "sim_config": sim_cfg.to_dict(),
+        "eval": {
+            "episodes": suite.eval_episodes,
+            "layout_seeds": [int(s) for s in heldout_seeds(key.task, suite.eval_episodes)],
+            "trajectory_episodes": suite.trajectory_episodes,
+            "num_envs": suite.eval_num_envs,
+        },
+        "checkpoint_every": suite.checkpoint_every,
+        "provenance": provenance(),
+    }
+
+
+def _build(key: RunKey) -> tuple[Any, SimConfig, int]:
+    return build(key.method, key.task, key.profile, seed=key.seed)
+
+
+def provenance() -> dict[str, Any]:
+    """Versions and the git commit (when the package is a git checkout)."""
+    import torch
+
+    commit = None
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
+                             cwd=Path(__file__).resolve().parent)
+        commit = out.stdout.strip() or None if out.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"rruav_bench": __version__, "git_commit": commit, "python": platform.python_version(),
+            "numpy": np.__version__, "torch": torch.__version__}
+
+
+def _comparable(cfg: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in cfg.items() if k != "provenance"}
+
+
+def check_folder(run_dir: Path, cfg: dict[str, Any]) -> bool:
+    """``True`` when ``run_dir`` is finished with this configuration; ``False``
+    when it is new or unfinished with it; a ``ValueError`` when it holds another."""
+    path = run_dir / CONFIG_FILE
+    if not path.exists():
+        return False
+    try:
+        old = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise ValueError(f"{path}: not valid JSON; move the folder away to rerun") from None
+    new = json.loads(json.dumps(_comparable(cfg)))
+    old = _comparable(old) if isinstance(old, dict) else {}
+    if old != new:
+        diff = _first_difference(old, new)
+        raise ValueError(f"{run_dir}: holds a run with a different configuration ({diff}); "
+                         "use another --results folder or remove it")
+    return (run_dir / DONE_FILE).is_file()
+
+
+def _first_difference(old: Any, new: Any, where: str = "") -> str:
+    if isinstance(old, dict) and isinstance(new, dict):
+        for k in sorted(set(old) | set(new), key=str):
+            if old.get(k, "<missing>") != new.get(k, "<missing>"):
+                return _first_difference(old.get(k, "<missing>"), new.get(k, "<missing>"), f"{where}.{k}")
+    return f"{where.lstrip('.')}: {old!r} there, {new!r} now"
+
+
+# --- one run --------------------------------------------------------------------------------
+def run(key: RunKey, root: str | Path, suite: SuiteProfile | None = None,
+        report: Report | None = None) -> dict[str, Any]:
+    """Train (or resume) and evaluate one run; returns its ``run.json`` content
+    (with ``"skipped": True`` when it was already finished)."""
+    suite = suite or load_suite(key.profile)
+    run_dir = key.path(root)
+    cfg = resolve(key, suite)
+    if check_folder(run_dir, cfg):
+        done = json.loads((run_dir / DONE_FILE).read_text())
+        return {**done, "skipped": True}
+    atomic_write_text(run_dir / CONFIG_FILE, json.dumps(cfg, indent=2, allow_nan=False) + "\n")
+    report = report or (lambda fraction, message: None)
+    t0 = time.perf_counter()
+    spec = get_method(key.method)
+    model, sim_cfg, budget = _build(key)
+    if spec.learns:
+        model = _train(model, key, run_dir, sim_cfg, budget, suite.checkpoint_every, report)
+        model.save(run_dir / MODEL_DIR)
+    else:
+        atomic_write_csv(run_dir / PROGRESS_FILE, pd.DataFrame(columns=_progress_columns(sim_cfg)))
+    train_s = time.perf_counter() - t0
+    report(1.0, "evaluating")
+    ev = evaluate(model, sim_cfg, key.task, cfg["eval"]["layout_seeds"], num_envs=suite.eval_num_envs)
+    atomic_write_csv(run_dir / EVAL_FILE, ev)
+    seeds = cfg["eval"]["layout_seeds"][: suite.trajectory_episodes]
+    if seeds:
+        traj = record_episodes(model, sim_cfg, key.task, seeds)
+        atomic_write(run_dir / TRAJECTORIES_FILE, lambda f: np.savez_compressed(f, **traj), binary=True)
+    shutil.rmtree(run_dir / CHECKPOINTS, ignore_errors=True)
+    means = ev.drop(columns=["layout_seed"]).mean()
+    done = {
+        "run": str(key), "finished": True, "train_seconds": round(train_s, 3),
+        "wall_seconds": round(time.perf_counter() - t0, 3), "n_timesteps": budget,
+        "headline": {k: float(means[k]) for k in HEADLINE},
+    }
+    atomic_write_text(run_dir / DONE_FILE, json.dumps(done, indent=2, allow_nan=False) + "\n")
+    return {**done, "skipped": False}
+
+
+def _progress_columns(sim_cfg: SimConfig) -> list[str]:
+    return ["episode", "timesteps", *metric_names(sim_cfg.n_modules)]
+
+
+# --- training with checkpoints ----------------------------------------------------------------
+def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: int, every: int,
+           report: Report) -> Any:
+    ckpt_root = run_dir / CHECKPOINTS
+    rows: list[dict[str, float]] = []
+    latest = _latest_checkpoint(ckpt_root)
+    if latest is not None:
+        model = type(model).load_checkpoint(latest, task=key.task, sim_cfg=sim_cfg)
+        rows = pd.read_csv(latest / PROGRESS_FILE).to_dict("records")
+        report(model.num_timesteps / budget, f"resumed at {model.num_timesteps:,d}")
+    collector = _EpisodeCollector(model, rows)
+    t0, start = time.perf_counter(), model.num_timesteps
+    while model.num_timesteps < budget:
+        target = min(budget, (model.num_timesteps // every + 1) * every)
+        collector.learn(target)
+        _write_checkpoint(model, ckpt_root, collector.rows, sim_cfg)
+        done = model.num_timesteps
+        rate = (done - start) / max(time.perf_counter() - t0, 1e-9)
+        eta = (budget - done) / max(rate, 1e-9)
+        report(done / budget, f"{done:,d}/{budget:,d} steps, ETA {eta / 60:.1f} min")
+    atomic_write_csv(run_dir / PROGRESS_FILE, collector.frame(sim_cfg))
+    return model
+
+
+class _EpisodeCollector:
+    """The training curve of either learner: MADDPG keeps its finished episodes in
+    ``model.episodes``; for SB3, an SB3 callback reads them from the VecEnv infos."""
+
+    def __init__(self, model: Any, rows: list[dict[str, float]]) -> None:
+        self.model, self.rows = model, list(rows)
+
+    def learn(self, target: int) -> None:
+        model = self.model
+        if hasattr(model, "episodes"):  # Maddpg
+            before = len(model.episodes)
+            model.learn(target)
+            new = model.episodes[before:]
+        else:  # Iddpg over SB3
+            new = []
+            model.learn(target - model.num_timesteps, callback=_sb3_episode_callback(new, model.n_agents),
+                        reset_num_timesteps=False)
+        for r in new:
+            self.rows.append({**r, "episode": len(self.rows)})
+
+    def frame(self, sim_cfg: SimConfig) -> pd.DataFrame:
+        return pd.DataFrame(self.rows, columns=_progress_columns(sim_cfg))
+
+
+def _sb3_episode_callback(out: list[dict[str, float]], n_agents: int):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class EpisodeMetrics(BaseCallback):
+        def _on_step(self) -> bool:
+            for slot, info in enumerate(self.locals["infos"]):
+                if slot % n_agents == 0 and "metrics" in info:
+                    out.append({**info["metrics"], "timesteps": self.num_timesteps})
+            return True
+
+    return EpisodeMetrics()
+
+
+def _latest_checkpoint(root: Path) -> Path | None:
+    done = [p for p in root.glob("step_*") if (p / "complete").is_file()]
+    return max(done, key=lambda p: int(p.name.removeprefix("step_"))) if done else None
+
+
+def _write_checkpoint(model: Any, root: Path, rows: list[dict[str, float]], sim_cfg: SimConfig) -> None:
+    path = root / f"step_{model.num_timesteps}"
+    shutil.rmtree(path, ignore_errors=True)
+    model.save_checkpoint(path)
+    atomic_write_csv(path / PROGRESS_FILE, pd.DataFrame(rows, columns=_progress_columns(sim_cfg)))
+    atomic_write_text(path / "complete", f"{model.num_timesteps}\n")
+    for old in root.glob("step_*"):
+        if old != path:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+__all__ = ["SuiteProfile", "check_folder", "load_suite", "provenance", "resolve", "run"]

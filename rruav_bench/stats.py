@@ -1,0 +1,104 @@
+"""Statistics over seeds: ``summary.csv`` and ``summary.md`` of a profile.
+
+Each finished run contributes one number per metric, the mean over its
+held-out layouts (``eval.csv``); over the seeds of a (task, method) we report
+the mean, the interquartile mean (``scipy.stats.trim_mean(x, 0.25)``) and a
+95 % bootstrap confidence interval of the mean (``scipy.stats.bootstrap``,
+percentile method, 10 000 resamples, seeded). With one seed, or when every
+seed gives the same value, the interval is that value (no spread to resample).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats as sps
+
+from rruav_bench.io import atomic_write_csv, atomic_write_text
+from rruav_bench.results import SUMMARY_CSV, SUMMARY_MD, read_eval, require_runs
+
+#: the metrics of the summary, in table order; ``*_rate`` are derived per episode
+METRICS: tuple[str, ...] = (
+    "success", "reached", "obstacle_collision_rate", "module_collision_rate", "formation_ratio",
+    "formation_ratio_tail", "docked_fraction", "path_length", "time_to_goal", "splits", "merges",
+    "conflict", "return",
+)
+#: the columns of the Markdown table (the issue's list)
+TABLE: tuple[str, ...] = (
+    "success", "obstacle_collision_rate", "module_collision_rate", "formation_ratio", "path_length",
+    "time_to_goal", "splits", "conflict", "return",
+)
+BOOTSTRAP_SEED = 0
+
+
+def per_seed(root: str | Path, profile: str) -> pd.DataFrame:
+    """One row per finished run: ``task, method, seed`` and each metric's mean over layouts."""
+    rows = []
+    for key in require_runs(root, profile):
+        ev = read_eval(key.path(root))
+        ev = ev.assign(obstacle_collision_rate=(ev["obstacle_collisions"] > 0).astype(float),
+                       module_collision_rate=(ev["module_collisions"] > 0).astype(float))
+        means = ev[list(METRICS)].mean()  # time_to_goal: over the episodes that reached the goal
+        rows.append({"task": key.task, "method": key.method, "seed": key.seed, **means.to_dict()})
+    return pd.DataFrame(rows)
+
+
+def aggregate(values: np.ndarray) -> dict[str, float]:
+    """``n_seeds, mean, iqm, ci_low, ci_high`` of per-seed values (NaNs dropped)."""
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    if len(x) == 0:
+        return {"n_seeds": 0, "mean": np.nan, "iqm": np.nan, "ci_low": np.nan, "ci_high": np.nan}
+    mean = float(x.mean())
+    if len(x) < 2 or np.ptp(x) == 0:
+        low = high = mean
+    else:
+        ci = sps.bootstrap((x,), np.mean, confidence_level=0.95, n_resamples=10_000, method="percentile",
+                           rng=np.random.default_rng(BOOTSTRAP_SEED)).confidence_interval
+        low, high = float(ci.low), float(ci.high)
+    return {"n_seeds": len(x), "mean": mean, "iqm": float(sps.trim_mean(x, 0.25)),
+            "ci_low": low, "ci_high": high}
+
+
+def summarize(root: str | Path, profile: str) -> pd.DataFrame:
+    """The long table of ``summary.csv`` (``docs/results.md``)."""
+    seeds = per_seed(root, profile)
+    rows = []
+    for (task, method), group in seeds.groupby(["task", "method"], sort=True):
+        for metric in METRICS:
+            rows.append({"profile": profile, "task": task, "method": method, "metric": metric,
+                         **aggregate(group[metric].to_numpy())})
+    return pd.DataFrame(rows)
+
+
+def markdown(summary: pd.DataFrame) -> str:
+    """One table per task: methods as rows, ``mean [ci_low, ci_high]`` per metric."""
+    parts = []
+    for task, sub in summary.groupby("task", sort=True):
+        n = int(sub["n_seeds"].max())
+        parts.append(f"### {task} ({n} seed{'s' if n != 1 else ''}; mean [95 % bootstrap CI] over seeds)\n")
+        table = {}
+        for (method, metric), r in sub.set_index(["method", "metric"]).iterrows():
+            if metric in TABLE:
+                cell = "–" if not np.isfinite(r["mean"]) else (
+                    f"{r['mean']:.3g}" if r["ci_low"] == r["ci_high"]
+                    else f"{r['mean']:.3g} [{r['ci_low']:.3g}, {r['ci_high']:.3g}]")
+                table.setdefault(method, {})[metric] = cell
+        frame = pd.DataFrame(table).T.reindex(columns=list(TABLE))
+        frame.index.name = "method"
+        parts.append(frame.to_markdown() + "\n")
+    return "\n".join(parts)
+
+
+def write_summary(root: str | Path, profile: str) -> tuple[Path, Path]:
+    """Write ``results/<profile>/summary.csv`` and ``summary.md``."""
+    summary = summarize(root, profile)
+    base = Path(root) / profile
+    csv = atomic_write_csv(base / SUMMARY_CSV, summary)
+    md = atomic_write_text(base / SUMMARY_MD, markdown(summary))
+    return csv, md
+
+
+__all__ = ["METRICS", "TABLE", "aggregate", "markdown", "per_seed", "summarize", "write_summary"]
