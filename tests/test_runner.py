@@ -1,0 +1,137 @@
+"""The runner: one run's folder, skipping, refusing, resuming; the sweep; the statistics."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rruav_bench.results import RunKey, find_runs, read_config, read_progress, read_trajectories
+from rruav_bench.runner import CHECKPOINTS, SuiteProfile, load_suite, run
+from rruav_bench.sim import heldout_seeds
+from rruav_bench.sim.metrics import metric_names
+from rruav_bench.stats import aggregate, summarize
+from rruav_bench.sweep import sweep
+
+SUITE = SuiteProfile(tasks=("open",), methods=("dmaddpg", "planner"), seeds=(0,), eval_episodes=3,
+                     trajectory_episodes=1, eval_num_envs=2, checkpoint_every=1000)
+
+
+class Interrupt(Exception):
+    pass
+
+
+def test_a_run_writes_its_folder(tmp_path):
+    key = RunKey("smoke", "open", "dmaddpg", 0)
+    done = run(key, tmp_path, SUITE)
+    folder = key.path(tmp_path)
+    assert done["skipped"] is False and done["finished"] is True
+    cfg = read_config(folder)
+    assert (cfg["task"], cfg["method"], cfg["seed"], cfg["n_timesteps"]) == ("open", "dmaddpg", 0, 3000)
+    assert cfg["sim_config"]["leader_switch"] is True and cfg["method_config"]["hidden"] == [32, 32]
+    assert cfg["eval"]["layout_seeds"] == heldout_seeds("open", 3).tolist()
+    assert set(cfg["provenance"]) >= {"rruav_bench", "git_commit", "torch"}
+    ev = pd.read_csv(folder / "eval.csv")
+    assert ev["layout_seed"].tolist() == cfg["eval"]["layout_seeds"]
+    assert list(ev.columns) == ["layout_seed", *metric_names(5)]
+    progress = read_progress(folder)
+    assert list(progress.columns) == ["episode", "timesteps", *metric_names(5)]
+    # 3000 transitions of 8 envs x 250 steps: 8 episodes finished
+    assert progress["episode"].tolist() == list(range(8))
+    traj = read_trajectories(folder)
+    assert traj["pos"].shape == (1, 251, 5, 2) and traj["slot_of"].shape == (1, 251, 4)
+    assert traj["actions"].shape == (1, 250, 5, 2) and traj["obstacles"].shape == (1, 0, 2)
+    assert traj["layout_seed"].tolist() == cfg["eval"]["layout_seeds"][:1]
+    # the recorded episode is the one eval.csv scored: the same undiscounted returns
+    np.testing.assert_allclose(traj["rewards"][0].sum(0)[0], ev.loc[0, "return_leader"], rtol=1e-5)
+    assert not (folder / CHECKPOINTS).exists() and (folder / "model" / "weights.pt").is_file()
+    assert find_runs(tmp_path, "smoke") == [key]
+
+
+def test_finished_run_is_skipped_and_another_configuration_refused(tmp_path):
+    key = RunKey("smoke", "open", "planner", 0)
+    run(key, tmp_path, SUITE)
+    before = {p.name: p.read_bytes() for p in key.path(tmp_path).iterdir()}
+    assert run(key, tmp_path, SUITE)["skipped"] is True
+    other = SuiteProfile(**{**SUITE.to_dict(), "eval_episodes": 4})
+    with pytest.raises(ValueError, match=r"different configuration \(eval.episodes: 3 there, 4 now\)"):
+        run(key, tmp_path, other)
+    assert {p.name: p.read_bytes() for p in key.path(tmp_path).iterdir()} == before
+
+
+def test_interrupted_run_resumes_from_its_last_checkpoint(tmp_path):
+    key = RunKey("smoke", "open", "dmaddpg", 0)
+    seen: list[str] = []
+
+    def stop_after_first_checkpoint(fraction, message):
+        seen.append(message)
+        raise Interrupt
+
+    with pytest.raises(Interrupt):
+        run(key, tmp_path, SUITE, report=stop_after_first_checkpoint)
+    folder = key.path(tmp_path)
+    ckpts = list((folder / CHECKPOINTS).glob("step_*"))
+    assert [p.name for p in ckpts] == ["step_1000"] and not (folder / "run.json").exists()
+    messages: list[str] = []
+    done = run(key, tmp_path, SUITE, report=lambda f, m: messages.append(m))
+    assert messages[0] == "resumed at 1,000" and done["finished"]
+    progress = read_progress(folder)
+    assert progress["episode"].tolist() == list(range(len(progress)))
+    assert progress["timesteps"].is_monotonic_increasing and progress["timesteps"].iloc[-1] <= 3000 + 8
+
+
+def test_same_run_twice_and_across_jobs_gives_identical_eval(tmp_path):
+    keys = SUITE.keys("smoke")
+    a = sweep(keys, tmp_path / "a", SUITE, jobs=1, status_every=1e9)
+    b = sweep(keys, tmp_path / "b", SUITE, jobs=2, status_every=1e9)
+    assert a.ok and b.ok and set(a.finished) == set(keys)
+    for key in keys:
+        assert (key.path(tmp_path / "a") / "eval.csv").read_bytes() == \
+            (key.path(tmp_path / "b") / "eval.csv").read_bytes()
+    summary = summarize(tmp_path / "a", "smoke")
+    assert set(summary["method"]) == {"dmaddpg", "planner"}
+    row = summary.query("method == 'planner' and metric == 'success'").iloc[0]
+    ev = pd.read_csv(RunKey("smoke", "open", "planner", 0).path(tmp_path / "a") / "eval.csv")
+    assert row["mean"] == ev["success"].mean() and row["n_seeds"] == 1
+
+
+def test_a_failing_run_is_reported_and_the_others_finish(tmp_path):
+    keys = SUITE.keys("smoke")
+    bad = keys[0].path(tmp_path)
+    bad.mkdir(parents=True)
+    (bad / "config.json").write_text("{not json")
+    result = sweep(keys[1:], tmp_path, SUITE, jobs=1, status_every=1e9)
+    assert result.ok
+    with pytest.raises(ValueError, match="not valid JSON"):
+        sweep(keys, tmp_path, SUITE, jobs=1, status_every=1e9)
+
+
+def test_aggregate_by_hand():
+    out = aggregate(np.array([1.0, 2.0, 3.0, 4.0]))
+    assert out["n_seeds"] == 4 and out["mean"] == 2.5 and out["iqm"] == 2.5
+    assert 1.0 <= out["ci_low"] < 2.5 < out["ci_high"] <= 4.0
+    assert aggregate(np.array([0.7]))["ci_low"] == aggregate(np.array([0.7]))["ci_high"] == 0.7
+    same = aggregate(np.array([0.5, 0.5, 0.5]))
+    assert (same["ci_low"], same["ci_high"]) == (0.5, 0.5)
+    assert aggregate(np.array([np.nan, 1.0, 3.0]))["n_seeds"] == 2
+    iqm = aggregate(np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 100.0]))["iqm"]
+    assert iqm == 3.5  # the middle half, 2..5
+
+
+def test_suite_profiles_load_and_bad_ones_are_refused(tmp_path):
+    for name in ("smoke", "quick", "paper"):
+        suite = load_suite(name)
+        assert len(suite.keys(name)) == len(suite.tasks) * len(suite.methods) * len(suite.seeds)
+    assert load_suite("quick").eval_episodes >= 100 and len(load_suite("quick").seeds) >= 3
+    with pytest.raises(ValueError, match="unknown profile 'fast'"):
+        load_suite("fast")
+    with pytest.raises(ValueError, match="SuiteProfile.tasks"):
+        SuiteProfile(tasks=("moon",))
+    with pytest.raises(ValueError, match="unknown key"):
+        SuiteProfile.from_dict({"task": ["gate"]})
+    (tmp_path / "suite.yaml").write_text("smoke:\n  seeds: [0, 0]\n")
+    with pytest.raises(ValueError, match="SuiteProfile.seeds"):
+        load_suite("smoke", baselines=tmp_path)
+    assert json.loads(json.dumps(SUITE.to_dict()))["tasks"] == ["open"]
