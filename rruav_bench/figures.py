@@ -50,7 +50,7 @@ FIG6_FALLBACK: dict[str, int] = {"start": 0, "assembled": 50, "split": 90, "reas
 """The paper's Fig. 6 times, used for an event the episode does not show."""
 FIG6_LABELS = {"start": "start", "assembled": "full assembly", "split": "split",
                "reassembled": "reassembly"}
-SUMMARY_HINT = "`rruav-bench reproduce --profile {profile}` (rruav_bench.stats writes it)"
+SUMMARY_HINT = "`rruav-bench figs --profile {profile}` (it writes the summary first)"
 DEFAULT_DPI = 150
 AGENT_COLORS = ("tab:red", "tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:cyan")
 """Fig. 5 bottom: the leader in red (as in the paper), the aux in other colours."""

@@ -46,12 +46,14 @@ def _worker(key: RunKey, root: str, suite: SuiteProfile, updates: Any) -> dict[s
     def report(fraction: float, message: str) -> None:
         updates.put((key, fraction, message))
 
+    report(0.0, "started")
     return run(key, root, suite, report=report)
 
 
 def sweep(keys: Sequence[RunKey], root: str | Path, suite: SuiteProfile, jobs: int = 1,
-          out: TextIO = sys.stderr, status_every: float = 15.0) -> SweepResult:
-    """Run ``keys`` (skipping finished ones) with ``jobs`` processes."""
+          out: TextIO | None = None, status_every: float = 15.0) -> SweepResult:
+    """Run ``keys`` (skipping finished ones) with ``jobs`` processes; messages to ``out`` (stderr)."""
+    out = out or sys.stderr
     if jobs < 1:
         raise ValueError(f"--jobs: expected an integer >= 1, got {jobs}")
     root = str(root)

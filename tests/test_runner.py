@@ -127,11 +127,11 @@ def test_suite_profiles_load_and_bad_ones_are_refused(tmp_path):
     assert load_suite("quick").eval_episodes >= 100 and len(load_suite("quick").seeds) >= 3
     with pytest.raises(ValueError, match="unknown profile 'fast'"):
         load_suite("fast")
-    with pytest.raises(ValueError, match="SuiteProfile.tasks"):
+    with pytest.raises(ValueError, match=r"SuiteProfile\.tasks"):
         SuiteProfile(tasks=("moon",))
     with pytest.raises(ValueError, match="unknown key"):
         SuiteProfile.from_dict({"task": ["gate"]})
     (tmp_path / "suite.yaml").write_text("smoke:\n  seeds: [0, 0]\n")
-    with pytest.raises(ValueError, match="SuiteProfile.seeds"):
+    with pytest.raises(ValueError, match=r"SuiteProfile\.seeds"):
         load_suite("smoke", baselines=tmp_path)
     assert json.loads(json.dumps(SUITE.to_dict()))["tasks"] == ["open"]

@@ -1,0 +1,121 @@
+"""`rruav-bench reproduce --profile smoke` end to end, and the suite commands' bad input."""
+
+from __future__ import annotations
+
+import json
+
+import matplotlib.image as mpimg
+import pandas as pd
+import pytest
+
+from rruav_bench.cli import main
+from rruav_bench.results import RunKey
+from rruav_bench.runner import load_suite
+from rruav_bench.sim.metrics import metric_names
+
+PNG = b"\x89PNG\r\n\x1a\n"
+RUN_FILES = {"config.json", "progress.csv", "eval.csv", "trajectories.npz", "run.json"}
+FIGURES = {"fig5_reward_curves.png", "fig5_reward_curves_methods.png", "fig6_trajectories.png",
+           "fig6_trajectories_maddpg.png", "fig6_trajectories_iddpg.png", "fig6_trajectories_planner.png",
+           "comparison.png"}
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    root = tmp_path_factory.mktemp("suite")
+    code = main(["reproduce", "--profile", "smoke", "--results", str(root / "results"),
+                 "--figs", str(root / "figs"), "--jobs", "2"])
+    return code, root
+
+
+def test_smoke_profile_writes_every_file_and_figure(smoke):
+    code, root = smoke
+    assert code == 0
+    suite = load_suite("smoke")
+    for key in suite.keys("smoke"):
+        folder = key.path(root / "results")
+        assert RUN_FILES <= {p.name for p in folder.iterdir()}, key
+        ev = pd.read_csv(folder / "eval.csv")
+        assert len(ev) == suite.eval_episodes and list(ev.columns) == ["layout_seed", *metric_names(5)]
+        assert json.loads((folder / "run.json").read_text())["finished"] is True
+    summary = pd.read_csv(root / "results" / "smoke" / "summary.csv")
+    assert set(summary["method"]) == set(suite.methods) and set(summary["task"]) == set(suite.tasks)
+    assert (root / "results" / "smoke" / "summary.md").read_text().startswith("### gate")
+    assert {p.name for p in (root / "figs").iterdir()} == FIGURES
+    for name in FIGURES:
+        path = root / "figs" / name
+        assert path.read_bytes()[:8] == PNG and path.stat().st_size > 5000, name
+        h, w, _ = mpimg.imread(path).shape
+        assert h > 200 and w > 200
+
+
+def test_rerun_skips_finished_runs_and_figs_needs_only_results(smoke, capsys):
+    _, root = smoke
+    before = (RunKey("smoke", "gate", "dmaddpg", 0).path(root / "results") / "eval.csv").read_bytes()
+    assert main(["reproduce", "--profile", "smoke", "--results", str(root / "results"),
+                 "--figs", str(root / "figs2"), "--jobs", "1"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("skip  smoke/gate/") == 4 and "sweep:" not in err
+    assert (RunKey("smoke", "gate", "dmaddpg", 0).path(root / "results") / "eval.csv").read_bytes() == before
+    assert main(["figs", "--profile", "smoke", "--results", str(root / "results"),
+                 "--figs", str(root / "figs3")]) == 0
+    assert {p.name for p in (root / "figs3").iterdir()} == FIGURES
+
+
+def test_replay_and_eval_of_a_finished_run(smoke, tmp_path, capsys):
+    _, root = smoke
+    gif = tmp_path / "ep.gif"
+    args = ["--method", "planner", "--task", "gate", "--seed", "0", "--profile", "smoke",
+            "--results", str(root / "results")]
+    assert main(["replay", *args, "--out", str(gif)]) == 0
+    assert gif.read_bytes()[:6] == b"GIF89a"
+    out = tmp_path / "ev.csv"
+    assert main(["eval", *args, "--out", str(out)]) == 0
+    saved = pd.read_csv(RunKey("smoke", "gate", "planner", 0).path(root / "results") / "eval.csv")
+    pd.testing.assert_frame_equal(pd.read_csv(out), saved)
+    args[1] = "dmaddpg"
+    assert main(["eval", *args, "--episodes", "2"]) == 0
+    assert "2 held-out layouts" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["figs", "--profile", "smoke", "--results", "{tmp}/none"], "no finished runs"),
+    (["eval", "--method", "dmaddpg", "--task", "gate", "--profile", "smoke", "--results", "{tmp}/none"],
+     "config.json: missing"),
+    (["replay", "--method", "planner", "--task", "gate", "--profile", "smoke", "--results", "{tmp}/none"],
+     "none"),
+    (["reproduce", "--profile", "smoke", "--results", "{tmp}/bad", "--jobs", "0"], "--jobs"),
+])
+def test_bad_suite_input_is_one_line_and_exit_2(argv, message, tmp_path, capsys):
+    assert main([a.format(tmp=tmp_path) for a in argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv", [
+    ["train", "--method", "ppo", "--task", "gate"],
+    ["train", "--method", "dmaddpg", "--task", "moon"],
+    ["reproduce", "--profile", "huge"],
+])
+def test_unknown_method_task_or_profile_is_refused_by_the_parser(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert "invalid choice" in capsys.readouterr().err
+
+
+def test_a_results_folder_of_another_configuration_is_refused_untouched(smoke, tmp_path, capsys):
+    _, root = smoke
+    folder = RunKey("smoke", "gate", "planner", 0).path(tmp_path)
+    folder.mkdir(parents=True)
+    source = RunKey("smoke", "gate", "planner", 0).path(root / "results") / "config.json"
+    cfg = json.loads(source.read_text())
+    cfg["sim_config"]["k"] = 0.5
+    (folder / "config.json").write_text(json.dumps(cfg))
+    before = (folder / "config.json").read_bytes()
+    code = main(["train", "--method", "planner", "--task", "gate", "--profile", "smoke",
+                 "--results", str(tmp_path)])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "different configuration (sim_config.k: 0.5 there, 0.9 now)" in err
+    assert (folder / "config.json").read_bytes() == before and len(list(folder.iterdir())) == 1
