@@ -15,7 +15,7 @@ smoke:
   device: cpu
 
 quick:
-  n_timesteps: 15000000       # 3M joint transitions x 5 agents, as MADDPG's quick
+  n_timesteps: 1000000        # 200k joint transitions x 5 agents, as MADDPG's quick (and as many updates)
   net_arch: [128, 128]
   learning_rate: 0.001
   gamma: 0.97                 # paper

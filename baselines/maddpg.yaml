@@ -13,8 +13,8 @@ smoke:            # seconds: checks the plumbing, not learning
   buffer_size: 10000
   learning_starts: 500
 
-quick:
-  n_timesteps: 3000000
+quick:            # as dmaddpg's quick: about 6 minutes per run on one core
+  n_timesteps: 200000
   hidden: [128, 128]
   actor_output: tanh          # ours: a linear output saturates (DESIGN §5)
   lr_actor: 0.001

@@ -244,7 +244,8 @@ def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: i
     while model.num_timesteps < budget:
         target = min(budget, (model.num_timesteps // every + 1) * every)
         collector.learn(target)
-        _write_checkpoint(model, ckpt_root, collector.rows, sim_cfg)
+        # the last one guards the evaluation; it needs no replay buffer
+        _write_checkpoint(model, ckpt_root, collector.rows, sim_cfg, final=model.num_timesteps >= budget)
         done = model.num_timesteps
         rate = (done - start) / max(time.perf_counter() - t0, 1e-9)
         eta = (budget - done) / max(rate, 1e-9)
@@ -295,10 +296,11 @@ def _latest_checkpoint(root: Path) -> Path | None:
     return max(done, key=lambda p: int(p.name.removeprefix("step_"))) if done else None
 
 
-def _write_checkpoint(model: Any, root: Path, rows: list[dict[str, float]], sim_cfg: SimConfig) -> None:
+def _write_checkpoint(model: Any, root: Path, rows: list[dict[str, float]], sim_cfg: SimConfig,
+                      final: bool) -> None:
     path = root / f"step_{model.num_timesteps}"
     shutil.rmtree(path, ignore_errors=True)
-    model.save_checkpoint(path)
+    model.save_checkpoint(path, include_buffer=not final)
     atomic_write_csv(path / PROGRESS_FILE, pd.DataFrame(rows, columns=_progress_columns(sim_cfg)))
     atomic_write_text(path / "complete", f"{model.num_timesteps}\n")
     for old in root.glob("step_*"):

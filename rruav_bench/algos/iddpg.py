@@ -240,10 +240,11 @@ class Iddpg:
         return model
 
     # --- resuming ----------------------------------------------------------------------------
-    def save_checkpoint(self, path: str | Path) -> Path:
+    def save_checkpoint(self, path: str | Path, include_buffer: bool = False) -> Path:
         """:meth:`save` plus ``training.pt``: both optimisers and SB3's counters.
 
-        The replay buffer is not in it (SB3 stores buffers as pickles): a resumed
+        The replay buffer is never in it (``include_buffer`` is accepted for the
+        runner's sake and ignored: SB3 stores buffers as pickles), so a resumed
         model collects ``learning_starts`` fresh transitions before it updates again.
         """
         path = self.save(path)

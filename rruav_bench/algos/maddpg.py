@@ -94,6 +94,11 @@ class MaddpgConfig(MethodConfig):
     action_l2: float = 0.0
     """Weight of a mean squared-action penalty in the actor loss (a policy-side
     preference for small commands where the critic is flat; 0: off, the paper)."""
+    action_l2_aux: float = 0.0
+    """The same penalty on the aux actors only. A docked, obeying aux executes the
+    leader's command whatever it commands itself, so its critic is flat in its own
+    action until the command strays past the release threshold; the penalty
+    keeps it near zero there, which always obeys (0: off, the paper)."""
     centralized: bool = True
     """Centralized critics (all observations and actions); ``False``: own only."""
     critic_input: Literal["observations", "state"] = "observations"
@@ -125,6 +130,7 @@ class MaddpgConfig(MethodConfig):
                       "None or [0, inf)")
         self._require("max_grad_norm", self.max_grad_norm > 0, "(0, inf)")
         self._require("action_l2", self.action_l2 >= 0, "[0, inf)")
+        self._require("action_l2_aux", self.action_l2_aux >= 0, "[0, inf)")
         self._require("torch_threads", self.torch_threads >= 0, "[0, inf)")
 
 
@@ -310,6 +316,8 @@ class Maddpg:
         actor_loss = -self.critic(self._critic_input(obs, joint)).mean(dim=(1, 2)).sum()
         if cfg.action_l2:
             actor_loss = actor_loss + cfg.action_l2 * mu.pow(2).sum(-1).mean(-1).sum()
+        if cfg.action_l2_aux:
+            actor_loss = actor_loss + cfg.action_l2_aux * mu[1:].pow(2).sum(-1).mean(-1).sum()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.critic.requires_grad_(True)
