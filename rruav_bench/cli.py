@@ -222,6 +222,12 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     suite = load_suite(args.profile)
     keys = [k for k in suite.keys(args.profile)
             if (not args.methods or k.method in args.methods) and (not args.tasks or k.task in args.tasks)]
+    if args.estimate or args.profile == "paper":
+        hours = _estimate(keys, args.jobs)
+        if args.estimate:
+            return 0
+        print(f"{args.profile}: about {hours:.1f} h of training at --jobs {args.jobs}; "
+              "interrupt it at any time, rerunning resumes", file=sys.stderr)
     started = time.perf_counter()
     result = sweep(keys, args.results, suite, jobs=args.jobs)
     print(f"{args.profile}: {len(result.finished)} run(s) finished, {len(result.failed)} failed, "
@@ -231,6 +237,19 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     for key, err in result.failed.items():
         print(f"failed: {key}: {err}", file=sys.stderr)
     return 0 if result.ok else 1
+
+
+def _estimate(keys, jobs: int) -> float:
+    """Print each (task, method)'s estimated training time per run; the sweep's hours."""
+    from rruav_bench.runner import estimate_seconds
+
+    per: dict[tuple[str, str], float] = {}
+    for key in keys:
+        if (key.task, key.method) not in per:
+            per[key.task, key.method] = estimate_seconds(key)
+            print(f"estimate: {key.task}/{key.method}: {per[key.task, key.method] / 3600:.2f} h per run "
+                  "(training, from a short probe on this machine)", file=sys.stderr)
+    return sum(per[k.task, k.method] for k in keys) / max(jobs, 1) / 3600
 
 
 def cmd_figs(args: argparse.Namespace) -> int:
@@ -308,6 +327,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tasks", nargs="*", choices=list(TASKS), help="only these tasks")
     p.add_argument("--figs", type=Path, default=None,
                    help="figures folder (default paper_figs/ for quick, paper_figs/<profile>/ otherwise)")
+    p.add_argument("--estimate", action="store_true",
+                   help="only estimate the training time on this machine (always done for paper)")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("figs", help="summary and figures of a profile from results/ only")

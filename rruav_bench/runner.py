@@ -229,6 +229,38 @@ def _progress_columns(sim_cfg: SimConfig) -> list[str]:
     return ["episode", "timesteps", *metric_names(sim_cfg.n_modules)]
 
 
+# --- how long a profile takes ------------------------------------------------------------------
+def estimate_seconds(key: RunKey, probe_seconds: float = 5.0) -> float:
+    """The training time of a run on this machine, from a short probe: the
+    method built with its profile's sizes (networks, batch, envs), learning from
+    the first batch on, trained until ``probe_seconds`` have passed (at least a
+    few updates), and the measured timesteps per second scaled to the budget.
+    Evaluation and checkpoints are not counted. 0 for the planner."""
+    spec = get_method(key.method)
+    cfg, budget = load_profile(key.method, key.profile)
+    if not spec.learns:
+        return 0.0
+    fields = cfg.to_dict()
+    batch = fields["batch_size"]
+    probe_cfg = {"learning_starts": batch, "buffer_size": max(10 * batch, 10_000)}
+    model, _, _ = build(key.method, key.task, key.profile, seed=key.seed, overrides=probe_cfg)
+    sb3 = not hasattr(model, "episodes")
+    per_step = fields["num_envs"] * (model.n_agents if sb3 else 1)  # timesteps per simulator step
+
+    def advance(steps: int) -> None:
+        if sb3:
+            model.learn(steps, reset_num_timesteps=False)
+        else:
+            model.learn(model.num_timesteps + steps)
+
+    advance(per_step * (batch // fields["num_envs"] + 2))  # warm-up: the first batch, compilation
+    t0, start = time.perf_counter(), model.num_timesteps
+    while time.perf_counter() - t0 < probe_seconds or model.num_timesteps - start < 3 * per_step:
+        advance(per_step)
+    rate = (model.num_timesteps - start) / (time.perf_counter() - t0)
+    return budget / rate
+
+
 # --- training with checkpoints ----------------------------------------------------------------
 def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: int, every: int,
            report: Report) -> Any:
@@ -308,4 +340,4 @@ def _write_checkpoint(model: Any, root: Path, rows: list[dict[str, float]], sim_
             shutil.rmtree(old, ignore_errors=True)
 
 
-__all__ = ["SuiteProfile", "check_folder", "load_suite", "provenance", "resolve", "run"]
+__all__ = ["SuiteProfile", "check_folder", "estimate_seconds", "load_suite", "provenance", "resolve", "run"]
