@@ -17,7 +17,7 @@ import pandas as pd
 from scipy import stats as sps
 
 from rruav_bench.io import atomic_write_csv, atomic_write_text
-from rruav_bench.results import SUMMARY_CSV, SUMMARY_MD, read_eval, require_runs
+from rruav_bench.results import SUMMARY_CSV, SUMMARY_MD, read_eval, read_progress, require_runs
 
 #: the metrics of the summary, in table order; ``*_rate`` are derived per episode
 METRICS: tuple[str, ...] = (
@@ -92,13 +92,55 @@ def markdown(summary: pd.DataFrame) -> str:
     return "\n".join(parts)
 
 
+def convergence_episode(returns: np.ndarray, share: float = 0.9, window: int | None = None) -> float:
+    """The first training episode at which a return curve, smoothed by a trailing
+    moving average (``window``: 5 % of its length, at least 1), has covered
+    ``share`` of its way from its first to its best smoothed value; NaN when it
+    never improves."""
+    x = np.asarray(returns, dtype=float)
+    if len(x) < 2:
+        return float("nan")
+    w = window or max(1, len(x) // 20)
+    smooth = pd.Series(x).rolling(w, min_periods=1).mean().to_numpy()
+    start, best = smooth[0], smooth.max()
+    if best <= start:
+        return float("nan")
+    return float(np.argmax(smooth >= start + share * (best - start)))
+
+
+def convergence(root: str | Path, profile: str) -> pd.DataFrame:
+    """Per learned run and agent: the episode its return converged (:func:`convergence_episode`)."""
+    rows = []
+    for key in require_runs(root, profile):
+        progress = read_progress(key.path(root))
+        if progress.empty:
+            continue
+        for col in (c for c in progress.columns if c.startswith("return_")):
+            rows.append({"task": key.task, "method": key.method, "seed": key.seed,
+                         "agent": col.removeprefix("return_"),
+                         "episode": convergence_episode(progress[col].to_numpy())})
+    return pd.DataFrame(rows, columns=["task", "method", "seed", "agent", "episode"])
+
+
+def convergence_markdown(conv: pd.DataFrame) -> str:
+    """Mean over seeds of the convergence episode, agents as columns."""
+    if conv.empty:
+        return ""
+    table = conv.pivot_table(index=["task", "method"], columns="agent", values="episode", aggfunc="mean")
+    agents = sorted(table.columns, key=lambda a: (a != "leader", a))
+    return ("### Training episode at which each agent's return reached 90 % of its improvement "
+            "(mean over seeds)\n\n" + table[agents].round(0).to_markdown() + "\n")
+
+
 def write_summary(root: str | Path, profile: str) -> tuple[Path, Path]:
     """Write ``results/<profile>/summary.csv`` and ``summary.md``."""
     summary = summarize(root, profile)
     base = Path(root) / profile
     csv = atomic_write_csv(base / SUMMARY_CSV, summary)
-    md = atomic_write_text(base / SUMMARY_MD, markdown(summary))
+    md = atomic_write_text(base / SUMMARY_MD,
+                           markdown(summary) + "\n" + convergence_markdown(convergence(root, profile)))
     return csv, md
 
 
-__all__ = ["METRICS", "TABLE", "aggregate", "markdown", "per_seed", "summarize", "write_summary"]
+__all__ = ["METRICS", "TABLE", "aggregate", "convergence", "convergence_episode", "markdown", "per_seed",
+           "summarize", "write_summary"]

@@ -135,3 +135,20 @@ def test_suite_profiles_load_and_bad_ones_are_refused(tmp_path):
     with pytest.raises(ValueError, match=r"SuiteProfile\.seeds"):
         load_suite("smoke", baselines=tmp_path)
     assert json.loads(json.dumps(SUITE.to_dict()))["tasks"] == ["open"]
+
+
+def test_convergence_episode_by_hand():
+    from rruav_bench.stats import convergence_episode
+
+    assert convergence_episode(np.array([0.0, 0, 0, 10, 10]), window=1) == 3
+    assert convergence_episode(np.array([-10.0, -6, -2, -1, -1]), share=0.5, window=1) == 2  # -5.5
+    assert np.isnan(convergence_episode(np.array([5.0, 4, 3])))  # never improves
+    assert convergence_episode(np.array([0.0, 10, 0, 10]), window=2) == 1  # smoothed 0, 5, 5, 5
+
+
+def test_estimate_is_a_positive_training_time():
+    from rruav_bench.runner import estimate_seconds
+
+    assert estimate_seconds(RunKey("smoke", "open", "planner", 0)) == 0.0
+    seconds = estimate_seconds(RunKey("smoke", "open", "dmaddpg", 0), probe_seconds=0.2)
+    assert 0 < seconds < 600 and np.isfinite(seconds)
