@@ -17,7 +17,16 @@ import pandas as pd
 from scipy import stats as sps
 
 from rruav_bench.io import atomic_write_csv, atomic_write_text
-from rruav_bench.results import SUMMARY_CSV, SUMMARY_MD, read_eval, read_progress, require_runs
+from rruav_bench.results import (
+    SUMMARY_CSV,
+    SUMMARY_MD,
+    TRAJECTORIES_FILE,
+    read_config,
+    read_eval,
+    read_progress,
+    read_trajectories,
+    require_runs,
+)
 
 #: the metrics of the summary, in table order; ``*_rate`` are derived per episode
 METRICS: tuple[str, ...] = (
@@ -132,15 +141,73 @@ def convergence_markdown(conv: pd.DataFrame) -> str:
             "(mean over seeds)\n\n" + table[agents].round(0).to_markdown() + "\n")
 
 
+#: a release counts as "at the obstacles" when the leader is this close to an obstacle surface
+#: (the "+" reaches 0.15 from the leader's centre; 0.1 more for the approach)
+NEAR_OBSTACLE = 0.25
+
+
+def split_sites(root: str | Path, profile: str) -> pd.DataFrame:
+    """Where the recorded held-out episodes (``trajectories.npz``) split: per run,
+    the releases (an aux leaving its slot), the share of them with the leader
+    within :data:`NEAR_OBSTACLE` of an obstacle surface, and the share of
+    episodes with a release that were fully assembled again afterwards."""
+    rows = []
+    for key in require_runs(root, profile):
+        folder = key.path(root)
+        if not (folder / TRAJECTORIES_FILE).is_file():
+            continue
+        r_o = read_config(folder)["sim_config"]["obstacle_radius"]
+        traj = read_trajectories(folder)
+        releases = near = episodes_split = rejoined = 0
+        for m, length in enumerate(traj["length"]):
+            docked = traj["slot_of"][m, : length + 1] >= 0  # (T+1, N-1)
+            released = np.flatnonzero((docked[:-1] & ~docked[1:]).any(axis=1)) + 1
+            if len(released) == 0:
+                continue
+            episodes_split += 1
+            rejoined += bool(docked[released[0]:].all(axis=1).any())
+            obstacles = traj["obstacles"][m]
+            for t in released:
+                releases += 1
+                if len(obstacles):
+                    gap = np.linalg.norm(obstacles - traj["pos"][m, t, 0], axis=1).min() - r_o
+                    near += bool(gap <= NEAR_OBSTACLE)
+        rows.append({"task": key.task, "method": key.method, "seed": key.seed,
+                     "episodes": len(traj["length"]), "releases": releases,
+                     "near_obstacles": near / releases if releases else np.nan,
+                     "episodes_with_split": episodes_split,
+                     "reassembled": rejoined / episodes_split if episodes_split else np.nan})
+    return pd.DataFrame(rows, columns=["task", "method", "seed", "episodes", "releases", "near_obstacles",
+                                       "episodes_with_split", "reassembled"])
+
+
+def split_markdown(sites: pd.DataFrame) -> str:
+    """Totals over seeds of :func:`split_sites`."""
+    if sites.empty:
+        return ""
+    g = sites.groupby(["task", "method"], sort=True)
+    table = pd.DataFrame({
+        "recorded episodes": g["episodes"].sum(),
+        "releases": g["releases"].sum(),
+        f"share with the leader within {NEAR_OBSTACLE} of an obstacle": g["near_obstacles"].mean().round(2),
+        "episodes with a split": g["episodes_with_split"].sum(),
+        "of those, reassembled after": g["reassembled"].mean().round(2),
+    })
+    return ("### Where the combination splits (the recorded held-out episodes of trajectories.npz)\n\n"
+            + table.to_markdown() + "\n")
+
+
 def write_summary(root: str | Path, profile: str) -> tuple[Path, Path]:
     """Write ``results/<profile>/summary.csv`` and ``summary.md``."""
     summary = summarize(root, profile)
     base = Path(root) / profile
     csv = atomic_write_csv(base / SUMMARY_CSV, summary)
     md = atomic_write_text(base / SUMMARY_MD,
-                           markdown(summary) + "\n" + convergence_markdown(convergence(root, profile)))
+                           "\n".join(part for part in (markdown(summary),
+                                                        convergence_markdown(convergence(root, profile)),
+                                                        split_markdown(split_sites(root, profile))) if part))
     return csv, md
 
 
-__all__ = ["METRICS", "TABLE", "aggregate", "convergence", "convergence_episode", "markdown", "per_seed",
-           "summarize", "write_summary"]
+__all__ = ["METRICS", "NEAR_OBSTACLE", "TABLE", "aggregate", "convergence", "convergence_episode", "markdown",
+           "per_seed", "split_sites", "summarize", "write_summary"]

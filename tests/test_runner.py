@@ -152,3 +152,13 @@ def test_estimate_is_a_positive_training_time():
     assert estimate_seconds(RunKey("smoke", "open", "planner", 0)) == 0.0
     seconds = estimate_seconds(RunKey("smoke", "open", "dmaddpg", 0), probe_seconds=0.2)
     assert 0 < seconds < 600 and np.isfinite(seconds)
+
+
+def test_the_planner_splits_at_the_wall_and_reassembles(tmp_path):
+    from rruav_bench.stats import split_sites
+
+    suite = SuiteProfile(tasks=("gate",), methods=("planner",), eval_episodes=2, trajectory_episodes=2)
+    run(RunKey("smoke", "gate", "planner", 0), tmp_path, suite)
+    sites = split_sites(tmp_path, "smoke").iloc[0]
+    assert sites["episodes"] == 2 and sites["releases"] >= 2 and sites["episodes_with_split"] == 2
+    assert sites["near_obstacles"] == 1.0 and sites["reassembled"] == 1.0
