@@ -299,9 +299,9 @@ class Maddpg:
         # ALGO LOGIC: critic targets y_i = r_i + γ (1 − done) Q'_i(x', μ'(o'))
         with torch.no_grad():
             next_act = self.actor_target(next_a).transpose(0, 1)  # (B, N, 2)
-            q_next = self.critic_target(self._critic_input(next_obs, next_act[None].expand(n, -1, -1, -1)))
+            q_next = self._q(self.critic_target, next_obs, next_act[None].expand(n, -1, -1, -1))
             y = rew.T.unsqueeze(-1) + cfg.gamma * (1.0 - term)[None, :, None] * q_next  # (N, B, 1)
-        q = self.critic(self._critic_input(obs, act[None].expand(n, -1, -1, -1)))
+        q = self._q(self.critic, obs, act[None].expand(n, -1, -1, -1))
         critic_loss = ((q - y) ** 2).mean(dim=(1, 2)).sum()
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
@@ -313,7 +313,7 @@ class Maddpg:
         mu = self.actor(obs_a)  # (N, B, 2)
         joint = torch.where(self._eye[:, None, :, None], mu[:, :, None, :], act[None])  # (N, B, N, 2)
         self.critic.requires_grad_(False)
-        actor_loss = -self.critic(self._critic_input(obs, joint)).mean(dim=(1, 2)).sum()
+        actor_loss = -self._q(self.critic, obs, joint).mean(dim=(1, 2)).sum()
         if cfg.action_l2:
             actor_loss = actor_loss + cfg.action_l2 * mu.pow(2).sum(-1).mean(-1).sum()
         if cfg.action_l2_aux:
@@ -337,22 +337,21 @@ class Maddpg:
             self.logger.dump(self.num_timesteps)
         return stats
 
-    def _critic_input(self, obs: torch.Tensor, joint_act: torch.Tensor) -> torch.Tensor:
-        """Critic inputs ``(N, B, D)`` from observations ``(B, N, d)`` and, per
-        critic i, the joint action it evaluates ``(N, B, N, 2)``."""
+    def _q(self, critic: BatchedMLP, obs: torch.Tensor, joint_act: torch.Tensor) -> torch.Tensor:
+        """``Q_i`` of every critic ``(N, B, 1)`` from observations ``(B, N, d)`` and,
+        per critic i, the joint action it evaluates ``(N, B, N, 2)``. A critic's
+        input is ``[seen, joint action, (one-hot id)]``; with centralized critics
+        ``seen`` is the same for all of them and enters through ``forward_split``."""
         n, b = self.n_agents, obs.shape[0]
         if self.cfg.centralized:
-            if self.cfg.critic_input == "state":
-                seen = obs[:, 0, : self.state_dim]  # the leader's observation
-            else:
-                seen = obs.reshape(b, -1)
-            x = torch.cat([seen[None].expand(n, -1, -1), joint_act.reshape(n, b, -1)], dim=-1)
+            seen = obs[:, 0, : self.state_dim] if self.cfg.critic_input == "state" else obs.reshape(b, -1)
+            own = joint_act.reshape(n, b, -1)
         else:
-            own = joint_act[torch.arange(n), :, torch.arange(n)]  # (N, B, 2)
-            x = torch.cat([obs.transpose(0, 1), own], dim=-1)
+            seen = None
+            own = torch.cat([obs.transpose(0, 1), joint_act[torch.arange(n), :, torch.arange(n)]], dim=-1)
         if self.cfg.share_aux_params:
-            x = torch.cat([x, self._agent_id[:, None, :].expand(-1, b, -1)], dim=-1)
-        return x
+            own = torch.cat([own, self._agent_id[:, None, :].expand(-1, b, -1)], dim=-1)
+        return critic(own) if seen is None else critic.forward_split(seen, own)
 
     # ------------------------------------------------------------------------------
     # bookkeeping

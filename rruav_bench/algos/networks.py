@@ -72,12 +72,29 @@ class BatchedMLP(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(A, B, in)`` → ``(A, B, out)``."""
-        last = len(self.weights) - 1
-        for i in range(len(self.weights)):
+        w, b = self._layer(0)
+        return self._from_first(torch.baddbmm(b, x, w))
+
+    def forward_split(self, shared: torch.Tensor, own: torch.Tensor) -> torch.Tensor:
+        """The same as ``forward(cat([shared expanded to every agent, own], -1))``
+        without building that input: ``shared (B, S)`` (e.g. every observation, the
+        same for all agents' critics) goes through the first layer in one wide
+        GEMM ``(B, S) @ (S, A·h)``, ``own (A, B, in − S)`` (e.g. the joint action
+        each critic evaluates) in a batched one. No ``expand`` + ``cat`` copy, and
+        when only ``own`` needs a gradient autograd skips the S input columns."""
+        w, b = self._layer(0)
+        s = shared.shape[-1]
+        a, _, h = w.shape
+        wide = w[:, :s].transpose(0, 1).reshape(s, a * h)
+        first = (shared @ wide).view(-1, a, h).transpose(0, 1)
+        return self._from_first(torch.baddbmm(b, own, w[:, s:]) + first)
+
+    def _from_first(self, x: torch.Tensor) -> torch.Tensor:
+        """The rest of the network after the first layer's affine map."""
+        for i in range(1, len(self.weights)):
+            x = torch.relu(x)
             w, b = self._layer(i)
             x = torch.baddbmm(b, x, w)
-            if i < last:
-                x = torch.relu(x)
         return torch.tanh(x) if self.output == "tanh" else x
 
     def clip_grad_norm_(self, max_norm: float) -> torch.Tensor:

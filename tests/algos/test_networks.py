@@ -60,3 +60,19 @@ def test_replay_buffer_size_formula_matches_its_arrays():
     assert MultiAgentReplayBuffer.nbytes_for(1000, 5, 54) == buf.nbytes
     # the paper's 1e6 transitions for N = 5 (README): 2.07 GiB
     assert round(MultiAgentReplayBuffer.nbytes_for(1_000_000, 5, 54) / 2**30, 2) == 2.07
+
+
+@pytest.mark.parametrize("groups", [[0, 1, 2], [0, 1, 1]])
+def test_forward_split_equals_forward_of_the_concatenated_input(groups):
+    gen = torch.Generator().manual_seed(3)
+    net = BatchedMLP(groups, 7 + 4, (16, 8), 1, "none", generator=gen)
+    shared = torch.randn(5, 7, generator=gen, requires_grad=True)
+    own = torch.randn(3, 5, 4, generator=gen, requires_grad=True)
+    full = torch.cat([shared[None].expand(3, -1, -1), own], dim=-1)
+    ref = net(full)
+    out = net.forward_split(shared, own)
+    torch.testing.assert_close(out, ref, rtol=1e-6, atol=1e-6)
+    g_ref = torch.autograd.grad(ref.square().sum(), [shared, own, *net.parameters()])
+    g_out = torch.autograd.grad(out.square().sum(), [shared, own, *net.parameters()])
+    for a, b in zip(g_out, g_ref, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
