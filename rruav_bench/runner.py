@@ -271,38 +271,54 @@ def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: i
         model = type(model).load_checkpoint(latest, task=key.task, sim_cfg=sim_cfg)
         rows = pd.read_csv(latest / PROGRESS_FILE).to_dict("records")
         report(model.num_timesteps / budget, f"resumed at {model.num_timesteps:,d}")
-    collector = _EpisodeCollector(model, rows)
-    t0, start = time.perf_counter(), model.num_timesteps
+    collector = _EpisodeCollector(model, rows, _Ticker(model, budget, report))
     while model.num_timesteps < budget:
         target = min(budget, (model.num_timesteps // every + 1) * every)
         collector.learn(target)
         # the last one guards the evaluation; it needs no replay buffer
         _write_checkpoint(model, ckpt_root, collector.rows, sim_cfg, final=model.num_timesteps >= budget)
-        done = model.num_timesteps
-        rate = (done - start) / max(time.perf_counter() - t0, 1e-9)
-        eta = (budget - done) / max(rate, 1e-9)
-        report(done / budget, f"{done:,d}/{budget:,d} steps, ETA {eta / 60:.1f} min")
+        collector.ticker.tick(force=True)
     atomic_write_csv(run_dir / PROGRESS_FILE, collector.frame(sim_cfg))
     return model
 
 
-class _EpisodeCollector:
-    """The training curve of either learner: MADDPG keeps its finished episodes in
-    ``model.episodes``; for SB3, an SB3 callback reads them from the VecEnv infos."""
+class _Ticker:
+    """Reports a run's training progress with an ETA, at most every ``every`` seconds."""
 
-    def __init__(self, model: Any, rows: list[dict[str, float]]) -> None:
-        self.model, self.rows = model, list(rows)
+    def __init__(self, model: Any, budget: int, report: Report, every: float = 5.0) -> None:
+        self.model, self.budget, self.report, self.every = model, budget, report, every
+        self.t0 = self.last = time.perf_counter()
+        self.start = model.num_timesteps
+
+    def tick(self, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not force and now - self.last < self.every:
+            return
+        self.last = now
+        done = self.model.num_timesteps
+        rate = (done - self.start) / max(now - self.t0, 1e-9)
+        eta = (self.budget - done) / rate if rate > 0 else float("nan")
+        self.report(min(done / self.budget, 1.0), f"{done:,d}/{self.budget:,d} steps, ETA {eta / 60:.1f} min")
+
+
+class _EpisodeCollector:
+    """The training curve of either learner (MADDPG keeps its finished episodes in
+    ``model.episodes``; for SB3 a callback reads them from the VecEnv infos), and
+    the progress ticks during training."""
+
+    def __init__(self, model: Any, rows: list[dict[str, float]], ticker: _Ticker) -> None:
+        self.model, self.rows, self.ticker = model, list(rows), ticker
 
     def learn(self, target: int) -> None:
         model = self.model
         if hasattr(model, "episodes"):  # Maddpg
             before = len(model.episodes)
-            model.learn(target)
+            model.learn(target, callback=lambda _: self.ticker.tick())
             new = model.episodes[before:]
         else:  # Iddpg over SB3
             new = []
-            model.learn(target - model.num_timesteps, callback=_sb3_episode_callback(new, model.n_agents),
-                        reset_num_timesteps=False)
+            model.learn(target - model.num_timesteps, reset_num_timesteps=False,
+                        callback=_sb3_episode_callback(new, model.n_agents, self.ticker))
         for r in new:
             self.rows.append({**r, "episode": len(self.rows)})
 
@@ -310,7 +326,7 @@ class _EpisodeCollector:
         return pd.DataFrame(self.rows, columns=_progress_columns(sim_cfg))
 
 
-def _sb3_episode_callback(out: list[dict[str, float]], n_agents: int):
+def _sb3_episode_callback(out: list[dict[str, float]], n_agents: int, ticker: _Ticker):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class EpisodeMetrics(BaseCallback):
@@ -318,6 +334,7 @@ def _sb3_episode_callback(out: list[dict[str, float]], n_agents: int):
             for slot, info in enumerate(self.locals["infos"]):
                 if slot % n_agents == 0 and "metrics" in info:
                     out.append({**info["metrics"], "timesteps": self.num_timesteps})
+            ticker.tick()
             return True
 
     return EpisodeMetrics()

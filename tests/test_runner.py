@@ -67,7 +67,8 @@ def test_interrupted_run_resumes_from_its_last_checkpoint(tmp_path):
 
     def stop_after_first_checkpoint(fraction, message):
         seen.append(message)
-        raise Interrupt
+        if list((key.path(tmp_path) / CHECKPOINTS).glob("step_*/complete")):
+            raise Interrupt
 
     with pytest.raises(Interrupt):
         run(key, tmp_path, SUITE, report=stop_after_first_checkpoint)
