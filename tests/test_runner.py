@@ -163,3 +163,22 @@ def test_the_planner_splits_at_the_wall_and_reassembles(tmp_path):
     sites = split_sites(tmp_path, "smoke").iloc[0]
     assert sites["episodes"] == 2 and sites["releases"] >= 2 and sites["episodes_with_split"] == 2
     assert sites["near_obstacles"] == 1.0 and sites["reassembled"] == 1.0
+
+
+def test_an_sb3_run_resumes_too(tmp_path):
+    key = RunKey("smoke", "open", "iddpg", 0)
+    suite = SuiteProfile(tasks=("open",), methods=("iddpg",), eval_episodes=2, trajectory_episodes=0,
+                         checkpoint_every=6000)
+
+    def stop(fraction, message):
+        if list((key.path(tmp_path) / CHECKPOINTS).glob("step_*/complete")):
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        run(key, tmp_path, suite, report=stop)
+    messages: list[str] = []
+    assert run(key, tmp_path, suite, report=lambda f, m: messages.append(m))["finished"]
+    assert messages[0] == "resumed at 6,000"
+    # 4 envs x 5 agents: the four episodes that ended at step 250 were kept across the resume
+    progress = read_progress(key.path(tmp_path))
+    assert progress["episode"].tolist() == [0, 1, 2, 3] and set(progress["timesteps"]) == {5000}
