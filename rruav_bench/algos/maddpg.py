@@ -99,6 +99,10 @@ class MaddpgConfig(MethodConfig):
     leader's command whatever it commands itself, so its critic is flat in its own
     action until the command strays past the release threshold; the penalty
     keeps it near zero there, which always obeys (0: off, the paper)."""
+    action_l2_docked: float = 0.0
+    """The same penalty on docked aux only (an aux whose observation puts it exactly
+    on a slot): where its critic is flat, without slowing the undocked ones down
+    (0: off, the paper)."""
     centralized: bool = True
     """Centralized critics (all observations and actions); ``False``: own only."""
     critic_input: Literal["observations", "state"] = "observations"
@@ -131,10 +135,13 @@ class MaddpgConfig(MethodConfig):
         self._require("max_grad_norm", self.max_grad_norm > 0, "(0, inf)")
         self._require("action_l2", self.action_l2 >= 0, "[0, inf)")
         self._require("action_l2_aux", self.action_l2_aux >= 0, "[0, inf)")
+        self._require("action_l2_docked", self.action_l2_docked >= 0, "[0, inf)")
         self._require("torch_threads", self.torch_threads >= 0, "[0, inf)")
 
 
 Callback = Callable[["Maddpg"], bool | None]
+#: an aux this close to a slot in its observation is docked there (docking snaps it exactly)
+DOCKED_EPS = 1e-6
 
 
 class Maddpg:
@@ -196,6 +203,7 @@ class Maddpg:
                                              np.random.default_rng([self.seed, 2]))
         self.logger = logger or configure(None, ["stdout"] if verbose else [])
         self._eye = torch.eye(n, dtype=torch.bool, device=self.device)
+        self._slot_cols = lay.slots  # an aux's A_i - R_f columns (the padding leaves them in place)
         self._agent_id = torch.eye(n, device=self.device)
         self.num_timesteps = 0
         self.n_updates = 0
@@ -318,6 +326,11 @@ class Maddpg:
             actor_loss = actor_loss + cfg.action_l2 * mu.pow(2).sum(-1).mean(-1).sum()
         if cfg.action_l2_aux:
             actor_loss = actor_loss + cfg.action_l2_aux * mu[1:].pow(2).sum(-1).mean(-1).sum()
+        if cfg.action_l2_docked:
+            slots = obs_a[1:, :, self._slot_cols].unflatten(-1, (n - 1, 2))  # (N-1, B, slots, 2)
+            docked = slots.norm(dim=-1).amin(dim=-1) < DOCKED_EPS  # (N-1, B)
+            penalty = (mu[1:].pow(2).sum(-1) * docked).mean(-1).sum()
+            actor_loss = actor_loss + cfg.action_l2_docked * penalty
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.critic.requires_grad_(True)
