@@ -6,10 +6,9 @@ Pillow are imported inside :func:`replay_gif`.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
+from rruav_bench.io import atomic_path
 from rruav_bench.results import TRAJECTORIES_FILE, read_config, read_trajectories
 from rruav_bench.sim.config import SimConfig
 
@@ -70,17 +69,8 @@ def replay_gif(run_dir: str | Path, out_path: str | Path, episode: int = 0, fps:
 
     anim = animation.FuncAnimation(fig, draw, frames=steps, init_func=lambda: [], blit=False,
                                    repeat=False, cache_frame_data=False)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out_path.name}.", suffix=".gif", dir=out_path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(out_path, suffix=".gif") as tmp:  # Pillow picks the format from the suffix
         anim.save(tmp, writer=animation.PillowWriter(fps=fps), dpi=dpi)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, out_path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return out_path
 
 
