@@ -327,9 +327,7 @@ class Maddpg:
         if cfg.action_l2_aux:
             actor_loss = actor_loss + cfg.action_l2_aux * mu[1:].pow(2).sum(-1).mean(-1).sum()
         if cfg.action_l2_docked:
-            slots = obs_a[1:, :, self._slot_cols].unflatten(-1, (n - 1, 2))  # (N-1, B, slots, 2)
-            docked = slots.norm(dim=-1).amin(dim=-1) < DOCKED_EPS  # (N-1, B)
-            penalty = (mu[1:].pow(2).sum(-1) * docked).mean(-1).sum()
+            penalty = (mu[1:].pow(2).sum(-1) * self.docked(obs_a[1:])).mean(-1).sum()
             actor_loss = actor_loss + cfg.action_l2_docked * penalty
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
@@ -349,6 +347,12 @@ class Maddpg:
             self.logger.record("train/n_updates", self.n_updates)
             self.logger.dump(self.num_timesteps)
         return stats
+
+    def docked(self, aux_obs: torch.Tensor) -> torch.Tensor:
+        """Which aux are docked, from their (padded) observations ``(..., d)``: an
+        aux exactly on a slot (docking snaps it there) → bool ``(...)``."""
+        slots = aux_obs[..., self._slot_cols].unflatten(-1, (self.n_agents - 1, 2))
+        return slots.norm(dim=-1).amin(dim=-1) < DOCKED_EPS
 
     def _q(self, critic: BatchedMLP, obs: torch.Tensor, joint_act: torch.Tensor) -> torch.Tensor:
         """``Q_i`` of every critic ``(N, B, 1)`` from observations ``(B, N, d)`` and,

@@ -110,3 +110,26 @@ def test_wall_clock_budget_stops_training_and_drives_the_schedule():
     assert m._progress(10**12, elapsed=0.75, max_seconds=1.0) == 0.75
     assert m._progress(10**12, elapsed=0.75, max_seconds=None) < 1e-6
     assert m._noise_sigma(m._progress(10**12, 1.0, 1.0)) == 0.0 and m._noise_sigma(0.0) == cfg.noise_sigma
+
+
+def test_docked_aux_are_read_from_their_observations():
+    """What ``action_l2_docked`` penalises: exactly the aux the simulator has docked."""
+    import torch
+
+    from rruav_bench.sim import Sim
+    from rruav_bench.sim.heuristic import HomingPolicy
+
+    cfg = task_config("open")
+    model = Maddpg(MaddpgConfig(hidden=(8,), num_envs=2, buffer_size=100), cfg, "open")
+    sim = Sim(cfg, "open", num_envs=8, seed=1)
+    policy = HomingPolicy(cfg, 0)
+    obs, _ = sim.reset()
+    seen_docked = seen_free = 0
+    for _ in range(120):
+        obs, *_ = sim.step(policy.act(obs))
+        got = model.docked(torch.from_numpy(model.pad(obs))[:, 1:]).numpy()
+        truth = sim.state.slot_of >= 0
+        np.testing.assert_array_equal(got, truth)
+        seen_docked += truth.sum()
+        seen_free += (~truth).sum()
+    assert seen_docked > 100 and seen_free > 100  # both cases were checked
