@@ -29,6 +29,7 @@ quick:            # about 6 minutes per run on one core of this 2-core machine (
   gradient_steps: 1
   noise_sigma: 0.1
   max_grad_norm: 10.0
+  action_l2_docked: 0.02      # ours: keeps a docked aux's command where its critic is flat (docs/learning.md)
 
 paper:
   n_timesteps: 10000000       # paper: 40 000 episodes x 250 steps

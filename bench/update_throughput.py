@@ -206,9 +206,11 @@ class LoopMaddpg:
         for i in range(n):
             mu = self.actors[i](obs[:, i])
             joint = torch.cat([act[:, :i], mu[:, None], act[:, i + 1 :]], dim=1)
+            self.critics[i].requires_grad_(False)  # as train_step: the critic is fixed here
             loss = -self.critics[i](torch.cat([obs_flat, joint.reshape(b, -1)], dim=1)).mean()
             self.actor_opts[i].zero_grad(set_to_none=True)
             loss.backward()
+            self.critics[i].requires_grad_(True)
             nn.utils.clip_grad_norm_(self.actors[i].parameters(), cfg.max_grad_norm)
             self.actor_opts[i].step()
             actor_loss += loss.item()
