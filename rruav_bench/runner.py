@@ -10,7 +10,8 @@ the task's ``SimConfig``), then writes the run folder of ``docs/results.md``:
 2. Training in chunks of ``checkpoint_every`` (the method's own timestep unit),
    a checkpoint after each under ``checkpoints/step_<n>/`` (a folder is only
    used once its ``complete`` marker exists; older ones are then removed), with
-   the training curve so far beside it. An interrupted run resumes from the
+   the training curve so far beside it; the last one (without the replay buffer)
+   stays with the finished run. An interrupted run resumes from the
    last complete checkpoint (see ``Maddpg.save_checkpoint`` for what a resume
    does and does not restore).
 3. Evaluation of the deterministic policy on the task's held-out layouts
@@ -214,7 +215,6 @@ def run(key: RunKey, root: str | Path, suite: SuiteProfile | None = None,
     if seeds:
         traj = record_episodes(model, sim_cfg, key.task, seeds)
         atomic_write(run_dir / TRAJECTORIES_FILE, lambda f: np.savez_compressed(f, **traj), binary=True)
-    shutil.rmtree(run_dir / CHECKPOINTS, ignore_errors=True)
     means = ev.drop(columns=["layout_seed"]).mean()
     done = {
         "run": str(key), "finished": True, "train_seconds": round(train_s, 3),

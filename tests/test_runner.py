@@ -46,7 +46,10 @@ def test_a_run_writes_its_folder(tmp_path):
     assert traj["layout_seed"].tolist() == cfg["eval"]["layout_seeds"][:1]
     # the recorded episode is the one eval.csv scored: the same undiscounted returns
     np.testing.assert_allclose(traj["rewards"][0].sum(0)[0], ev.loc[0, "return_leader"], rtol=1e-5)
-    assert not (folder / CHECKPOINTS).exists() and (folder / "model" / "weights.pt").is_file()
+    assert (folder / "model" / "weights.pt").is_file()
+    final = folder / CHECKPOINTS / "step_3000"  # the last checkpoint stays, without the buffer
+    assert [p.name for p in (folder / CHECKPOINTS).iterdir()] == ["step_3000"]
+    assert (final / "complete").is_file() and not (final / "buffer.npz").exists()
     assert find_runs(tmp_path, "smoke") == [key]
 
 
