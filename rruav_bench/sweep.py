@@ -83,15 +83,19 @@ def _watch(futures: dict[Future, RunKey], updates: Any, result: SweepResult, out
     progress: dict[RunKey, tuple[float, str, float]] = {}  # fraction, message, start time
     remaining = dict(futures)
     while remaining:
-        try:
-            key, fraction, message = updates.get(timeout=0.5)
-            start = progress.get(key, (0.0, "", time.perf_counter()))[2]
-            progress[key] = (fraction, message, start)
+        try:  # drain every queued report, waiting at most half a second for the first
+            item = updates.get(timeout=0.5)
+            while True:
+                key, fraction, message = item
+                if key in remaining.values():  # a late report of a finished run is dropped
+                    start = progress.get(key, (0.0, "", time.perf_counter()))[2]
+                    progress[key] = (fraction, message, start)
+                item = updates.get_nowait()
         except queue_mod.Empty:
             pass
         for fut in [f for f in remaining if f.done()]:
             key = remaining.pop(fut)
-            started = progress.pop(key, (0, "", time.perf_counter()))[2]
+            progress.pop(key, None)
             try:
                 done = fut.result()
             except Exception as err:  # reported, never dropped: the sweep goes on
@@ -101,7 +105,7 @@ def _watch(futures: dict[Future, RunKey], updates: Any, result: SweepResult, out
                     print("".join(traceback.format_exception(err)).rstrip(), file=out, flush=True)
                 continue
             result.finished[key] = done
-            print(f"done  {key}  {(time.perf_counter() - started) / 60:5.1f} min  "
+            print(f"done  {key}  {done.get('wall_seconds', 0.0) / 60:5.1f} min  "
                   f"{headline(done)}", file=out, flush=True)
         now = time.perf_counter()
         if now - last >= status_every and remaining:
