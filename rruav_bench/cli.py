@@ -191,8 +191,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if spec.learns:
         if not (run_dir / MODEL_DIR).is_dir():
             raise ValueError(f"{run_dir}: no trained model (train it first: `rruav-bench train ...`)")
-        model_cls = type(build(key.method, key.task, key.profile, seed=key.seed)[0])
-        model = model_cls.load(run_dir / MODEL_DIR, task=key.task, sim_cfg=sim_cfg)
+        model = spec.loader(run_dir / MODEL_DIR, key.task, sim_cfg)
     else:
         model = build(key.method, key.task, key.profile, seed=key.seed)[0]
     n = args.episodes or cfg["eval"]["episodes"]

@@ -244,19 +244,11 @@ def estimate_seconds(key: RunKey, probe_seconds: float = 5.0) -> float:
     batch = fields["batch_size"]
     probe_cfg = {"learning_starts": batch, "buffer_size": max(10 * batch, 10_000)}
     model, _, _ = build(key.method, key.task, key.profile, seed=key.seed, overrides=probe_cfg)
-    sb3 = not hasattr(model, "episodes")
-    per_step = fields["num_envs"] * (model.n_agents if sb3 else 1)  # timesteps per simulator step
-
-    def advance(steps: int) -> None:
-        if sb3:
-            model.learn(steps, reset_num_timesteps=False)
-        else:
-            model.learn(model.num_timesteps + steps)
-
-    advance(per_step * (batch // fields["num_envs"] + 2))  # warm-up: the first batch, compilation
+    per_step = fields["num_envs"] * (model.n_agents if _is_sb3(model) else 1)  # timesteps per sim step
+    learn_until(model, per_step * (batch // fields["num_envs"] + 2))  # warm-up: first batch, compiling
     t0, start = time.perf_counter(), model.num_timesteps
     while time.perf_counter() - t0 < probe_seconds or model.num_timesteps - start < 3 * per_step:
-        advance(per_step)
+        learn_until(model, model.num_timesteps + per_step)
     rate = (model.num_timesteps - start) / (time.perf_counter() - t0)
     return budget / rate
 
@@ -310,34 +302,41 @@ class _EpisodeCollector:
         self.model, self.rows, self.ticker = model, list(rows), ticker
 
     def learn(self, target: int) -> None:
-        model = self.model
-        if hasattr(model, "episodes"):  # Maddpg
-            before = len(model.episodes)
-            model.learn(target, callback=lambda _: self.ticker.tick())
-            new = model.episodes[before:]
-        else:  # Iddpg over SB3
-            new = []
-            model.learn(target - model.num_timesteps, reset_num_timesteps=False,
-                        callback=_sb3_episode_callback(new, model.n_agents, self.ticker))
-        for r in new:
+        for r in learn_until(self.model, target, self.ticker.tick):
             self.rows.append({**r, "episode": len(self.rows)})
 
     def frame(self, sim_cfg: SimConfig) -> pd.DataFrame:
         return pd.DataFrame(self.rows, columns=_progress_columns(sim_cfg))
 
 
-def _sb3_episode_callback(out: list[dict[str, float]], n_agents: int, ticker: _Ticker):
+def _is_sb3(model: Any) -> bool:
+    return not hasattr(model, "episodes")  # Maddpg keeps its finished episodes, SB3 does not
+
+
+def learn_until(model: Any, target: int, on_step: Callable[[], None] | None = None) -> list[dict[str, float]]:
+    """Train either learner until ``model.num_timesteps >= target`` (MADDPG's
+    ``learn`` takes the total, SB3's the steps to add); ``on_step()`` after every
+    simulator step. Returns the metrics rows of the training episodes that finished."""
+    if not _is_sb3(model):
+        before = len(model.episodes)
+        model.learn(target, callback=None if on_step is None else lambda _: on_step())
+        return model.episodes[before:]
     from stable_baselines3.common.callbacks import BaseCallback
+
+    rows: list[dict[str, float]] = []
+    n_agents = model.n_agents
 
     class EpisodeMetrics(BaseCallback):
         def _on_step(self) -> bool:
             for slot, info in enumerate(self.locals["infos"]):
-                if slot % n_agents == 0 and "metrics" in info:
-                    out.append({**info["metrics"], "timesteps": self.num_timesteps})
-            ticker.tick()
+                if slot % n_agents == 0 and "metrics" in info:  # one row per env, not per agent
+                    rows.append({**info["metrics"], "timesteps": self.num_timesteps})
+            if on_step is not None:
+                on_step()
             return True
 
-    return EpisodeMetrics()
+    model.learn(target - model.num_timesteps, reset_num_timesteps=False, callback=EpisodeMetrics())
+    return rows
 
 
 def _latest_checkpoint(root: Path) -> Path | None:

@@ -37,6 +37,8 @@ class MethodSpec:
         sim_overrides: ``SimConfig`` fields the method fixes (``leader_switch``).
         factory: ``(config, sim_cfg, task, seed) -> model`` with ``predict`` (and
             ``learn`` / ``save`` / ``load`` when the method learns).
+        loader: ``(path, task, sim_cfg) -> model`` rebuilding a saved model
+            (``None`` for a method that does not learn).
     """
 
     name: str
@@ -44,6 +46,7 @@ class MethodSpec:
     config: type[MethodConfig]
     sim_overrides: Mapping[str, Any]
     factory: Callable[[Any, SimConfig, str, int], Any] = field(repr=False)
+    loader: Callable[[Any, str, SimConfig], Any] | None = field(default=None, repr=False)
 
     @property
     def learns(self) -> bool:
@@ -66,6 +69,18 @@ def _iddpg(cfg, sim_cfg, task, seed):
     return Iddpg(dataclasses.replace(cfg, seed=seed), sim_cfg, task)
 
 
+def _load_maddpg(path, task, sim_cfg):
+    from rruav_bench.algos.maddpg import Maddpg
+
+    return Maddpg.load(path, task=task, sim_cfg=sim_cfg)
+
+
+def _load_iddpg(path, task, sim_cfg):
+    from rruav_bench.algos.iddpg import Iddpg
+
+    return Iddpg.load(path, task=task, sim_cfg=sim_cfg)
+
+
 def _planner(cfg, sim_cfg, task, seed):
     from rruav_bench.algos.planner import Planner
     from rruav_bench.sim import task_spec
@@ -80,11 +95,11 @@ def _specs() -> dict[str, MethodSpec]:
 
     return {
         "dmaddpg": MethodSpec("dmaddpg", "MADDPG, centralized critics, leader switch on (the paper)",
-                              MaddpgConfig, {"leader_switch": True}, _maddpg),
+                              MaddpgConfig, {"leader_switch": True}, _maddpg, _load_maddpg),
         "maddpg": MethodSpec("maddpg", "the same learner with the switch off: mean command + disturbance",
-                             MaddpgConfig, {"leader_switch": False}, _maddpg),
+                             MaddpgConfig, {"leader_switch": False}, _maddpg, _load_maddpg),
         "iddpg": MethodSpec("iddpg", "Stable-Baselines3 DDPG, one policy shared by all agents",
-                            IddpgConfig, {"leader_switch": True}, _iddpg),
+                            IddpgConfig, {"leader_switch": True}, _iddpg, _load_iddpg),
         "planner": MethodSpec("planner", "scripted: Hungarian slots, grid paths, split and rejoin",
                               PlannerConfig, {"leader_switch": True}, _planner),
     }
