@@ -57,7 +57,7 @@ def record_episodes(
     ``trajectories.npz`` (``docs/results.md``). Each episode runs alone, so it
     is the same episode :func:`evaluate` scores for that seed."""
     seeds = [int(s) for s in layout_seeds]
-    t_max, n, k = cfg.max_steps, cfg.n_modules, None
+    t_max, n = cfg.max_steps, cfg.n_modules
     out: dict[str, list[np.ndarray]] = {key: [] for key in
                                         ("pos", "slot_of", "actions", "rewards", "obstacles", "goal")}
     lengths = []
@@ -67,7 +67,6 @@ def record_episodes(
         if hasattr(policy, "reset"):
             policy.reset()
         st = sim.state
-        k = st.obstacles.shape[1]
         pos = np.zeros((t_max + 1, n, 2), dtype=np.float32)
         slot = np.full((t_max + 1, n - 1), -1, dtype=np.int8)
         act = np.zeros((t_max, n, 2), dtype=np.float32)
@@ -88,9 +87,7 @@ def record_episodes(
         lengths.append(t)
         for key, arr in (("pos", pos), ("slot_of", slot), ("actions", act), ("rewards", rew)):
             out[key].append(arr)
-    result = {key: np.stack(v) for key, v in out.items()}
-    if k == 0:
-        result["obstacles"] = np.zeros((len(seeds), 0, 2), dtype=np.float32)
+    result = {key: np.stack(v) for key, v in out.items()}  # obstacles (M, 0, 2) on `open`
     result["layout_seed"] = np.asarray(seeds, dtype=np.int64)
     result["length"] = np.asarray(lengths, dtype=np.int64)
     return result
