@@ -81,9 +81,23 @@ def test_interrupted_run_resumes_from_its_last_checkpoint(tmp_path):
     messages: list[str] = []
     done = run(key, tmp_path, SUITE, report=lambda f, m: messages.append(m))
     assert messages[0] == "resumed at 1,000" and done["finished"]
-    progress = read_progress(folder)
-    assert progress["episode"].tolist() == list(range(len(progress)))
-    assert progress["timesteps"].is_monotonic_increasing and progress["timesteps"].iloc[-1] <= 3000 + 8
+    # exactly the run that was never interrupted: same curve, same weights, same evaluation
+    whole = key.path(tmp_path / "whole")
+    run(key, tmp_path / "whole", SUITE)
+    for name in ("progress.csv", "eval.csv", "trajectories.npz"):
+        assert (folder / name).read_bytes() == (whole / name).read_bytes(), name
+    assert_same_weights(folder / "model", whole / "model")
+
+
+def assert_same_weights(a, b):
+    import torch
+
+    wa, wb = (torch.load(p / "weights.pt", weights_only=True) for p in (a, b))
+    flat = [(k, n) for k in wa for n in (wa[k] if isinstance(wa[k], dict) else {k: wa[k]})]
+    for k, n in flat:
+        x = wa[k][n] if isinstance(wa[k], dict) else wa[k]
+        y = wb[k][n] if isinstance(wb[k], dict) else wb[k]
+        assert torch.equal(x, y), (k, n)
 
 
 def test_same_run_twice_and_across_jobs_gives_identical_eval(tmp_path):
@@ -185,3 +199,8 @@ def test_an_sb3_run_resumes_too(tmp_path):
     # 4 envs x 5 agents: the four episodes that ended at step 250 were kept across the resume
     progress = read_progress(key.path(tmp_path))
     assert progress["episode"].tolist() == [0, 1, 2, 3] and set(progress["timesteps"]) == {5000}
+    # and the resumed run is exactly the one that was never interrupted
+    run(key, tmp_path / "whole", suite)
+    for name in ("progress.csv", "eval.csv"):
+        assert (key.path(tmp_path) / name).read_bytes() == (key.path(tmp_path / "whole") / name).read_bytes()
+    assert_same_weights(key.path(tmp_path) / "model", key.path(tmp_path / "whole") / "model")

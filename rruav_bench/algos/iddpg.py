@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import pickle
+import zipfile
 from pathlib import Path
 from typing import Any, Literal
 
@@ -44,6 +46,8 @@ CHECKPOINT_FORMAT = "rruav_bench.iddpg/1"
 CONFIG_FILE = "config.json"
 TRAINING_FILE = "training.pt"
 WEIGHTS_FILE = "weights.pt"
+ENV_FILE = "env.npz"
+BUFFER_FILE = "buffer.npz"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -240,17 +244,46 @@ class Iddpg:
         return model
 
     # --- resuming ----------------------------------------------------------------------------
-    def save_checkpoint(self, path: str | Path, include_buffer: bool = False) -> Path:
-        """:meth:`save` plus ``training.pt``: both optimisers and SB3's counters.
+    def save_checkpoint(self, path: str | Path, include_buffer: bool = True) -> Path:
+        """:meth:`save` plus everything SB3 carries from one ``learn`` call to the
+        next, so that a resumed model continues exactly as the saved one would:
 
-        The replay buffer is never in it (``include_buffer`` is accepted for the
-        runner's sake and ignored: SB3 stores buffers as pickles), so a resumed
-        model collects ``learning_starts`` fresh transitions before it updates again.
+        - ``training.pt``: both optimisers, SB3's counters, and the random states
+          SB3 draws from — numpy's global generator (replay sampling, action
+          noise), torch's (TD3's target-noise draw) and the action space's
+          (warm-up actions);
+        - ``env.npz`` (direct route): the simulator's state, SB3's last
+          observations and episode starts, the per-slot episode returns;
+        - ``buffer.npz`` (``include_buffer``): the filled part of SB3's replay
+          buffer as plain arrays (SB3's own ``save_replay_buffer`` is a pickle).
+
+        On the SuperSuit route the env's state is not saved: a resumed model
+        starts new episodes there.
         """
         path = self.save(path)
         m = self.model
         state = {"actor_opt": m.actor.optimizer.state_dict(), "critic_opt": m.critic.optimizer.state_dict(),
-                 "num_timesteps": int(m.num_timesteps), "n_updates": int(m._n_updates)}
+                 "num_timesteps": int(m.num_timesteps), "n_updates": int(m._n_updates),
+                 "episode_num": int(m._episode_num), "torch_rng": torch.get_rng_state(),
+                 "numpy_rng": _numpy_global_state(),
+                 "action_space_rng": m.action_space.np_random.bit_generator.state}
+        if isinstance(self.env, SimVecEnv) and m._last_obs is not None:
+            sim_state = self.env.sim.state_dict()
+            state["sim"] = sim_state["meta"]
+            arrays = {**sim_state["arrays"], "sb3.last_obs": m._last_obs,
+                      "sb3.last_episode_starts": m._last_episode_starts,
+                      "env.ret": self.env._stats.ret, "env.length": self.env._stats.length}
+            atomic_write(path / ENV_FILE, lambda f: np.savez(f, **arrays), binary=True)
+        else:
+            (path / ENV_FILE).unlink(missing_ok=True)
+        if include_buffer:
+            buf = m.replay_buffer
+            upto = buf.buffer_size if buf.full else buf.pos
+            arrays = {name: getattr(buf, name)[:upto] for name in _BUFFER_ARRAYS}
+            arrays.update(pos=np.int64(buf.pos), full=np.bool_(buf.full))
+            atomic_write(path / BUFFER_FILE, lambda f: np.savez(f, **arrays), binary=True)
+        else:
+            (path / BUFFER_FILE).unlink(missing_ok=True)
         atomic_write(path / TRAINING_FILE, lambda f: torch.save(state, f), binary=True)
         return path
 
@@ -258,21 +291,64 @@ class Iddpg:
     def load_checkpoint(cls, path: str | Path, task: str | None = None,
                         sim_cfg: SimConfig | None = None) -> Iddpg:
         """A model rebuilt from :meth:`save_checkpoint`; continue it with
-        ``learn(total - num_timesteps, reset_num_timesteps=False)``."""
+        ``learn(total - num_timesteps, reset_num_timesteps=False)``. Without a
+        buffer in the checkpoint it collects ``learning_starts`` fresh transitions
+        before it updates again."""
+        path = Path(path)
         model = cls.load(path, task=task, sim_cfg=sim_cfg)
+        m = model.model
         try:
-            state = torch.load(Path(path) / TRAINING_FILE, map_location="cpu", weights_only=True)
-            m = model.model
+            state = torch.load(path / TRAINING_FILE, map_location="cpu", weights_only=True)
             m.actor.optimizer.load_state_dict(state["actor_opt"])
             m.critic.optimizer.load_state_dict(state["critic_opt"])
             m.num_timesteps = int(state["num_timesteps"])
             m._n_updates = int(state["n_updates"])
-        except FileNotFoundError:
-            raise ValueError(f"{path}: not a training checkpoint ({TRAINING_FILE} missing)") from None
-        except (RuntimeError, KeyError, ValueError, EOFError, OSError) as err:
+            m._episode_num = int(state["episode_num"])
+            torch.set_rng_state(state["torch_rng"])
+            _set_numpy_global_state(state["numpy_rng"])
+            m.action_space.np_random.bit_generator.state = state["action_space_rng"]
+            if (path / ENV_FILE).is_file() and isinstance(model.env, SimVecEnv):
+                arrays = _read_npz(path / ENV_FILE)
+                m._last_obs = arrays.pop("sb3.last_obs")
+                m._last_episode_starts = arrays.pop("sb3.last_episode_starts")
+                model.env._stats.ret[:] = arrays.pop("env.ret")
+                model.env._stats.length[:] = arrays.pop("env.length")
+                model.env.sim.load_state_dict({"arrays": arrays, "meta": state["sim"]})
+                model.env._was_reset = True
+            if (path / BUFFER_FILE).is_file():
+                arrays = _read_npz(path / BUFFER_FILE)
+                buf = m.replay_buffer
+                for name in _BUFFER_ARRAYS:
+                    getattr(buf, name)[: len(arrays[name])] = arrays[name]
+                buf.pos, buf.full = int(arrays["pos"]), bool(arrays["full"])
+            else:
+                m.learning_starts = m.num_timesteps + model.cfg.learning_starts  # the buffer starts empty
+        except FileNotFoundError as err:
+            missing = Path(err.filename).name if err.filename else TRAINING_FILE
+            raise ValueError(f"{path}: not a training checkpoint ({missing} missing)") from None
+        except (RuntimeError, KeyError, ValueError, TypeError, EOFError, OSError, zipfile.BadZipFile,
+                pickle.UnpicklingError) as err:
             raise ValueError(f"{path}: cannot resume from this checkpoint ({err})") from None
-        m.learning_starts = m.num_timesteps + model.cfg.learning_starts  # the buffer starts empty
         return model
+
+
+_BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
+def _numpy_global_state() -> dict[str, Any]:
+    """numpy's global generator state (SB3 samples from it) as plain Python values."""
+    st = np.random.get_state(legacy=False)  # noqa: NPY002 (SB3's generator, not ours)
+    return {**st, "state": {"key": st["state"]["key"].tolist(), "pos": int(st["state"]["pos"])}}
+
+
+def _set_numpy_global_state(st: dict[str, Any]) -> None:
+    key = np.asarray(st["state"]["key"], dtype=np.uint32)
+    np.random.set_state({**st, "state": {"key": key, "pos": st["state"]["pos"]}})  # noqa: NPY002
+
+
+def _read_npz(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
 
 
 # --- helpers -------------------------------------------------------------------------------

@@ -37,6 +37,7 @@ import json
 import pickle
 import sys
 import time
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -207,6 +208,7 @@ class Maddpg:
         self._agent_id = torch.eye(n, device=self.device)
         self.num_timesteps = 0
         self.n_updates = 0
+        self._obs: np.ndarray | None = None  # the observations the next step acts on (None: reset first)
         self.episodes: list[dict[str, float]] = []  # one row per finished training episode
 
     # ------------------------------------------------------------------------------
@@ -247,27 +249,31 @@ class Maddpg:
     # learning
     # ------------------------------------------------------------------------------
     def learn(self, total_timesteps: int, callback: Callback | None = None,
-              progress_bar: bool = False, max_seconds: float | None = None) -> Maddpg:
-        """Train for ``total_timesteps`` transitions (summed over environments),
-        or until ``max_seconds`` of wall-clock time have passed.
+              progress_bar: bool = False, max_seconds: float | None = None,
+              schedule_timesteps: int | None = None) -> Maddpg:
+        """Train until ``total_timesteps`` transitions (summed over environments)
+        have been collected in all, or until ``max_seconds`` of wall-clock time
+        have passed. Calling it again with a larger total continues exactly where
+        it stopped (the same episodes, noise and updates as one longer call).
 
         ``callback(self)`` runs after every simulator step; returning ``False``
         stops training. ``progress_bar`` prints a progress line to stderr.
-        Schedules (the noise decay) follow the larger of the two fractions done.
+        Schedules (the noise decay) run over ``schedule_timesteps`` (default
+        ``total_timesteps``; a run trained in chunks passes its whole budget), or
+        over ``max_seconds`` when that fraction is larger.
         """
         cfg, sim, n = self.cfg, self.sim, self.n_agents
-        obs = getattr(self, "_obs", None)
-        if obs is None:  # a fresh learner, or one resumed from a checkpoint (new episodes)
-            seed = self.seed if self.num_timesteps == 0 else _resume_seed(self.seed, self.num_timesteps)
-            obs = self.pad(sim.reset(seed=seed)[0])
+        horizon = total_timesteps if schedule_timesteps is None else schedule_timesteps
+        if self._obs is None:
+            self._obs = self.pad(sim.reset(seed=self.seed)[0])
+        obs = self._obs
         warm = min(cfg.learning_starts, self.buffer.capacity)  # updates wait for this many transitions
         start_steps, t0, last_print = self.num_timesteps, time.perf_counter(), 0.0
-        step = 0
         while self.num_timesteps < total_timesteps:
             elapsed = time.perf_counter() - t0
             if max_seconds is not None and elapsed >= max_seconds:
                 break
-            progress = self._progress(total_timesteps, elapsed, max_seconds)
+            progress = self._progress(horizon, elapsed, max_seconds)
             # ALGO LOGIC: uniform actions during warm-up, then the actors plus noise
             if self.num_timesteps < cfg.learning_starts:
                 actions = self.rng.uniform(-1.0, 1.0, (sim.num_envs, n, 2))
@@ -282,9 +288,9 @@ class Maddpg:
                 real_next[done] = self.pad(info["final_obs"])
                 self._record_episodes(info)
             self.buffer.add(obs, actions, rewards, real_next, terminated)
-            obs = next_obs
+            obs = self._obs = next_obs
             self.num_timesteps += sim.num_envs
-            step += 1
+            step = self.num_timesteps // sim.num_envs  # simulator steps since the start, across calls
 
             if self.buffer.size >= max(warm, 1) and step % cfg.train_freq == 0:
                 for _ in range(cfg.gradient_steps):
@@ -295,7 +301,6 @@ class Maddpg:
             if (progress_bar or self.verbose) and now - last_print >= 5.0:
                 last_print = now
                 self._print_progress(total_timesteps, start_steps, now, max_seconds)
-        self._obs = obs
         return self
 
     def train_step(self) -> dict[str, float]:
@@ -459,16 +464,21 @@ class Maddpg:
     # resuming: a checkpoint is the model plus everything training carries along
     # ------------------------------------------------------------------------------
     def save_checkpoint(self, path: str | Path, include_buffer: bool = True) -> Path:
-        """:meth:`save` plus ``training.pt`` (both optimisers, the update count,
-        the noise, sampling and torch RNG states) and, by default, the filled
-        part of the replay buffer as ``buffer.npz``.
+        """:meth:`save` plus everything training carries along: ``training.pt``
+        (both optimisers, the update count, the noise, sampling, simulator and
+        torch RNG states), ``env.npz`` (the simulator's state: the episodes in
+        progress, and the observations the next step acts on) and, by default,
+        the filled part of the replay buffer as ``buffer.npz``.
 
-        What is not in it: the episodes in progress. A resumed learner starts new
-        episodes (layouts drawn from a seed derived from ``(seed, num_timesteps)``),
-        so it is not bit-identical to an uninterrupted run; without the buffer it
-        also refills ``learning_starts`` transitions before updating again.
+        A learner resumed from a checkpoint with its buffer continues exactly as
+        the saved one would have: the same episodes, actions, updates and
+        weights, bit for bit (on the same device and torch build; tested).
+        Without the buffer it refills ``learning_starts`` transitions before
+        updating again (the runner's last checkpoint, which only guards the
+        evaluation, omits it).
         """
         path = self.save(path)
+        sim_state = self.sim.state_dict()
         state = {
             "actor_opt": self.actor_opt.state_dict(),
             "critic_opt": self.critic_opt.state_dict(),
@@ -476,7 +486,12 @@ class Maddpg:
             "rng": self.rng.bit_generator.state,
             "buffer_rng": self.buffer.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
+            "sim": sim_state["meta"],
         }
+        arrays = dict(sim_state["arrays"])
+        if self._obs is not None:
+            arrays["learner.obs"] = self._obs
+        atomic_write(path / "env.npz", lambda f: np.savez(f, **arrays), binary=True)
         atomic_write(path / "training.pt", lambda f: torch.save(state, f), binary=True)
         if include_buffer:
             atomic_write(path / "buffer.npz", lambda f: np.savez(f, **self.buffer.state_dict()), binary=True)
@@ -498,20 +513,20 @@ class Maddpg:
             model.rng.bit_generator.state = state["rng"]
             model.buffer.rng.bit_generator.state = state["buffer_rng"]
             torch.set_rng_state(state["torch_rng"])
+            with np.load(path / "env.npz", allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+            model._obs = arrays.pop("learner.obs", None)
+            model.sim.load_state_dict({"arrays": arrays, "meta": state["sim"]})
             if (path / "buffer.npz").is_file():
                 with np.load(path / "buffer.npz", allow_pickle=False) as data:
                     model.buffer.load_state_dict({k: data[k] for k in data.files})
         except FileNotFoundError as err:
             missing = Path(err.filename).name
             raise ValueError(f"{path}: not a training checkpoint ({missing} missing)") from None
-        except (RuntimeError, KeyError, ValueError, EOFError, OSError, pickle.UnpicklingError) as err:
+        except (RuntimeError, KeyError, ValueError, EOFError, OSError, pickle.UnpicklingError,
+                zipfile.BadZipFile) as err:
             raise ValueError(f"{path}: cannot resume from this checkpoint ({err})") from None
         return model
-
-
-def _resume_seed(seed: int, num_timesteps: int) -> int:
-    """Layout seed of the episodes a resumed learner starts (distinct from the first ones)."""
-    return int(np.random.SeedSequence([seed, num_timesteps]).generate_state(1)[0])
 
 
 __all__ = ["Maddpg", "MaddpgConfig"]

@@ -19,6 +19,10 @@ from .observations import ObsLayout
 from .state import State
 
 Obs = tuple[np.ndarray, np.ndarray]
+_STATE_FIELDS = ("pos", "obstacles", "goal", "vel", "slot_of", "t", "armed")
+#: the Sim's own arrays that carry over from one step to the next (accumulators, scratch, flags)
+_RUN_ARRAYS = ("layout_seed", "_acc", "_ret", "_tail", "_cmd", "_old", "_or", "_pr", "_dmat", "_flags",
+               "_needs_reset")
 
 
 class Sim:
@@ -203,6 +207,44 @@ class Sim:
             else:
                 self._needs_reset[done] = True
         return obs, rew, terminated, truncated, info
+
+    # ------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Everything that decides the steps to come, for a checkpoint: ``arrays``
+        (the physical state, the episode accumulators and layout seeds, which envs
+        need a reset; numpy arrays, for ``np.savez``) and ``meta`` (the two
+        generators' states and the evaluation cursor; JSON-able). A Sim of the same
+        construction given it by :meth:`load_state_dict` steps exactly as this one."""
+        arrays = {f"state.{name}": getattr(self.state, name).copy() for name in _STATE_FIELDS}
+        arrays.update({name: getattr(self, name).copy() for name in _RUN_ARRAYS})
+        meta = {"task": self.task, "num_envs": self.num_envs, "n_modules": self.cfg.n_modules,
+                "layout_rng": self._layout_rng.bit_generator.state,
+                "noise_rng": self._noise_rng.bit_generator.state, "eval_cursor": self._eval_cursor}
+        return {"arrays": arrays, "meta": meta}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`'s output (a ``ValueError`` names what does not fit)."""
+        arrays, meta = state["arrays"], state["meta"]
+        mine = (self.task, self.num_envs, self.cfg.n_modules)
+        theirs = (meta.get("task"), meta.get("num_envs"), meta.get("n_modules"))
+        if mine != theirs:
+            raise ValueError(f"Sim.load_state_dict: saved for (task, num_envs, n_modules) = {theirs}, "
+                             f"this Sim is {mine}")
+        for key, target in self._state_targets():
+            if key not in arrays:
+                raise ValueError(f"Sim.load_state_dict: {key!r} missing")
+            value = np.asarray(arrays[key])
+            if value.shape != target.shape or value.dtype != target.dtype:
+                raise ValueError(f"Sim.load_state_dict: {key!r} is {value.dtype}{value.shape}, "
+                                 f"expected {target.dtype}{target.shape}")
+            target[...] = value
+        self._layout_rng.bit_generator.state = meta["layout_rng"]
+        self._noise_rng.bit_generator.state = meta["noise_rng"]
+        self._eval_cursor = int(meta["eval_cursor"])
+
+    def _state_targets(self) -> list[tuple[str, np.ndarray]]:
+        return ([(f"state.{name}", getattr(self.state, name)) for name in _STATE_FIELDS]
+                + [(name, getattr(self, name)) for name in _RUN_ARRAYS])
 
     # ------------------------------------------------------------------------
     def _check_actions(self, actions: Any) -> np.ndarray:
