@@ -197,6 +197,7 @@ def run(key: RunKey, root: str | Path, suite: SuiteProfile | None = None,
     if check_folder(run_dir, cfg):
         done = json.loads((run_dir / DONE_FILE).read_text())
         return {**done, "skipped": True}
+    _remove_temporaries(run_dir)
     atomic_write_text(run_dir / CONFIG_FILE, json.dumps(cfg, indent=2, allow_nan=False) + "\n")
     report = report or (lambda fraction, message: None)
     t0 = time.perf_counter()
@@ -223,6 +224,13 @@ def run(key: RunKey, root: str | Path, suite: SuiteProfile | None = None,
     }
     atomic_write_text(run_dir / DONE_FILE, json.dumps(done, indent=2, allow_nan=False) + "\n")
     return {**done, "skipped": False}
+
+
+def _remove_temporaries(run_dir: Path) -> None:
+    """Temporary files of writes a kill interrupted (``io.atomic_path`` names them
+    ``.<name>.<random>.tmp``); the files they were for are intact or absent."""
+    for tmp in run_dir.rglob(".*.tmp") if run_dir.is_dir() else ():
+        tmp.unlink(missing_ok=True)
 
 
 def _progress_columns(sim_cfg: SimConfig) -> list[str]:

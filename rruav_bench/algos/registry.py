@@ -37,8 +37,9 @@ class MethodSpec:
         sim_overrides: ``SimConfig`` fields the method fixes (``leader_switch``).
         factory: ``(config, sim_cfg, task, seed) -> model`` with ``predict`` (and
             ``learn`` / ``save`` / ``load`` when the method learns).
-        loader: ``(path, task, sim_cfg) -> model`` rebuilding a saved model
-            (``None`` for a method that does not learn).
+        loader: ``(path, task, sim_cfg, resume=False) -> model`` rebuilding a saved
+            model (``resume``: from a training checkpoint, ready to go on
+            learning); ``None`` for a method that does not learn.
     """
 
     name: str
@@ -46,7 +47,7 @@ class MethodSpec:
     config: type[MethodConfig]
     sim_overrides: Mapping[str, Any]
     factory: Callable[[Any, SimConfig, str, int], Any] = field(repr=False)
-    loader: Callable[[Any, str, SimConfig], Any] | None = field(default=None, repr=False)
+    loader: Callable[..., Any] | None = field(default=None, repr=False)
 
     @property
     def learns(self) -> bool:
@@ -69,16 +70,16 @@ def _iddpg(cfg, sim_cfg, task, seed):
     return Iddpg(dataclasses.replace(cfg, seed=seed), sim_cfg, task)
 
 
-def _load_maddpg(path, task, sim_cfg):
+def _load_maddpg(path, task, sim_cfg, resume=False):
     from rruav_bench.algos.maddpg import Maddpg
 
-    return Maddpg.load(path, task=task, sim_cfg=sim_cfg)
+    return (Maddpg.load_checkpoint if resume else Maddpg.load)(path, task=task, sim_cfg=sim_cfg)
 
 
-def _load_iddpg(path, task, sim_cfg):
+def _load_iddpg(path, task, sim_cfg, resume=False):
     from rruav_bench.algos.iddpg import Iddpg
 
-    return Iddpg.load(path, task=task, sim_cfg=sim_cfg)
+    return (Iddpg.load_checkpoint if resume else Iddpg.load)(path, task=task, sim_cfg=sim_cfg)
 
 
 def _planner(cfg, sim_cfg, task, seed):

@@ -115,8 +115,9 @@ class SimConfig:
     """The leader has reached the goal within this centre distance."""
     terminate_on_collision: bool = False
     """End the episode (terminated) at the first module-obstacle contact."""
-    tail_window: int = field(default=50, metadata=_rng(1, None))
-    """Window (steps) of the ``formation_ratio_tail`` metric (last 50 steps)."""
+    tail_window: int = field(default=50, metadata=_rng(1, 64))
+    """Window (steps) of the ``formation_ratio_tail`` metric (last 50 steps); at
+    most 64: the kernel keeps the window as the bits of one 64-bit word."""
 
     # ------------------------------------------------------------------------
     def __post_init__(self) -> None:

@@ -89,6 +89,7 @@ BAD = [
     ({"goal_tolerance": 0.0}, r"SimConfig\.goal_tolerance"),
     ({"hover_eps": None}, r"SimConfig\.hover_eps: None is not allowed"),
     ({"tail_window": 0}, r"SimConfig\.tail_window"),
+    ({"tail_window": 65}, r"SimConfig\.tail_window: 65 is out of range; allowed: \[1, 64\]"),
     ({"n_modulez": 5}, r"SimConfig: unknown key\(s\) 'n_modulez'; allowed: "),
 ]
 
