@@ -159,16 +159,35 @@ def default_figs_dir(profile: str) -> Path:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from rruav_bench.runner import load_suite, run
+    from rruav_bench.runconfig import read_run_config
+    from rruav_bench.runner import load_suite, provenance, resolve_config, run_config
     from rruav_bench.sweep import headline
 
-    key = _key(args)
+    if args.from_config is not None:
+        given = [f"--{k}" for k in ("method", "task", "seed", "profile") if getattr(args, k) is not None]
+        if given:
+            raise ValueError(f"--from-config takes the run from the file; drop {', '.join(given)}")
+        rc, prov = read_run_config(args.from_config)
+        now = provenance()
+        for field in ("rruav_bench", "git_commit", "torch"):
+            if prov.get(field) not in (None, now[field]):
+                print(f"note: {args.from_config} was written by {field} {prov[field]}, this is {now[field]}",
+                      file=sys.stderr)
+    else:
+        missing = [f"--{k}" for k in ("method", "task") if getattr(args, k) is None]
+        if missing:
+            raise ValueError(f"{' and '.join(missing)} required (or --from-config FILE)")
+        args.seed = 0 if args.seed is None else args.seed
+        args.profile = args.profile or "smoke"
+        key = _key(args)
+        rc = resolve_config(key, load_suite(args.profile))
+    key = rc.key
     started = time.perf_counter()
 
     def report(fraction: float, message: str) -> None:
         print(f"{key}  {fraction:4.0%}  {message}", file=sys.stderr, flush=True)
 
-    done = run(key, args.results, load_suite(args.profile), report=report)
+    done = run_config(rc, args.results, report=report)
     what = "already finished" if done["skipped"] else f"{(time.perf_counter() - started) / 60:.1f} min"
     print(f"{key}: {what}  {headline(done)}")
     print(f"results in {key.path(args.results)}")
@@ -302,14 +321,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"rruav-bench {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    from rruav_bench.algos.registry import METHODS
+    from rruav_bench.algos.registry import METHODS, PROFILES
     from rruav_bench.sim import TASKS
 
     p = sub.add_parser("list", help="list the tasks, methods, profiles and hand policies")
     p.set_defaults(func=cmd_list)
 
     p = sub.add_parser("train", help="one run: train a method (resuming if interrupted), evaluate, write")
-    _add_run_args(p)
+    p.add_argument("--method", choices=list(METHODS), help="method of the registry (required without "
+                   "--from-config)")
+    p.add_argument("--task", choices=list(TASKS), help="task (required without --from-config)")
+    p.add_argument("--seed", type=int, default=None, help="training seed (default 0)")
+    p.add_argument("--profile", choices=PROFILES, default=None, help="profile (default smoke)")
+    p.add_argument("--results", type=Path, default=Path("results"), help="results folder (default results/)")
+    p.add_argument("--from-config", type=Path, default=None, metavar="CONFIG_JSON",
+                   help="rerun the run a config.json describes (from the file alone, not baselines/); "
+                   "it goes to the same place under --results")
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("eval", help="evaluate a trained run on its task's held-out layouts")

@@ -44,10 +44,10 @@ from rruav_bench.results import (
     DONE_FILE,
     EVAL_FILE,
     PROGRESS_FILE,
-    RUN_FORMAT,
     TRAJECTORIES_FILE,
     RunKey,
 )
+from rruav_bench.runconfig import EvalSpec, RunConfig
 from rruav_bench.sim import TASKS, SimConfig, heldout_seeds
 from rruav_bench.sim.metrics import metric_names
 
@@ -111,33 +111,20 @@ def load_suite(profile: str, baselines: Path = BASELINES_DIR) -> SuiteProfile:
 # --- configuration --------------------------------------------------------------------------
 def resolve(key: RunKey, suite: SuiteProfile) -> dict[str, Any]:
     """The full configuration of a run: what ``config.json`` holds."""
+    return {**resolve_config(key, suite).to_dict(), "provenance": provenance()}
+
+
+def resolve_config(key: RunKey, suite: SuiteProfile) -> RunConfig:
+    """A run of the suite as a :class:`RunConfig`: the method's profile of
+    ``baselines/<method>.yaml``, the task's ``SimConfig``, the suite's evaluation."""
     spec = get_method(key.method)
     if key.task not in TASKS:
         raise ValueError(f"unknown task {key.task!r}; allowed: {', '.join(TASKS)}")
     cfg, budget = load_profile(key.method, key.profile)
-    sim_cfg = spec.sim_config(key.task)
-    return {
-        "format": RUN_FORMAT,
-        "profile": key.profile,
-        "task": key.task,
-        "method": key.method,
-        "seed": key.seed,
-        "n_timesteps": budget,
-        "method_config": cfg.to_dict(),
-        "sim_config": sim_cfg.to_dict(),
-        "eval": {
-            "episodes": suite.eval_episodes,
-            "layout_seeds": [int(s) for s in heldout_seeds(key.task, suite.eval_episodes)],
-            "trajectory_episodes": suite.trajectory_episodes,
-            "num_envs": suite.eval_num_envs,
-        },
-        "checkpoint_every": suite.checkpoint_every,
-        "provenance": provenance(),
-    }
-
-
-def _build(key: RunKey) -> tuple[Any, SimConfig, int]:
-    return build(key.method, key.task, key.profile, seed=key.seed)
+    ev = EvalSpec(episodes=suite.eval_episodes,
+                  layout_seeds=tuple(int(s) for s in heldout_seeds(key.task, suite.eval_episodes)),
+                  trajectory_episodes=suite.trajectory_episodes, num_envs=suite.eval_num_envs)
+    return RunConfig(key, budget, cfg, spec.sim_config(key.task), ev, suite.checkpoint_every)
 
 
 def provenance() -> dict[str, Any]:
@@ -189,11 +176,18 @@ def _first_difference(old: Any, new: Any, where: str = "") -> str:
 # --- one run --------------------------------------------------------------------------------
 def run(key: RunKey, root: str | Path, suite: SuiteProfile | None = None,
         report: Report | None = None) -> dict[str, Any]:
-    """Train (or resume) and evaluate one run; returns its ``run.json`` content
-    (with ``"skipped": True`` when it was already finished)."""
-    suite = suite or load_suite(key.profile)
+    """Train (or resume) and evaluate one run of the suite; returns its ``run.json``
+    content (with ``"skipped": True`` when it was already finished)."""
+    return run_config(resolve_config(key, suite or load_suite(key.profile)), root, report)
+
+
+def run_config(rc: RunConfig, root: str | Path, report: Report | None = None) -> dict[str, Any]:
+    """Train (or resume) and evaluate the run ``rc`` describes, under
+    ``root/<profile>/<task>/<method>/seed_<n>``; nothing but ``rc`` decides it
+    (``rruav-bench train --from-config`` reruns a ``config.json`` this way)."""
+    key = rc.key
     run_dir = key.path(root)
-    cfg = resolve(key, suite)
+    cfg = {**rc.to_dict(), "provenance": provenance()}
     if check_folder(run_dir, cfg):
         done = json.loads((run_dir / DONE_FILE).read_text())
         return {**done, "skipped": True}
@@ -202,19 +196,20 @@ def run(key: RunKey, root: str | Path, suite: SuiteProfile | None = None,
     report = report or (lambda fraction, message: None)
     t0 = time.perf_counter()
     spec = get_method(key.method)
-    model, sim_cfg, budget = _build(key)
+    model, sim_cfg, budget = spec.factory(rc.method_config, rc.sim_config, key.task, key.seed), \
+        rc.sim_config, rc.n_timesteps
     if spec.learns:
-        model = _train(model, key, run_dir, sim_cfg, budget, suite.checkpoint_every, report)
+        model = _train(model, key, run_dir, sim_cfg, budget, rc.checkpoint_every, report)
         model.save(run_dir / MODEL_DIR)
     else:
         atomic_write_csv(run_dir / PROGRESS_FILE, pd.DataFrame(columns=_progress_columns(sim_cfg)))
     train_s = time.perf_counter() - t0
     report(1.0, "evaluating")
-    ev = evaluate(model, sim_cfg, key.task, cfg["eval"]["layout_seeds"], num_envs=suite.eval_num_envs)
+    seeds = list(rc.eval.layout_seeds)
+    ev = evaluate(model, sim_cfg, key.task, seeds, num_envs=rc.eval.num_envs)
     atomic_write_csv(run_dir / EVAL_FILE, ev)
-    seeds = cfg["eval"]["layout_seeds"][: suite.trajectory_episodes]
-    if seeds:
-        traj = record_episodes(model, sim_cfg, key.task, seeds)
+    if rc.eval.trajectory_episodes:
+        traj = record_episodes(model, sim_cfg, key.task, seeds[: rc.eval.trajectory_episodes])
         atomic_write(run_dir / TRAJECTORIES_FILE, lambda f: np.savez_compressed(f, **traj), binary=True)
     means = ev.drop(columns=["layout_seed"]).mean()
     done = {
@@ -368,4 +363,5 @@ def _write_checkpoint(model: Any, root: Path, rows: list[dict[str, float]], sim_
             shutil.rmtree(old, ignore_errors=True)
 
 
-__all__ = ["SuiteProfile", "check_folder", "estimate_seconds", "load_suite", "provenance", "resolve", "run"]
+__all__ = ["SuiteProfile", "check_folder", "estimate_seconds", "load_suite", "provenance", "resolve",
+           "resolve_config", "run", "run_config"]

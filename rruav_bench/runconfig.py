@@ -1,0 +1,157 @@
+"""A run's full configuration (``config.json``), typed and checked.
+
+:class:`RunConfig` is everything that decides a run's results: which run it is
+(profile, task, method, seed), the training budget, every hyper-parameter of
+the method, every field of the model, the evaluation layouts and the
+checkpoint interval. The runner writes it first into every run folder
+(``provenance``, the versions and git commit, beside it), and
+``rruav-bench train --from-config FILE`` reruns a run from it alone, without
+reading ``baselines/``. Reading one checks every key and value: an unknown or
+missing key, a wrong type or a value out of range is an error naming the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+from rruav_bench.algos.base import MethodConfig
+from rruav_bench.results import RUN_FORMAT, RunKey
+from rruav_bench.sim import TASKS, SimConfig
+
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalSpec(MethodConfig):
+    """How a run is evaluated (``config.json``'s ``eval``)."""
+
+    learns = False
+
+    episodes: int = 100
+    """Held-out layouts evaluated."""
+    layout_seeds: tuple[int, ...] = ()
+    """Their seeds, in order (``heldout_seeds(task, episodes)`` in the suite)."""
+    trajectory_episodes: int = 2
+    """The first layouts recorded step by step in ``trajectories.npz``."""
+    num_envs: int = 25
+    """Environments stepped together (the results do not depend on it)."""
+
+    def _check_ranges(self) -> None:
+        self._require("episodes", self.episodes >= 1, "[1, inf)")
+        self._require("layout_seeds", len(self.layout_seeds) == self.episodes
+                      and all(0 <= s < 2**63 for s in self.layout_seeds),
+                      f"{self.episodes} (= episodes) integers >= 0")
+        self._require("trajectory_episodes", 0 <= self.trajectory_episodes <= self.episodes,
+                      "[0, episodes]")
+        self._require("num_envs", self.num_envs >= 1, "[1, inf)")
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """One run's configuration; :meth:`to_dict` is ``config.json`` without ``provenance``."""
+
+    key: RunKey
+    n_timesteps: int
+    method_config: MethodConfig
+    sim_config: SimConfig
+    eval: EvalSpec
+    checkpoint_every: int
+
+    FIELDS = ("format", "profile", "task", "method", "seed", "n_timesteps", "method_config",
+              "sim_config", "eval", "checkpoint_every", "provenance")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format": RUN_FORMAT,
+            "profile": self.key.profile,
+            "task": self.key.task,
+            "method": self.key.method,
+            "seed": self.key.seed,
+            "n_timesteps": self.n_timesteps,
+            "method_config": self.method_config.to_dict(),
+            "sim_config": self.sim_config.to_dict(),
+            "eval": self.eval.to_dict(),
+            "checkpoint_every": self.checkpoint_every,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any, where: str = "config") -> RunConfig:
+        """Check and build from ``config.json``'s content (``provenance`` is read
+        elsewhere and may be absent)."""
+        from rruav_bench.algos.registry import METHODS
+
+        if not isinstance(data, dict):
+            raise ValueError(f"{where}: expected a JSON object, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(cls.FIELDS))
+        if unknown:
+            raise ValueError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                             f"allowed: {', '.join(cls.FIELDS)}")
+        missing = [k for k in cls.FIELDS if k not in data and k != "provenance"]
+        if missing:
+            raise ValueError(f"{where}: missing key(s) {', '.join(map(repr, missing))}")
+        if data["format"] != RUN_FORMAT:
+            raise ValueError(f"{where}.format: {data['format']!r}; this version reads {RUN_FORMAT!r}")
+        profile, task, method, seed = (data[k] for k in ("profile", "task", "method", "seed"))
+        if not isinstance(profile, str) or not _NAME.match(profile):
+            raise ValueError(f"{where}.profile: {profile!r}; expected a name of letters, digits, "
+                             "'_', '-' and '.'")
+        if task not in TASKS:
+            raise ValueError(f"{where}.task: unknown task {task!r}; allowed: {', '.join(TASKS)}")
+        if method not in METHODS:
+            raise ValueError(f"{where}.method: unknown method {method!r}; allowed: {', '.join(METHODS)}")
+        _integer(seed, f"{where}.seed", 0, 2**31 - 1)
+        spec = METHODS[method]
+        budget = _integer(data["n_timesteps"], f"{where}.n_timesteps", 1 if spec.learns else 0, None)
+        every = _integer(data["checkpoint_every"], f"{where}.checkpoint_every", 1, None)
+        method_cfg = spec.config.from_dict(data["method_config"], where=f"{where}.method_config")
+        sim_cfg = _sim_config(data["sim_config"], f"{where}.sim_config")
+        if sim_cfg.n_modules < 2:
+            raise ValueError(f"{where}.sim_config.n_modules: a run needs a leader and at least one aux")
+        ev = EvalSpec.from_dict(data["eval"], where=f"{where}.eval")
+        return cls(RunKey(profile, task, method, seed), budget, method_cfg, sim_cfg, ev, every)
+
+
+def _integer(value: Any, name: str, lo: int, hi: int | None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < lo or (hi is not None and value > hi):
+        allowed = f"[{lo}, {hi}]" if hi is not None else f"[{lo}, inf)"
+        raise ValueError(f"{name}: {value!r}; expected an integer in {allowed}")
+    return value
+
+
+def _sim_config(data: Any, where: str) -> SimConfig:
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a JSON object, got {type(data).__name__}")
+    try:
+        return SimConfig.from_dict(data)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{where}: {err}") from None
+
+
+def read_run_config(path: str | Path) -> tuple[RunConfig, dict[str, Any]]:
+    """``(config, provenance)`` of a ``config.json`` file."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(), parse_constant=_no_constant)
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ValueError(f"{path}: is a folder; give its config.json") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a text file") from None
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not valid JSON (line {err.lineno}: {err.msg})") from None
+    except ValueError as err:  # NaN / Infinity
+        raise ValueError(f"{path}: {err}") from None
+    prov = data.get("provenance", {}) if isinstance(data, dict) else {}
+    return RunConfig.from_dict(data, where=path.name), prov if isinstance(prov, dict) else {}
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+__all__ = ["EvalSpec", "RunConfig", "read_run_config"]
