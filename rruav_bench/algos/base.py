@@ -21,6 +21,11 @@ Obs = tuple[np.ndarray, np.ndarray]
 C = TypeVar("C", bound="MethodConfig")
 
 
+class NonFiniteError(RuntimeError):
+    """Training met a NaN or inf (a loss, a network output, an observation or a
+    reward); the message names the agent and the timestep."""
+
+
 class Policy(Protocol):
     """Anything that maps batched observations to batched actions."""
 
@@ -45,7 +50,7 @@ class MethodConfig:
     @classmethod
     def from_dict(cls: type[C], data: Mapping[str, Any], where: str = "") -> C:
         """Build from a mapping; ``where`` names the source in errors (e.g. a file)."""
-        where = where or cls.__name__
+        source, where = where, where or cls.__name__
         if not isinstance(data, Mapping):
             raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
         fields = {f.name: f for f in dataclasses.fields(cls)}
@@ -55,7 +60,10 @@ class MethodConfig:
                 f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
                 f"allowed: {', '.join(sorted(fields))}"
             )
-        return cls(**dict(data))
+        try:
+            return cls(**dict(data))
+        except ValueError as err:  # a bad value: name the source too
+            raise ValueError(f"{source}: {err}" if source else str(err)) from None
 
     def __post_init__(self) -> None:
         hints = typing.get_type_hints(type(self))

@@ -35,8 +35,9 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from rruav_bench.io import atomic_write, atomic_write_text
 from rruav_bench.sim import TASKS, SimConfig
+from rruav_bench.sim.metrics import agent_names
 
-from .base import MethodConfig, Obs
+from .base import MethodConfig, NonFiniteError, Obs
 from .sb3_adapters import SimVecEnv, agent_slots, supersuit_vec_env
 
 __all__ = ["CHECKPOINT_FORMAT", "Iddpg", "IddpgConfig"]
@@ -156,7 +157,9 @@ class Iddpg:
         Returns:
             ``self``.
         """
-        self.model.learn(total_timesteps, callback=callback, progress_bar=progress_bar,
+        guard = NonFiniteGuard(self.slots.n_agents, self.sim_cfg.n_modules)
+        given = callback if isinstance(callback, list) else [] if callback is None else [callback]
+        self.model.learn(total_timesteps, callback=[guard, *given], progress_bar=progress_bar,
                          reset_num_timesteps=reset_num_timesteps)
         return self
 
@@ -349,6 +352,45 @@ def _set_numpy_global_state(st: dict[str, Any]) -> None:
 def _read_npz(path: Path) -> dict[str, np.ndarray]:
     with np.load(path, allow_pickle=False) as data:
         return {k: data[k] for k in data.files}
+
+
+class NonFiniteGuard(BaseCallback):
+    """Stops SB3 training at the first NaN or inf: in the last losses or the
+    weights (checked after each round of updates, before the next actions; one
+    policy for all agents, so these name no agent), or in an observation,
+    reward or action (VecEnv slot ``e * N + i`` is agent ``i`` of env ``e``).
+    Weights it stops on never reach a checkpoint."""
+
+    def __init__(self, n_agents: int, n_modules: int) -> None:
+        super().__init__()
+        self.n_agents = n_agents
+        self.agents = agent_names(n_modules)
+
+    def _on_rollout_start(self) -> None:
+        """After the last updates, before the next actions: the losses and the weights."""
+        for name in ("train/critic_loss", "train/actor_loss"):
+            value = self.model.logger.name_to_value.get(name)
+            if value is not None and not np.isfinite(value):
+                self._stop(f"{name.removeprefix('train/').replace('_', ' ')} (shared by all agents)")
+        for net in ("actor", "critic"):
+            if not all(bool(torch.isfinite(p).all()) for p in getattr(self.model, net).parameters()):
+                self._stop(f"a weight of the {net} (shared by all agents)")
+
+    def _on_step(self) -> bool:
+        for what in ("new_obs", "rewards", "actions"):
+            values = np.asarray(self.locals.get(what, 0.0), dtype=np.float64)
+            finite = np.isfinite(values).reshape(values.shape[0], -1).all(-1) if values.ndim else [True]
+            if not np.all(finite):
+                slot = int(np.flatnonzero(~np.asarray(finite))[0])
+                self._stop(f"{what.removeprefix('new_').rstrip('s')} of agent "
+                           f"{self.agents[slot % self.n_agents]!r} (VecEnv slot {slot})")
+        return True
+
+    def _stop(self, what: str) -> None:
+        raise NonFiniteError(
+            f"training stopped: {what} is not finite at timestep {self.num_timesteps:,d} "
+            f"(update {self.model._n_updates:,d}); the last checkpoint is untouched "
+            "(try a lower learning_rate)")
 
 
 # --- helpers -------------------------------------------------------------------------------

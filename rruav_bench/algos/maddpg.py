@@ -49,7 +49,7 @@ from stable_baselines3.common.logger import Logger, configure
 from stable_baselines3.common.utils import get_device, polyak_update, set_random_seed
 
 from rruav_bench import __version__
-from rruav_bench.algos.base import MethodConfig, Obs
+from rruav_bench.algos.base import MethodConfig, NonFiniteError, Obs
 from rruav_bench.algos.buffers import MultiAgentReplayBuffer
 from rruav_bench.algos.networks import BatchedMLP
 from rruav_bench.io import atomic_write, atomic_write_text
@@ -141,6 +141,7 @@ class MaddpgConfig(MethodConfig):
 
 
 Callback = Callable[["Maddpg"], bool | None]
+
 #: an aux this close to a slot in its observation is docked there (docking snaps it exactly)
 DOCKED_EPS = 1e-6
 
@@ -225,7 +226,22 @@ class Maddpg:
     def _act(self, obs_padded: np.ndarray) -> np.ndarray:
         x = torch.from_numpy(obs_padded).to(self.device).transpose(0, 1)  # (N, E, d)
         with torch.no_grad():
-            return self.actor(x).transpose(0, 1).cpu().numpy().astype(np.float64)
+            act = self.actor(x).transpose(0, 1).cpu().numpy().astype(np.float64)
+        self._check_finite(act, "actor output", agent_axis=1)
+        return act
+
+    def _check_finite(self, values: np.ndarray | torch.Tensor, what: str, agent_axis: int) -> None:
+        """Stop training at the first NaN or inf in ``values`` (agent axis ``agent_axis``)."""
+        is_tensor = isinstance(values, torch.Tensor)
+        finite = torch.isfinite(values).cpu().numpy() if is_tensor else np.isfinite(values)
+        if finite.all():
+            return
+        per_agent = np.moveaxis(finite, agent_axis, 0).reshape(finite.shape[agent_axis], -1).all(-1)
+        agent = self.sim.agents[int(np.flatnonzero(~per_agent)[0])]
+        raise NonFiniteError(
+            f"training stopped: {what} of agent {agent!r} is not finite at timestep "
+            f"{self.num_timesteps:,d} (update {self.n_updates:,d}); the last checkpoint is untouched "
+            "(try lower learning rates or a smaller max_grad_norm)")
 
     def predict(self, obs: Obs, deterministic: bool = True) -> np.ndarray:
         """Actions ``(E, N, 2)`` for batched observations (noise unless deterministic)."""
@@ -282,6 +298,8 @@ class Maddpg:
                 actions = self._act(obs) + self.rng.normal(0.0, sigma, (sim.num_envs, n, 2))
             next_raw, rewards, terminated, _, info = sim.step(actions)
             next_obs = self.pad(next_raw)
+            self._check_finite(next_obs, "observation", agent_axis=1)
+            self._check_finite(rewards, "reward", agent_axis=1)
             real_next = next_obs.copy()
             done = info["done_envs"]
             if len(done):  # the real last observation of each finished episode
@@ -315,7 +333,9 @@ class Maddpg:
             q_next = self._q(self.critic_target, next_obs, next_act[None].expand(n, -1, -1, -1))
             y = rew.T.unsqueeze(-1) + cfg.gamma * (1.0 - term)[None, :, None] * q_next  # (N, B, 1)
         q = self._q(self.critic, obs, act[None].expand(n, -1, -1, -1))
-        critic_loss = ((q - y) ** 2).mean(dim=(1, 2)).sum()
+        critic_losses = ((q - y) ** 2).mean(dim=(1, 2))  # (N,)
+        self._check_finite(critic_losses.detach(), "critic loss", agent_axis=0)
+        critic_loss = critic_losses.sum()
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic.clip_grad_norm_(cfg.max_grad_norm)
@@ -326,7 +346,8 @@ class Maddpg:
         mu = self.actor(obs_a)  # (N, B, 2)
         joint = torch.where(self._eye[:, None, :, None], mu[:, :, None, :], act[None])  # (N, B, N, 2)
         self.critic.requires_grad_(False)
-        actor_loss = -self._q(self.critic, obs, joint).mean(dim=(1, 2)).sum()
+        actor_q = -self._q(self.critic, obs, joint).mean(dim=(1, 2))  # (N,)
+        actor_loss = actor_q.sum()
         if cfg.action_l2:
             actor_loss = actor_loss + cfg.action_l2 * mu.pow(2).sum(-1).mean(-1).sum()
         if cfg.action_l2_aux:
@@ -334,6 +355,12 @@ class Maddpg:
         if cfg.action_l2_docked:
             penalty = (mu[1:].pow(2).sum(-1) * self.docked(obs_a[1:])).mean(-1).sum()
             actor_loss = actor_loss + cfg.action_l2_docked * penalty
+        if not bool(torch.isfinite(actor_loss)):  # whose: its actor's output, or its Q term
+            self.critic.requires_grad_(True)
+            self._check_finite(mu.detach(), "actor output", agent_axis=0)
+            self._check_finite(actor_q.detach(), "actor loss", agent_axis=0)
+            raise NonFiniteError(f"training stopped: the actors' action penalty is not finite at timestep "
+                                 f"{self.num_timesteps:,d} (update {self.n_updates:,d})")
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.critic.requires_grad_(True)
