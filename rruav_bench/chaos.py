@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from rruav_bench.results import RunKey
+from rruav_bench.runner import DISCARDED
 
 EVENTS_FILE = "write_events.log"
 #: files a finished run must have written byte-identically to the uninterrupted one
@@ -93,7 +94,7 @@ def _announcing(atomic_path: Any, events: Path, linger: float) -> Any:
 
 def _context() -> Any:
     ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["rruav_bench.runner"])
+    ctx.set_forkserver_preload(["rruav_bench.chaos"])  # with the runner; children fork from it
     return ctx
 
 
@@ -207,6 +208,8 @@ def check_folder_integrity(run_dir: Path) -> tuple[list[str], int]:
     for path in sorted(p for p in run_dir.rglob("*") if p.is_file()):
         if path.name.startswith(".") and path.name.endswith(".tmp"):
             continue
+        if any(part.startswith(DISCARDED) for part in path.relative_to(run_dir).parts):
+            continue  # a checkpoint being deleted, already out of the step_* namespace
         rel = path.relative_to(run_dir)
         try:
             if path.suffix == ".json":
@@ -261,7 +264,8 @@ def compare_runs(run_dir: Path, reference_dir: Path) -> list[str]:
     b = torch.load(reference_dir / "model" / "weights.pt", weights_only=True)
     if not _same(a, b):
         problems.append("model/weights.pt differs from the uninterrupted run's")
-    leftovers = [str(p.relative_to(run_dir)) for p in run_dir.rglob(".*.tmp")]
+    stale = [*run_dir.rglob(".*.tmp"), *run_dir.rglob(f"{DISCARDED}*")]
+    leftovers = [str(p.relative_to(run_dir)) for p in stale]
     if leftovers:
         problems.append(f"temporary files left behind: {leftovers[:3]}")
     return problems

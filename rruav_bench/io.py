@@ -1,5 +1,7 @@
-"""Atomic file output: write to a temporary file beside the target, fsync,
-then ``os.replace`` — a reader never sees a half-written result."""
+"""Atomic file output: write to a temporary file beside the target, fsync it,
+``os.replace`` it onto the target, fsync the folder — a reader never sees a
+half-written result, and after a power loss a file is either the old one or
+the new one."""
 
 from __future__ import annotations
 
@@ -50,6 +52,20 @@ def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]
             os.fsync(f.fileno())
         os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
+        _fsync_dir(path.parent)  # the rename itself survives a power loss
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # a platform without directory file descriptors
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)

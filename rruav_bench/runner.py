@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import platform
 import shutil
 import subprocess
@@ -354,13 +355,28 @@ def _latest_checkpoint(root: Path) -> Path | None:
 def _write_checkpoint(model: Any, root: Path, rows: list[dict[str, float]], sim_cfg: SimConfig,
                       final: bool) -> None:
     path = root / f"step_{model.num_timesteps}"
-    shutil.rmtree(path, ignore_errors=True)
+    _discard(path)  # an incomplete one a kill left behind
     model.save_checkpoint(path, include_buffer=not final)
     atomic_write_csv(path / PROGRESS_FILE, pd.DataFrame(rows, columns=_progress_columns(sim_cfg)))
     atomic_write_text(path / "complete", f"{model.num_timesteps}\n")
     for old in root.glob("step_*"):
         if old != path:
-            shutil.rmtree(old, ignore_errors=True)
+            _discard(old)
+
+
+DISCARDED = ".discard-"
+
+
+def _discard(path: Path) -> None:
+    """Remove a checkpoint folder so that a kill midway never leaves a folder that
+    looks complete but is not: it is first renamed (atomically) out of the
+    ``step_*`` namespace, then deleted; leftovers are deleted on the next call."""
+    if path.exists():
+        trash = path.with_name(f"{DISCARDED}{path.name}")
+        shutil.rmtree(trash, ignore_errors=True)
+        os.replace(path, trash)
+    for trash in path.parent.glob(f"{DISCARDED}*"):
+        shutil.rmtree(trash, ignore_errors=True)
 
 
 __all__ = ["SuiteProfile", "check_folder", "estimate_seconds", "load_suite", "provenance", "resolve",
