@@ -22,6 +22,20 @@ from typing import Any
 import numpy as np
 
 POLICIES = ("homing", "random", "still")
+SEED_MAX = 2**31 - 1
+
+
+def _check_int(option: str, value: int | None, lo: int, hi: int | None = None) -> None:
+    """A one-line error naming ``option`` when ``value`` (if given) is outside ``[lo, hi]``."""
+    if value is not None and (value < lo or (hi is not None and value > hi)):
+        allowed = f"in [{lo}, {hi}]" if hi is not None else f">= {lo}"
+        raise ValueError(f"{option}: expected an integer {allowed}, got {value}")
+
+
+def _check_results(path: Path) -> None:
+    """``--results`` must be a folder or not exist yet."""
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"--results {path}: not a folder")
 
 
 def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
@@ -32,6 +46,8 @@ def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
         key, sep, raw = item.partition("=")
         if not sep or not key:
             raise ValueError(f"--set: expected KEY=VALUE, got {item!r}")
+        if key.strip() in out:
+            raise ValueError(f"--set {key.strip()}: given twice")
         try:
             value = yaml.safe_load(raw)
         except yaml.YAMLError:
@@ -84,6 +100,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
 
     if args.episodes < 1 or args.num_envs < 1:
         raise ValueError("--episodes and --num-envs must be >= 1")
+    _check_int("--seed", args.seed, 0, SEED_MAX)
     cfg = _config(args)
     seeds = heldout_seeds(args.task, args.episodes) if args.heldout else None
     num_envs = min(args.num_envs, args.episodes)
@@ -150,6 +167,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 def _key(args: argparse.Namespace):
     from rruav_bench.results import RunKey
 
+    _check_int("--seed", args.seed, 0, SEED_MAX)
     return RunKey(args.profile, args.task, args.method, args.seed)
 
 
@@ -163,6 +181,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from rruav_bench.runner import load_suite, provenance, resolve_config, run_config
     from rruav_bench.sweep import headline
 
+    _check_results(args.results)
     if args.from_config is not None:
         given = [f"--{k}" for k in ("method", "task", "seed", "profile") if getattr(args, k) is not None]
         if given:
@@ -203,6 +222,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from rruav_bench.sim import SimConfig, heldout_seeds
 
     key = _key(args)
+    _check_int("--episodes", args.episodes, 1)
     run_dir = key.path(args.results)
     cfg = read_config(run_dir)
     sim_cfg = SimConfig.from_dict(cfg["sim_config"])
@@ -237,9 +257,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from rruav_bench.runner import load_suite
     from rruav_bench.sweep import sweep
 
+    _check_int("--jobs", args.jobs, 1)
+    _check_results(args.results)
     suite = load_suite(args.profile)
     keys = [k for k in suite.keys(args.profile)
             if (not args.methods or k.method in args.methods) and (not args.tasks or k.task in args.tasks)]
+    if not keys:
+        raise ValueError(f"--tasks/--methods: no run of profile {args.profile!r} (tasks: "
+                         f"{', '.join(suite.tasks)}; methods: {', '.join(suite.methods)})")
     if args.estimate or args.profile == "paper":
         hours = _estimate(keys, args.jobs)
         if args.estimate:
@@ -392,7 +417,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, RuntimeError) as err:
+    except (ValueError, RuntimeError, OSError) as err:
         print(f"rruav-bench {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -8,6 +8,8 @@ only, so that every table and figure is a function of ``results/``.
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -80,30 +82,47 @@ def read_config(run: Path) -> dict[str, Any]:
         data = json.loads(_need(run / CONFIG_FILE).read_text())
     except json.JSONDecodeError as err:
         raise ValueError(f"{run / CONFIG_FILE}: not valid JSON ({err.msg})") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{run / CONFIG_FILE}: not a text file") from None
     if not isinstance(data, dict) or data.get("format") != RUN_FORMAT:
         raise ValueError(f"{run / CONFIG_FILE}: not a run configuration (format {RUN_FORMAT!r})")
     return data
 
 
+def _csv(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_csv(_need(path))
+    except (ValueError, UnicodeDecodeError) as err:  # pandas' EmptyDataError and ParserError
+        raise ValueError(f"{path}: cannot read ({str(err).strip().splitlines()[0]})") from None
+
+
 def read_eval(run: Path) -> pd.DataFrame:
     """A run's ``eval.csv``: one row per held-out layout."""
-    return pd.read_csv(_need(run / EVAL_FILE))
+    return _csv(run / EVAL_FILE)
 
 
 def read_progress(run: Path) -> pd.DataFrame:
     """A run's ``progress.csv``: one row per finished training episode."""
-    return pd.read_csv(_need(run / PROGRESS_FILE))
+    return _csv(run / PROGRESS_FILE)
 
 
 def read_trajectories(run: Path) -> dict[str, np.ndarray]:
     """A run's ``trajectories.npz`` as a dict of arrays (no pickles)."""
-    with np.load(_need(run / TRAJECTORIES_FILE), allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
+    path = _need(run / TRAJECTORIES_FILE)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+        raise ValueError(f"{path}: cannot read ({err})") from None
 
 
 def read_done(run: Path) -> dict[str, Any]:
     """A run's ``run.json`` (present once it finished)."""
-    return json.loads(_need(run / DONE_FILE).read_text())
+    path = _need(run / DONE_FILE)
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path}: not valid JSON ({err})") from None
 
 
 __all__ = [

@@ -107,6 +107,9 @@ class RunConfig:
         spec = METHODS[method]
         budget = _integer(data["n_timesteps"], f"{where}.n_timesteps", 1 if spec.learns else 0, None)
         every = _integer(data["checkpoint_every"], f"{where}.checkpoint_every", 1, None)
+        _complete(data["method_config"], spec.config, f"{where}.method_config")
+        _complete(data["sim_config"], SimConfig, f"{where}.sim_config")
+        _complete(data["eval"], EvalSpec, f"{where}.eval")
         method_cfg = spec.config.from_dict(data["method_config"], where=f"{where}.method_config")
         sim_cfg = _sim_config(data["sim_config"], f"{where}.sim_config")
         if sim_cfg.n_modules < 2:
@@ -122,6 +125,14 @@ def _integer(value: Any, name: str, lo: int, hi: int | None) -> int:
     return value
 
 
+def _complete(data: Any, cls: type, where: str) -> None:
+    """Every field of ``cls`` is given: a run must not depend on this version's defaults."""
+    if isinstance(data, dict):
+        missing = [f.name for f in dataclasses.fields(cls) if f.name not in data]
+        if missing:
+            raise ValueError(f"{where}: missing key(s) {', '.join(map(repr, missing))}")
+
+
 def _sim_config(data: Any, where: str) -> SimConfig:
     if not isinstance(data, dict):
         raise ValueError(f"{where}: expected a JSON object, got {type(data).__name__}")
@@ -135,7 +146,10 @@ def read_run_config(path: str | Path) -> tuple[RunConfig, dict[str, Any]]:
     """``(config, provenance)`` of a ``config.json`` file."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text(), parse_constant=_no_constant)
+        text = path.read_text()
+        if not text.strip():
+            raise ValueError("empty file")
+        data = json.loads(text, parse_constant=_no_constant, object_pairs_hook=_no_duplicates)
     except FileNotFoundError:
         raise ValueError(f"{path}: no such file") from None
     except IsADirectoryError:
@@ -144,7 +158,7 @@ def read_run_config(path: str | Path) -> tuple[RunConfig, dict[str, Any]]:
         raise ValueError(f"{path}: not a text file") from None
     except json.JSONDecodeError as err:
         raise ValueError(f"{path}: not valid JSON (line {err.lineno}: {err.msg})") from None
-    except ValueError as err:  # NaN / Infinity
+    except ValueError as err:  # NaN / Infinity, a duplicate key, an empty file
         raise ValueError(f"{path}: {err}") from None
     prov = data.get("provenance", {}) if isinstance(data, dict) else {}
     return RunConfig.from_dict(data, where=path.name), prov if isinstance(prov, dict) else {}
@@ -152,6 +166,15 @@ def read_run_config(path: str | Path) -> tuple[RunConfig, dict[str, Any]]:
 
 def _no_constant(name: str) -> Any:
     raise ValueError(f"{name} is not a number JSON allows")
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r}")
+        out[key] = value
+    return out
 
 
 __all__ = ["EvalSpec", "RunConfig", "read_run_config"]

@@ -141,6 +141,8 @@ def read_yaml(path: Path) -> Any:
         return yaml.load(path.read_text(), Loader=_StrictLoader)  # a SafeLoader subclass
     except FileNotFoundError:
         raise ValueError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ValueError(f"{path}: is a folder, not a YAML file") from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark else ""
@@ -160,6 +162,9 @@ def load_profile(method: str, profile: str, overrides: Mapping[str, Any] | None 
     data = read_yaml(path)
     if not isinstance(data, dict) or profile not in data:
         raise ValueError(f"{path}: no profile {profile!r}")
+    if not isinstance(data[profile] or {}, dict):
+        raise ValueError(f"{path}[{profile}]: expected a mapping of hyper-parameters, "
+                         f"got {type(data[profile]).__name__}")
     values = dict(data[profile] or {})
     values.update(overrides or {})
     budget = values.pop(BUDGET_KEY, 0)
