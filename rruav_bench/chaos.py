@@ -223,7 +223,7 @@ def check_folder_integrity(run_dir: Path) -> tuple[list[str], int]:
             elif path.suffix == ".pt":
                 torch.load(path, map_location="cpu", weights_only=True)
             elif path.name == "complete":
-                int(path.read_text())
+                [int(v) for v in path.read_text().split()]
             checked += 1
         except Exception as err:
             problems.append(f"{rel}: unreadable ({type(err).__name__}: {err})")

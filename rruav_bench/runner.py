@@ -265,7 +265,7 @@ def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: i
     latest = _latest_checkpoint(ckpt_root)
     if latest is not None:
         model = type(model).load_checkpoint(latest, task=key.task, sim_cfg=sim_cfg)
-        rows = pd.read_csv(latest / PROGRESS_FILE).to_dict("records")
+        rows = _read_checkpoint_progress(latest, sim_cfg)
         report(model.num_timesteps / budget, f"resumed at {model.num_timesteps:,d}")
     collector = _EpisodeCollector(model, rows, _Ticker(model, budget, report))
     while model.num_timesteps < budget:
@@ -347,6 +347,28 @@ def learn_until(model: Any, target: int, on_step: Callable[[], None] | None = No
     return rows
 
 
+def _read_checkpoint_progress(ckpt: Path, sim_cfg: SimConfig) -> list[dict[str, float]]:
+    """The training curve saved with a checkpoint, checked against its ``complete``
+    marker (row count, columns, no hole) so that a damaged one is never resumed from."""
+    path = ckpt / PROGRESS_FILE
+    try:
+        frame = pd.read_csv(path)
+        marker = (ckpt / "complete").read_text().split()
+    except (OSError, ValueError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path}: cannot resume from this checkpoint ({err})") from None
+    columns = _progress_columns(sim_cfg)
+    problem = None
+    if list(frame.columns) != columns:
+        problem = "its columns are not the training curve's"
+    elif len(marker) > 1 and len(frame) != int(marker[1]):
+        problem = f"{len(frame)} rows, the checkpoint saved {marker[1]}"
+    elif frame.drop(columns=["time_to_goal"]).isna().to_numpy().any():
+        problem = "it has empty cells"
+    if problem:
+        raise ValueError(f"{path}: cannot resume from this checkpoint ({problem})")
+    return frame.to_dict("records")
+
+
 def _latest_checkpoint(root: Path) -> Path | None:
     done = [p for p in root.glob("step_*") if (p / "complete").is_file()]
     return max(done, key=lambda p: int(p.name.removeprefix("step_"))) if done else None
@@ -358,7 +380,7 @@ def _write_checkpoint(model: Any, root: Path, rows: list[dict[str, float]], sim_
     _discard(path)  # an incomplete one a kill left behind
     model.save_checkpoint(path, include_buffer=not final)
     atomic_write_csv(path / PROGRESS_FILE, pd.DataFrame(rows, columns=_progress_columns(sim_cfg)))
-    atomic_write_text(path / "complete", f"{model.num_timesteps}\n")
+    atomic_write_text(path / "complete", f"{model.num_timesteps}\n{len(rows)}\n")  # step, curve rows
     for old in root.glob("step_*"):
         if old != path:
             _discard(old)

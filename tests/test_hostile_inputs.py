@@ -377,11 +377,7 @@ CASES = {
                                         corrupt_checkpoint("weights.pt")),
     "resume-truncated-model.json": Case(RESUME, f"{CKPT}/model.json: not valid JSON",
                                         corrupt_checkpoint("model.json")),
-    "resume-truncated-progress.csv": pytest.param(
-        Case(RESUME, f"{CKPT}/progress.csv", corrupt_checkpoint("progress.csv")),
-        marks=pytest.mark.xfail(strict=True, reason="runner._train reads the checkpoint's progress.csv "
-                                "unchecked: a truncated one resumes silently (exit 0) with a cut training "
-                                "curve")),
+    "resume-truncated-progress.csv": Case(RESUME, f"{CKPT}/progress.csv", corrupt_checkpoint("progress.csv")),
     "resume-iddpg-checkpoint-in-dmaddpg-run": Case(RESUME, f"{CKPT}: no model.json: not a MADDPG checkpoint",
                                                    foreign_checkpoint),
     "resume-dmaddpg-checkpoint-in-iddpg-run": Case(
@@ -394,17 +390,12 @@ CASES = {
     "resume-iddpg-truncated-training.pt": Case(
         IDDPG, "step_0: cannot resume from this checkpoint",
         unfinished_run(OPEN["iddpg"], iddpg_checkpoint, "step_0", lambda c: truncate(c / "training.pt"))),
-    "resume-iddpg-truncated-weights.pt": pytest.param(
-        Case(IDDPG, "step_0/weights.pt",
-             unfinished_run(OPEN["iddpg"], iddpg_checkpoint, "step_0", lambda c: truncate(c / "weights.pt"))),
-        marks=pytest.mark.xfail(strict=True, reason="Iddpg.load calls torch.load unguarded: an OSError "
-                                "('[Errno 22] Invalid argument') that does not name the file")),
-    "resume-iddpg-truncated-config.json": pytest.param(
-        Case(IDDPG, "step_0/config.json",
-             unfinished_run(OPEN["iddpg"], iddpg_checkpoint, "step_0",
-                            lambda c: truncate(c / "config.json"))),
-        marks=pytest.mark.xfail(strict=True, reason="iddpg._read_meta lets json's JSONDecodeError through: "
-                                "'Expecting value: line .. column ..', no file named")),
+    "resume-iddpg-truncated-weights.pt": Case(
+        IDDPG, "step_0/weights.pt: cannot load",
+        unfinished_run(OPEN["iddpg"], iddpg_checkpoint, "step_0", lambda c: truncate(c / "weights.pt"))),
+    "resume-iddpg-truncated-config.json": Case(
+        IDDPG, "step_0/config.json: not valid JSON",
+        unfinished_run(OPEN["iddpg"], iddpg_checkpoint, "step_0", lambda c: truncate(c / "config.json"))),
     # --- a results folder holding another configuration ---------------------------------------------
     "folder-other-layout-seeds": Case(
         RESUME, "holds a run with a different configuration (eval.layout_seeds:",

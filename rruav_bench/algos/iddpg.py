@@ -242,8 +242,12 @@ class Iddpg:
                 f"Iddpg.load: {path} expects observations of size {meta['obs_dim']}, "
                 f"this model has {obs_dim}"
             )
-        weights = torch.load(Path(path) / WEIGHTS_FILE, map_location=model.model.device, weights_only=True)
-        model.model.policy.load_state_dict(weights)
+        try:
+            weights = torch.load(Path(path) / WEIGHTS_FILE, map_location=model.model.device,
+                                 weights_only=True)
+            model.model.policy.load_state_dict(weights)
+        except (RuntimeError, KeyError, EOFError, OSError, pickle.UnpicklingError) as err:
+            raise ValueError(f"{Path(path) / WEIGHTS_FILE}: cannot load ({err})") from None
         return model
 
     # --- resuming ----------------------------------------------------------------------------
@@ -420,6 +424,8 @@ def _read_meta(path: Path) -> dict[str, Any]:
         meta = json.loads((path / CONFIG_FILE).read_text())
     except FileNotFoundError:
         raise ValueError(f"Iddpg.load: {path} has no {CONFIG_FILE}; not an IDDPG checkpoint") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path / CONFIG_FILE}: not valid JSON ({err})") from None
     if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
         got = meta.get("format") if isinstance(meta, dict) else None
         raise ValueError(f"Iddpg.load: {path}: format {got!r}, expected {CHECKPOINT_FORMAT!r}")
