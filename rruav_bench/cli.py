@@ -243,12 +243,17 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_figs(results: Path, profile: str, figs: Path | None) -> None:
-    from rruav_bench.figures import make_figures
+def _write_summary(results: Path, profile: str) -> None:
     from rruav_bench.stats import write_summary
 
     csv, md = write_summary(results, profile)
     print(f"wrote {csv} and {md}")
+
+
+def _write_figs(results: Path, profile: str, figs: Path | None) -> None:
+    from rruav_bench.figures import make_figures
+
+    _write_summary(results, profile)
     for path in make_figures(results, profile, figs or default_figs_dir(profile)):
         print(f"wrote {path}")
 
@@ -272,14 +277,57 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print(f"{args.profile}: about {hours:.1f} h of training at --jobs {args.jobs}; "
               "interrupt it at any time, rerunning resumes", file=sys.stderr)
     started = time.perf_counter()
-    result = sweep(keys, args.results, suite, jobs=args.jobs)
-    print(f"{args.profile}: {len(result.finished)} run(s) finished, {len(result.failed)} failed, "
+    result = sweep(keys, args.results, suite, jobs=args.jobs, backend=args.backend,
+                   ray_address=args.ray_address)
+    return _sweep_outcome(result, args.profile, started,
+                          lambda: _write_figs(args.results, args.profile, args.figs))
+
+
+def _sweep_outcome(result: Any, name: str, started: float, write: Any) -> int:
+    """Report a sweep, write its summary and figures, list its failures; the exit status."""
+    print(f"{name}: {len(result.finished)} run(s) finished, {len(result.failed)} failed, "
           f"{(time.perf_counter() - started) / 60:.1f} min", file=sys.stderr)
     if result.finished:
-        _write_figs(args.results, args.profile, args.figs)
+        write()
     for key, err in result.failed.items():
         print(f"failed: {key}: {err}", file=sys.stderr)
     return 0 if result.ok else 1
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from rruav_bench.ablation import expand, load_sweep, write_cells
+    from rruav_bench.sweep import sweep_runs
+
+    _check_int("--jobs", args.jobs, 1)
+    _check_results(args.results)
+    grid = load_sweep(args.file)  # every cell checked before anything runs
+    runs, aliases = expand(grid, args.profile, tuple(args.tasks) if args.tasks else None)
+    name = grid.results_profile(args.profile)
+    print(f"{args.file}: {len(grid.cells)} cell(s), {len(aliases)} sharing another's configuration, "
+          f"{len(runs)} run(s) in {args.results / name}", file=sys.stderr)
+    started = time.perf_counter()
+    result = sweep_runs(runs, args.results, jobs=args.jobs, backend=args.backend,
+                        ray_address=args.ray_address)
+
+    def write() -> None:
+        from rruav_bench.ablation_figs import make_ablation_figures
+
+        print(f"wrote {write_cells(grid, args.profile, args.results, aliases)}")
+        _write_summary(args.results, name)
+        figs = args.figs or (Path("paper_figs") if args.profile == "quick" else Path("paper_figs") / name)
+        task = args.tasks[0] if args.tasks else None
+        for path in make_ablation_figures(args.results, name, figs, task=task):
+            print(f"wrote {path}")
+
+    return _sweep_outcome(result, name, started, write)
+
+
+def cmd_ablate(args: argparse.Namespace) -> int:
+    from rruav_bench.ablation import DEFAULT_ABLATION
+
+    args.file = DEFAULT_ABLATION
+    args.tasks = [args.task] if args.task else None
+    return cmd_sweep(args)
 
 
 def _estimate(keys, jobs: int) -> float:
@@ -324,6 +372,24 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", choices=list(TASKS), required=True, help="task")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     _add_suite_args(p)
+
+
+def _add_backend_args(p: argparse.ArgumentParser) -> None:
+    from rruav_bench.sweep import BACKENDS
+
+    p.add_argument("--backend", choices=BACKENDS, default="local",
+                   help="local process pool (default) or Ray tasks (docs/scale-out.md)")
+    p.add_argument("--ray-address", default=None, metavar="ADDR",
+                   help="join this Ray cluster (default: start a local instance of --jobs CPUs)")
+
+
+def _add_sweep_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                   help="runs at once on this machine (default: one per core)")
+    p.add_argument("--figs", type=Path, default=None,
+                   help="figures folder (default paper_figs/ for quick, paper_figs/<name>-<profile>/ "
+                   "otherwise)")
+    _add_backend_args(p)
 
 
 # --- parser ------------------------------------------------------------------------
@@ -380,7 +446,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="figures folder (default paper_figs/ for quick, paper_figs/<profile>/ otherwise)")
     p.add_argument("--estimate", action="store_true",
                    help="only estimate the training time on this machine (always done for paper)")
+    _add_backend_args(p)
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("ablate", help="the DMADDPG ablation grid (baselines/ablations/dmaddpg.yaml)")
+    _add_suite_args(p)
+    p.add_argument("--task", choices=list(TASKS), default=None, help="only this task of the grid")
+    _add_sweep_args(p)
+    p.set_defaults(func=cmd_ablate)
+
+    p = sub.add_parser("sweep", help="run any ablation / sweep file (the format: baselines/ablations/)")
+    p.add_argument("file", type=Path, help="a sweep file, e.g. baselines/ablations/dmaddpg.yaml")
+    _add_suite_args(p)
+    p.add_argument("--tasks", nargs="*", choices=list(TASKS), help="only these of the file's tasks")
+    _add_sweep_args(p)
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("figs", help="summary and figures of a profile from results/ only")
     _add_suite_args(p)

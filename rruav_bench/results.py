@@ -26,6 +26,7 @@ DONE_FILE = "run.json"
 CHECKPOINT_DIR = "checkpoint"
 SUMMARY_CSV = "summary.csv"
 SUMMARY_MD = "summary.md"
+FAILED_FILE = "failed.json"
 
 
 @dataclass(frozen=True, order=True)
@@ -125,8 +126,21 @@ def read_done(run: Path) -> dict[str, Any]:
         raise ValueError(f"{path}: not valid JSON ({err})") from None
 
 
+
+
+def read_failures(root: str | Path, profile: str) -> dict[str, str]:
+    """``run -> error`` of ``results/<profile>/failed.json``: the runs whose last
+    attempt in a sweep failed (empty when none did)."""
+    path = Path(root) / profile / FAILED_FILE
+    try:
+        data = json.loads(path.read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return {}
+    return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else {}
+
+
 __all__ = [
-    "CHECKPOINT_DIR", "CONFIG_FILE", "DONE_FILE", "EVAL_FILE", "PROGRESS_FILE", "RUN_FORMAT",
+    "CHECKPOINT_DIR", "CONFIG_FILE", "DONE_FILE", "EVAL_FILE", "FAILED_FILE", "PROGRESS_FILE", "RUN_FORMAT",
     "SUMMARY_CSV", "SUMMARY_MD", "TRAJECTORIES_FILE", "RunKey", "find_runs", "read_config",
-    "read_done", "read_eval", "read_progress", "read_trajectories", "require_runs",
+    "read_done", "read_eval", "read_failures", "read_progress", "read_trajectories", "require_runs",
 ]

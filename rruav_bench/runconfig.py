@@ -52,7 +52,14 @@ class EvalSpec(MethodConfig):
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig:
-    """One run's configuration; :meth:`to_dict` is ``config.json`` without ``provenance``."""
+    """One run's configuration; :meth:`to_dict` is ``config.json`` without ``provenance``.
+
+    A run of the suite is named by its method (``key.method``, the folder
+    ``<profile>/<task>/<method>/seed_<n>``). A cell of an ablation or sweep file
+    (:mod:`rruav_bench.ablation`) is a *variant*: ``key.method`` is the cell's
+    name (its folder), ``method`` the registry method it runs and ``group`` the
+    cell's group; ``config.json`` then has ``"variant": {"name", "group"}``.
+    """
 
     key: RunKey
     n_timesteps: int
@@ -60,16 +67,30 @@ class RunConfig:
     sim_config: SimConfig
     eval: EvalSpec
     checkpoint_every: int
+    method: str | None = None
+    """The registry method, when ``key.method`` names a variant (default: ``key.method``)."""
+    group: str | None = None
+    """The variant's group in its sweep file."""
 
     FIELDS = ("format", "profile", "task", "method", "seed", "n_timesteps", "method_config",
-              "sim_config", "eval", "checkpoint_every", "provenance")
+              "sim_config", "eval", "checkpoint_every", "variant", "provenance")
+    OPTIONAL = ("variant", "provenance")
+
+    @property
+    def learner(self) -> str:
+        """The registry method this run trains and evaluates."""
+        return self.method or self.key.method
+
+    @property
+    def is_variant(self) -> bool:
+        return self.learner != self.key.method or self.group is not None
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "format": RUN_FORMAT,
             "profile": self.key.profile,
             "task": self.key.task,
-            "method": self.key.method,
+            "method": self.learner,
             "seed": self.key.seed,
             "n_timesteps": self.n_timesteps,
             "method_config": self.method_config.to_dict(),
@@ -77,6 +98,9 @@ class RunConfig:
             "eval": self.eval.to_dict(),
             "checkpoint_every": self.checkpoint_every,
         }
+        if self.is_variant:
+            out["variant"] = {"name": self.key.method, "group": self.group or ""}
+        return out
 
     @classmethod
     def from_dict(cls, data: Any, where: str = "config") -> RunConfig:
@@ -90,7 +114,7 @@ class RunConfig:
         if unknown:
             raise ValueError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
                              f"allowed: {', '.join(cls.FIELDS)}")
-        missing = [k for k in cls.FIELDS if k not in data and k != "provenance"]
+        missing = [k for k in cls.FIELDS if k not in data and k not in cls.OPTIONAL]
         if missing:
             raise ValueError(f"{where}: missing key(s) {', '.join(map(repr, missing))}")
         if data["format"] != RUN_FORMAT:
@@ -115,7 +139,15 @@ class RunConfig:
         if sim_cfg.n_modules < 2:
             raise ValueError(f"{where}.sim_config.n_modules: a run needs a leader and at least one aux")
         ev = EvalSpec.from_dict(data["eval"], where=f"{where}.eval")
-        return cls(RunKey(profile, task, method, seed), budget, method_cfg, sim_cfg, ev, every)
+        if "variant" not in data:
+            return cls(RunKey(profile, task, method, seed), budget, method_cfg, sim_cfg, ev, every)
+        variant = data["variant"]
+        if not isinstance(variant, dict) or set(variant) != {"name", "group"} or not all(
+                isinstance(v, str) for v in variant.values()) or not _NAME.match(variant["name"]):
+            raise ValueError(f"{where}.variant: {variant!r}; expected {{\"name\": cell name, "
+                             "\"group\": its group}")
+        return cls(RunKey(profile, task, variant["name"], seed), budget, method_cfg, sim_cfg, ev, every,
+                   method=method, group=variant["group"] or None)
 
 
 def _integer(value: Any, name: str, lo: int, hi: int | None) -> int:

@@ -196,7 +196,7 @@ def run_config(rc: RunConfig, root: str | Path, report: Report | None = None) ->
     atomic_write_text(run_dir / CONFIG_FILE, json.dumps(cfg, indent=2, allow_nan=False) + "\n")
     report = report or (lambda fraction, message: None)
     t0 = time.perf_counter()
-    spec = get_method(key.method)
+    spec = get_method(rc.learner)
     model, sim_cfg, budget = spec.factory(rc.method_config, rc.sim_config, key.task, key.seed), \
         rc.sim_config, rc.n_timesteps
     if spec.learns:

@@ -23,6 +23,7 @@ from rruav_bench.results import (
     TRAJECTORIES_FILE,
     read_config,
     read_eval,
+    read_failures,
     read_progress,
     read_trajectories,
     require_runs,
@@ -205,8 +206,18 @@ def write_summary(root: str | Path, profile: str) -> tuple[Path, Path]:
     md = atomic_write_text(base / SUMMARY_MD,
                            "\n".join(part for part in (markdown(summary),
                                                         convergence_markdown(convergence(root, profile)),
-                                                        split_markdown(split_sites(root, profile))) if part))
+                                                        split_markdown(split_sites(root, profile)),
+                                                        failures_markdown(read_failures(root, profile)))
+                                      if part))
     return csv, md
+
+
+def failures_markdown(failed: dict[str, str]) -> str:
+    """The runs whose last attempt failed (``failed.json``), so that no failure hides."""
+    if not failed:
+        return ""
+    lines = [f"- `{run}`: {err}" for run, err in sorted(failed.items())]
+    return "### Failed runs (not in the tables above)\n\n" + "\n".join(lines) + "\n"
 
 
 __all__ = ["METRICS", "NEAR_OBSTACLE", "TABLE", "aggregate", "convergence", "convergence_episode", "markdown",

@@ -1,0 +1,272 @@
+"""Ablation and sweep files: grids of configuration overrides of one learner.
+
+A sweep file (``baselines/ablations/*.yaml``; the format is in the header of
+``baselines/ablations/dmaddpg.yaml``) names a learning method, tasks,
+per-profile seeds and budgets, and groups of *cells*: each cell is the
+method's profile with ``SimConfig`` and method fields overridden (or a grid of
+such overrides, one cell per combination). :func:`load_sweep` checks the
+whole file — every key, every value, every cell's resulting configuration on
+every task — before anything runs, and names the cell and the key of the
+first problem.
+
+:func:`expand` turns a file and a profile into :class:`~rruav_bench.runconfig.
+RunConfig` objects (one per task, cell and seed) that the runner executes like
+any run; their folders are ``results/<name>-<profile>/<task>/<cell>/seed_<n>/``
+and their ``config.json`` records the cell (``variant``). Cells whose
+configuration is the same as an earlier cell's (the λ grid's default point is
+the corrected model) are run once: the later ones are *aliases*.
+:func:`write_cells` saves the expanded cell table as ``cells.json`` beside the
+runs, so that the ablation figures are functions of the results folder alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from rruav_bench.algos.base import MethodConfig
+from rruav_bench.algos.registry import BASELINES_DIR, PROFILES, get_method, load_profile, read_yaml
+from rruav_bench.io import atomic_write_text
+from rruav_bench.results import RunKey
+from rruav_bench.runconfig import EvalSpec, RunConfig
+from rruav_bench.sim import TASKS, SimConfig, heldout_seeds, task_config
+
+ABLATIONS_DIR = BASELINES_DIR / "ablations"
+DEFAULT_ABLATION = ABLATIONS_DIR / "dmaddpg.yaml"
+CELLS_FILE = "cells.json"
+BASES = ("corrected", "literal")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+_SIM_FIELDS = frozenset(f.name for f in dataclasses.fields(SimConfig))
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepProfile(MethodConfig):
+    """One profile of a sweep file: how many seeds, how long, how evaluated."""
+
+    learns = False
+
+    seeds: tuple[int, ...] = (0,)
+    """Training seeds of every cell."""
+    n_timesteps: int | None = None
+    """Training budget per run (``None``: the method's profile's)."""
+    eval_episodes: int = 100
+    """Held-out layouts each run is evaluated on."""
+    trajectory_episodes: int = 0
+    """Held-out episodes recorded step by step."""
+    checkpoint_every: int = 50_000
+    """Training timesteps between checkpoints."""
+    eval_num_envs: int = 25
+    """Environments stepped together in evaluation."""
+
+    def _check_ranges(self) -> None:
+        self._require("seeds", len(self.seeds) > 0 and len(set(self.seeds)) == len(self.seeds)
+                      and all(0 <= s < 2**31 for s in self.seeds), "distinct integers in [0, 2^31)")
+        self._require("n_timesteps", self.n_timesteps is None or self.n_timesteps >= 1, "None or [1, inf)")
+        self._require("eval_episodes", self.eval_episodes >= 1, "[1, inf)")
+        self._require("trajectory_episodes", 0 <= self.trajectory_episodes <= self.eval_episodes,
+                      "[0, eval_episodes]")
+        self._require("checkpoint_every", self.checkpoint_every >= 1, "[1, inf)")
+        self._require("eval_num_envs", self.eval_num_envs >= 1, "[1, inf)")
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """One configuration of the grid."""
+
+    name: str
+    group: str
+    base: str = "corrected"
+    sim: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    method: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    grid: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    """The grid coordinates of a grid cell (field -> value), for the figures."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepFile:
+    """A checked sweep file."""
+
+    path: Path
+    name: str
+    method: str
+    tasks: tuple[str, ...]
+    profiles: Mapping[str, SweepProfile]
+    cells: tuple[Cell, ...]
+
+    def profile(self, profile: str) -> SweepProfile:
+        if profile not in self.profiles:
+            raise ValueError(f"{self.path.name}: no profile {profile!r}; it has {', '.join(self.profiles)}")
+        return self.profiles[profile]
+
+    def results_profile(self, profile: str) -> str:
+        """The profile folder of its runs under ``results/``."""
+        return f"{self.name}-{profile}"
+
+
+# --- reading --------------------------------------------------------------------------------
+_TOP_KEYS = ("name", "method", "tasks", "profiles", "groups")
+_CELL_KEYS = ("name", "base", "sim", "method", "grid")
+
+
+def load_sweep(path: str | Path = DEFAULT_ABLATION) -> SweepFile:
+    """Read and check a sweep file; a ``ValueError`` names the cell and the key."""
+    path = Path(path)
+    data = read_yaml(path)
+    where = path.name
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a mapping with keys {', '.join(_TOP_KEYS)}")
+    _keys(data, _TOP_KEYS, where, required=_TOP_KEYS)
+    name = data["name"]
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ValueError(f"{where}.name: {name!r}; expected letters, digits, '_', '-', '.'")
+    method = data["method"]
+    spec = get_method(method) if isinstance(method, str) else None
+    if spec is None or not spec.learns:
+        raise ValueError(f"{where}.method: {method!r}; expected a learning method of the registry")
+    tasks = data["tasks"]
+    if not isinstance(tasks, list) or not tasks or any(t not in TASKS for t in tasks):
+        raise ValueError(f"{where}.tasks: {tasks!r}; expected a non-empty list of {', '.join(TASKS)}")
+    profiles = data["profiles"]
+    if not isinstance(profiles, dict) or not profiles:
+        raise ValueError(f"{where}.profiles: expected a mapping of profile -> settings")
+    checked_profiles = {}
+    for prof, values in profiles.items():
+        if prof not in PROFILES:
+            raise ValueError(f"{where}.profiles: unknown profile {prof!r}; allowed: {', '.join(PROFILES)}")
+        checked_profiles[prof] = SweepProfile.from_dict(values or {}, where=f"{where}.profiles.{prof}")
+    groups = data["groups"]
+    if not isinstance(groups, dict) or not groups:
+        raise ValueError(f"{where}.groups: expected a mapping of group -> list of cells")
+    cells: list[Cell] = []
+    for group, entries in groups.items():
+        if not isinstance(entries, list) or not entries:
+            raise ValueError(f"{where}.groups.{group}: expected a non-empty list of cells")
+        for i, entry in enumerate(entries):
+            cells += _cells(entry, str(group), f"{where}.groups.{group}[{i}]")
+    names = [c.name for c in cells]
+    dup = next((n for n in names if names.count(n) > 1), None)
+    if dup is not None:
+        raise ValueError(f"{where}: two cells are named {dup!r}")
+    sweep = SweepFile(path, name, method, tuple(tasks), checked_profiles, tuple(cells))
+    for prof in checked_profiles:  # every cell's configuration is valid on every task, before any run
+        for cell in cells:
+            for task in tasks:
+                _cell_config(sweep, cell, task, prof, seed=0)
+    return sweep
+
+
+def _keys(data: Mapping[str, Any], allowed: tuple[str, ...], where: str,
+          required: tuple[str, ...] = ()) -> None:
+    unknown = sorted(set(map(str, data)) - set(allowed))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                         f"allowed: {', '.join(allowed)}")
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise ValueError(f"{where}: missing key(s) {', '.join(map(repr, missing))}")
+
+
+def _cells(entry: Any, group: str, where: str) -> list[Cell]:
+    if not isinstance(entry, dict):
+        raise ValueError(f"{where}: expected a mapping with keys among {', '.join(_CELL_KEYS)}")
+    _keys(entry, _CELL_KEYS, where)
+    base = entry.get("base", "corrected")
+    if base not in BASES:
+        raise ValueError(f"{where}.base: {base!r}; allowed: {', '.join(BASES)}")
+    sim, method = (entry.get(k) or {} for k in ("sim", "method"))
+    for key, value in (("sim", sim), ("method", method)):
+        if not isinstance(value, dict):
+            raise ValueError(f"{where}.{key}: expected a mapping of fields")
+    grid = entry.get("grid")
+    if grid is None:
+        name = entry.get("name")
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise ValueError(f"{where}.name: {name!r}; expected letters, digits, '_', '-', '.'")
+        return [Cell(name, group, base, dict(sim), dict(method))]
+    if "name" in entry:
+        raise ValueError(f"{where}: a grid entry names its cells itself; drop 'name'")
+    if not isinstance(grid, dict) or not grid or any(not isinstance(v, list) or not v for v in grid.values()):
+        raise ValueError(f"{where}.grid: expected a mapping of field -> non-empty list of values")
+    out = []
+    for values in itertools.product(*grid.values()):
+        point = dict(zip(grid, values, strict=True))
+        name = "-".join(f"{k}_{v}" for k, v in point.items())
+        sim_point = {k: v for k, v in point.items() if k in _SIM_FIELDS}
+        method_point = {k: v for k, v in point.items() if k not in _SIM_FIELDS}
+        out.append(Cell(name, group, base, {**sim, **sim_point}, {**method, **method_point}, point))
+    return out
+
+
+# --- expanding ------------------------------------------------------------------------------
+def _cell_config(sweep: SweepFile, cell: Cell, task: str, profile: str, seed: int) -> RunConfig:
+    where = f"{sweep.path.name}: cell {cell.name!r}"
+    prof = sweep.profile(profile)
+    spec = get_method(sweep.method)
+    try:
+        method_cfg, budget = load_profile(sweep.method, profile, overrides=cell.method)
+    except ValueError as err:
+        raise ValueError(f"{where}: {err}") from None
+    base = SimConfig.paper_literal() if cell.base == "literal" else None
+    try:  # the cell's overrides win over the method's fixed fields (a switch-off cell of dmaddpg)
+        sim_cfg = task_config(task, base=base, **{**spec.sim_overrides, **cell.sim})
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{where}: {err}") from None
+    ev = EvalSpec(episodes=prof.eval_episodes,
+                  layout_seeds=tuple(int(s) for s in heldout_seeds(task, prof.eval_episodes)),
+                  trajectory_episodes=prof.trajectory_episodes, num_envs=prof.eval_num_envs)
+    key = RunKey(sweep.results_profile(profile), task, cell.name, seed)
+    return RunConfig(key, prof.n_timesteps or budget, method_cfg, sim_cfg, ev, prof.checkpoint_every,
+                     method=sweep.method, group=cell.group)
+
+
+def expand(sweep: SweepFile, profile: str, tasks: tuple[str, ...] | None = None) -> tuple[
+        list[RunConfig], dict[str, str]]:
+    """``(runs, aliases)``: the runs of ``profile`` (tasks x distinct cells x seeds),
+    and ``alias -> cell`` for cells whose configuration an earlier cell already has."""
+    tasks = tasks or sweep.tasks
+    bad = [t for t in tasks if t not in sweep.tasks]
+    if bad:
+        raise ValueError(f"{sweep.path.name}: task(s) {', '.join(bad)} not in the file's tasks "
+                         f"({', '.join(sweep.tasks)})")
+    prof = sweep.profile(profile)
+    runs: list[RunConfig] = []
+    aliases: dict[str, str] = {}
+    seen: dict[str, str] = {}
+    for cell in sweep.cells:
+        first = _cell_config(sweep, cell, sweep.tasks[0], profile, seed=0)
+        signature = json.dumps({k: v for k, v in first.to_dict().items() if k not in ("variant", "group")},
+                               sort_keys=True)
+        if signature in seen:
+            aliases[cell.name] = seen[signature]
+            continue
+        seen[signature] = cell.name
+        runs += [_cell_config(sweep, cell, task, profile, seed) for task in tasks for seed in prof.seeds]
+    return runs, aliases
+
+
+def write_cells(sweep: SweepFile, profile: str, root: str | Path, aliases: Mapping[str, str]) -> Path:
+    """``results/<name>-<profile>/cells.json``: every cell with its group, base,
+    overrides, grid point and (for an alias) the cell whose runs it shares."""
+    table = [{"name": c.name, "group": c.group, "base": c.base, "sim": dict(c.sim), "method": dict(c.method),
+              "grid": dict(c.grid), "alias_of": aliases.get(c.name)} for c in sweep.cells]
+    doc = {"file": sweep.path.name, "method": sweep.method, "profile": profile, "cells": table}
+    return atomic_write_text(Path(root) / sweep.results_profile(profile) / CELLS_FILE,
+                             json.dumps(doc, indent=2, allow_nan=False) + "\n")
+
+
+def read_cells(root: str | Path, results_profile: str) -> list[dict[str, Any]]:
+    """The cell table :func:`write_cells` saved."""
+    path = Path(root) / results_profile / CELLS_FILE
+    try:
+        return json.loads(path.read_text())["cells"]
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file (run the sweep first)") from None
+
+
+__all__ = ["DEFAULT_ABLATION", "Cell", "SweepFile", "SweepProfile", "expand", "load_sweep", "read_cells",
+           "write_cells"]

@@ -1,0 +1,82 @@
+"""Sweeps on both backends (issue 5): the Ray backend writes what the local pool
+writes, and a cell that fails is reported — never dropped — while the others finish."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import yaml
+
+from rruav_bench.ablation import expand, load_sweep
+from rruav_bench.cli import main
+from rruav_bench.results import read_failures
+from rruav_bench.sweep import RAY_TASK_OPTIONS, sweep_runs
+
+SMOKE = {"seeds": [0], "n_timesteps": 600, "eval_episodes": 2, "checkpoint_every": 600}
+
+
+def grid_file(tmp_path, method: str, cells: list[dict], name: str = "g") -> str:
+    doc = {"name": name, "method": method, "tasks": ["open"], "profiles": {"smoke": SMOKE},
+           "groups": {"cells": cells}}
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return str(path)
+
+
+TWO_CELLS = [{"name": "corrected"}, {"name": "no_pr", "sim": {"w_pr": 0.0}}]
+#: a replay buffer no machine can hold: a cell that passes the file's checks and fails at run time
+FAILING = [{"name": "fits"}, {"name": "huge", "method": {"buffer_size": 10**13}}]
+
+
+@pytest.fixture(scope="module")
+def ray_instance():
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_ray_backend_gives_the_local_backends_eval(ray_instance, tmp_path):
+    runs, _ = expand(load_sweep(grid_file(tmp_path, "dmaddpg", TWO_CELLS)), "smoke")
+    local = sweep_runs(runs, tmp_path / "local", jobs=2, status_every=1e9)
+    remote = sweep_runs(runs, tmp_path / "ray", jobs=2, status_every=1e9, backend="ray")
+    assert local.ok and remote.ok and len(remote.finished) == 2
+    for rc in runs:
+        a, b = rc.key.path(tmp_path / "local"), rc.key.path(tmp_path / "ray")
+        assert (a / "eval.csv").read_bytes() == (b / "eval.csv").read_bytes()
+        assert (a / "progress.csv").read_bytes() == (b / "progress.csv").read_bytes()
+    # resubmitting skips the completed runs
+    again = sweep_runs(runs, tmp_path / "ray", jobs=2, status_every=1e9, backend="ray")
+    assert all(done == {"skipped": True} for done in again.finished.values())
+
+
+def test_ray_tasks_are_retried_once():
+    assert RAY_TASK_OPTIONS["max_retries"] == 1 and RAY_TASK_OPTIONS["retry_exceptions"] is True
+
+
+@pytest.mark.parametrize("backend", ["local", "ray"])
+def test_a_failing_cell_is_reported_and_the_others_finish(request, tmp_path, capsys, backend):
+    if backend == "ray":
+        request.getfixturevalue("ray_instance")
+    path = grid_file(tmp_path, "dmaddpg", FAILING)
+    code = main(["sweep", path, "--profile", "smoke", "--results", str(tmp_path / "r"), "--jobs", "2",
+                 "--backend", backend, "--figs", str(tmp_path / "figs")])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "failed: g-smoke/open/huge/seed_0: MemoryError: Unable to allocate" in err
+    assert (tmp_path / "r" / "g-smoke" / "open" / "fits" / "seed_0" / "run.json").is_file()
+    failed = read_failures(tmp_path / "r", "g-smoke")
+    assert list(failed) == ["g-smoke/open/huge/seed_0"]
+    assert "MemoryError" in failed["g-smoke/open/huge/seed_0"]
+    summary = (tmp_path / "r" / "g-smoke" / "summary.md").read_text()
+    assert "### Failed runs" in summary and "g-smoke/open/huge/seed_0" in summary
+    cells = json.loads((tmp_path / "r" / "g-smoke" / "cells.json").read_text())["cells"]
+    assert [c["name"] for c in cells] == ["fits", "huge"]
+
+
+def test_ray_address_without_ray_backend_is_refused(tmp_path, capsys):
+    path = grid_file(tmp_path, "dmaddpg", TWO_CELLS)
+    assert main(["sweep", path, "--profile", "smoke", "--results", str(tmp_path / "r"),
+                 "--ray-address", "localhost:6379"]) == 2
+    assert "--ray-address needs --backend ray" in capsys.readouterr().err
