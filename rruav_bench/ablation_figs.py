@@ -5,11 +5,12 @@ one row per task, cell and metric: mean over seeds and 95 % bootstrap CI) and
 ``cells.json`` (:func:`rruav_bench.ablation.write_cells`: each cell's group,
 grid point and alias), and write:
 
-- ``ablation_terms.png``: success, obstacle-collision rate and formation ratio
-  for the corrected model and each reward term removed, with CIs;
+- ``ablation_terms.png``: success, obstacle-collision rate, formation ratio and
+  docked fraction for the corrected model and each reward term removed, with CIs;
 - ``ablation_lambda.png``: heat maps over the λ1 × λ3 grid of the collision
-  rate and the formation ratio (the paper's trade-off, §III.B.2);
-- ``ablation_k.png``: the three metrics against the similarity threshold k;
+  rate, the formation ratio and the docked fraction (the paper's trade-off,
+  §III.B.2);
+- ``ablation_k.png``: the four metrics against the similarity threshold k;
 - ``ablation_model.png``: the literal model and each DESIGN §1 correction
   reverted alone, and the switch off, against the corrected model.
 
@@ -25,12 +26,15 @@ import numpy as np
 import pandas as pd
 
 from rruav_bench.ablation import read_cells
-from rruav_bench.figures import DEFAULT_DPI, _figure, _order, _save, read_summary
+from rruav_bench.figures import DEFAULT_DPI, new_figure, ordered, read_summary, save_png
 from rruav_bench.sim.layouts import TASKS
 
 BASELINE = "corrected"
 PANELS = (("success", "success rate"), ("obstacle_collision_rate", "obstacle-collision rate (episodes)"),
-          ("formation_ratio", "formation ratio"))
+          ("formation_ratio", "formation ratio"), ("docked_fraction", "docked fraction"))
+"""The metrics drawn: the issue's three, and the docked fraction (the formation
+ratio's precursor, which still moves when no cell assembles fully)."""
+_COLORS = [f"C{i}" for i in (0, 1, 2, 3, 4, 5, 6, 8, 9)]  # no grey: that is the baseline's
 
 
 def cell_table(root: str | Path, results_profile: str) -> pd.DataFrame:
@@ -55,18 +59,18 @@ def _metric(table: pd.DataFrame, task: str, cells: list[str], metric: str) -> tu
 
 
 def _bars(table: pd.DataFrame, task: str, cells: list[str], title: str, path: Path, dpi: int) -> Path:
-    fig, axes = _figure((4.2 * len(PANELS), 3.6), 1, len(PANELS))
+    fig, axes = new_figure((4.2 * len(PANELS), 3.6), 1, len(PANELS))
     x = np.arange(len(cells))
     for ax, (metric, label) in zip(axes[0], PANELS, strict=True):
         mean, lo, hi, n = _metric(table, task, cells, metric)
         err = np.clip(np.vstack([mean - lo, hi - mean]), 0.0, None)
-        colors = ["0.45" if c == BASELINE else f"C{i % 10}" for i, c in enumerate(cells)]
+        colors = ["0.45" if c == BASELINE else _COLORS[i % len(_COLORS)] for i, c in enumerate(cells)]
         ax.bar(x, np.nan_to_num(mean), yerr=np.nan_to_num(err), capsize=3, color=colors)
         ax.set_xticks(x, cells, rotation=60, ha="right", fontsize=7)
         ax.set_title(label, fontsize=9)
     seeds = int(np.nanmax(n)) if np.isfinite(n).any() else 0
     fig.suptitle(f"{title} ({task}; mean over {seeds} seed(s), 95 % bootstrap CI)", fontsize=10)
-    return _save(fig, path, dpi)
+    return save_png(fig, path, dpi)
 
 
 def ablation_terms(table: pd.DataFrame, task: str, out_dir: Path, dpi: int = DEFAULT_DPI) -> Path:
@@ -85,7 +89,7 @@ def ablation_lambda(table: pd.DataFrame, task: str, out_dir: Path, dpi: int = DE
     part = table[(table["group"] == "lambda") & (table["task"] == task)]
     l1 = sorted(part["grid.lambda1"].dropna().unique())
     l3 = sorted(part["grid.lambda3"].dropna().unique())
-    fig, axes = _figure((10.0, 4.0), 1, 2)
+    fig, axes = new_figure((15.0, 4.0), 1, 3)
     for ax, (metric, label) in zip(axes[0], PANELS[1:], strict=True):
         grid = np.full((len(l1), len(l3)), np.nan)
         text = np.full((len(l1), len(l3)), "", dtype=object)
@@ -104,12 +108,12 @@ def ablation_lambda(table: pd.DataFrame, task: str, out_dir: Path, dpi: int = DE
         ax.set_ylabel("λ1 (assembly term weight)")
         ax.set_title(label, fontsize=9)
     fig.suptitle(f"λ1 × λ3 ({task}, λ2 = 0.4): mean over seeds [95 % bootstrap CI]", fontsize=10)
-    return _save(fig, out_dir / "ablation_lambda.png", dpi)
+    return save_png(fig, out_dir / "ablation_lambda.png", dpi)
 
 
 def ablation_k(table: pd.DataFrame, task: str, out_dir: Path, dpi: int = DEFAULT_DPI) -> Path:
     part = table[(table["group"] == "k") & (table["task"] == task)]
-    fig, axes = _figure((4.2 * len(PANELS), 3.4), 1, len(PANELS))
+    fig, axes = new_figure((4.2 * len(PANELS), 3.4), 1, len(PANELS))
     for ax, (metric, label) in zip(axes[0], PANELS, strict=True):
         rows = part[part["metric"] == metric].sort_values("grid.k")
         k = rows["grid.k"].to_numpy(float)
@@ -118,7 +122,7 @@ def ablation_k(table: pd.DataFrame, task: str, out_dir: Path, dpi: int = DEFAULT
         ax.set_xlabel("similarity threshold k")
         ax.set_title(label, fontsize=9)
     fig.suptitle(f"Switch threshold k ({task}): mean over seeds, 95 % bootstrap CI band", fontsize=10)
-    return _save(fig, out_dir / "ablation_k.png", dpi)
+    return save_png(fig, out_dir / "ablation_k.png", dpi)
 
 
 FIGURES = {"terms": ablation_terms, "model": ablation_model, "lambda": ablation_lambda, "k": ablation_k}
@@ -130,7 +134,7 @@ def make_ablation_figures(root: str | Path, results_profile: str, out_dir: str |
     table = cell_table(root, results_profile)
     if table.empty:
         raise ValueError(f"{Path(root) / results_profile}: no finished runs of its cells")
-    task = task or _order(table["task"].astype(str), TASKS)[0]
+    task = task or ordered(table["task"].astype(str), TASKS)[0]
     groups = set(table["group"])
     return [draw(table, task, Path(out_dir), dpi) for group, draw in FIGURES.items() if group in groups]
 

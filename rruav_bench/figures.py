@@ -57,7 +57,7 @@ AGENT_COLORS = ("tab:red", "tab:blue", "tab:orange", "tab:green", "tab:purple", 
 
 
 # --- helpers -------------------------------------------------------------------------------
-def _figure(figsize: tuple[float, float], nrows: int = 1, ncols: int = 1, **kw: Any):
+def new_figure(figsize: tuple[float, float], nrows: int = 1, ncols: int = 1, **kw: Any):
     """A matplotlib Figure on an Agg canvas (no pyplot state) and its axes array."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -68,23 +68,23 @@ def _figure(figsize: tuple[float, float], nrows: int = 1, ncols: int = 1, **kw: 
     return fig, axes
 
 
-def _save(fig: Any, path: Path, dpi: int) -> Path:
+def save_png(fig: Any, path: Path, dpi: int) -> Path:
     """Write ``fig`` as PNG atomically."""
     return atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=dpi), binary=True)
 
 
-def _order(names: Iterable[str], reference: Iterable[str]) -> list[str]:
+def ordered(names: Iterable[str], reference: Iterable[str]) -> list[str]:
     """``names`` without duplicates, those of ``reference`` first in its order, then sorted."""
     names, ref = set(names), list(reference)
     return [n for n in ref if n in names] + sorted(names - set(ref))
 
 
 def _tasks(keys: list[RunKey]) -> list[str]:
-    return _order((k.task for k in keys), TASKS)
+    return ordered((k.task for k in keys), TASKS)
 
 
 def _methods(keys: list[RunKey]) -> list[str]:
-    return _order((k.method for k in keys), METHOD_ORDER)
+    return ordered((k.method for k in keys), METHOD_ORDER)
 
 
 def _prefer(tasks: list[str], preferred: str) -> str:
@@ -160,7 +160,7 @@ def _reward_figures(root: Path, profile: str, out_dir: Path, dpi: int, need_pape
     if paper_tasks:
         task = _prefer(paper_tasks, "paper")
         data = learned[(task, PAPER_METHOD)]
-        fig, axes = _figure((7.0, 6.0), 2, 1, sharex=True)
+        fig, axes = new_figure((7.0, 6.0), 2, 1, sharex=True)
         top, bottom = axes[:, 0]
         band = _plot_curve(top, data, "return", "mean over agents", "k")
         agents = agent_names(sum(c.startswith("return_") for c in data.columns))
@@ -173,7 +173,7 @@ def _reward_figures(root: Path, profile: str, out_dir: Path, dpi: int, need_pape
         bottom.legend(fontsize=7, ncol=len(agents), loc="lower right")
         fig.suptitle(f"Fig. 5: training reward of {PAPER_METHOD} on {task} "
                      f"({data['seed'].nunique()} seed(s))", fontsize=10)
-        written.append(_save(fig, out_dir / "fig5_reward_curves.png", dpi))
+        written.append(save_png(fig, out_dir / "fig5_reward_curves.png", dpi))
     elif need_paper:
         raise ValueError(f"{where}: no finished {PAPER_METHOD} runs with training progress; make them "
                          f"with `rruav-bench reproduce --profile {profile}`")
@@ -181,16 +181,16 @@ def _reward_figures(root: Path, profile: str, out_dir: Path, dpi: int, need_pape
         warnings.warn(f"{where}: no {PAPER_METHOD} training progress; skipping fig5_reward_curves.png",
                       stacklevel=3)
     if learned:
-        task = _prefer(paper_tasks or _order((t for t, _ in learned), TASKS), "paper")
-        fig, axes = _figure((7.0, 3.6))
+        task = _prefer(paper_tasks or ordered((t for t, _ in learned), TASKS), "paper")
+        fig, axes = new_figure((7.0, 3.6))
         ax = axes[0, 0]
-        for i, method in enumerate(_order((m for t, m in learned if t == task), METHOD_ORDER)):
+        for i, method in enumerate(ordered((m for t, m in learned if t == task), METHOD_ORDER)):
             _plot_curve(ax, learned[(task, method)], "return", method, f"C{i}", band_in_label=True)
         ax.set_xlabel("training episode")
         ax.set_ylabel("mean reward over agents")
         ax.legend(fontsize=6)
         ax.set_title(f"training reward (mean over agents and seeds) on {task}", fontsize=9)
-        written.append(_save(fig, out_dir / "fig5_reward_curves_methods.png", dpi))
+        written.append(save_png(fig, out_dir / "fig5_reward_curves_methods.png", dpi))
     return written
 
 
@@ -259,7 +259,7 @@ def _fig6_one(root: Path, key: RunKey, path: Path, dpi: int) -> Path:
     length = int(traj["length"][0])
     found = detect_events(traj["slot_of"][0], length)
     steps = fig6_events(traj["slot_of"][0], length)
-    fig, axes = _figure((12.0, 3.4), 1, 4)
+    fig, axes = new_figure((12.0, 3.4), 1, 4)
     for ax, name, letter in zip(axes[0], FIG6_EVENTS, "abcd", strict=True):
         t = steps[name]
         note = (FIG6_LABELS[name] if found[name] is not None
@@ -268,7 +268,7 @@ def _fig6_one(root: Path, key: RunKey, path: Path, dpi: int) -> Path:
                    cfg, trails=traj["pos"][0, : t + 1], title=f"({letter}) t={t}, {note}")
     fig.suptitle(f"Fig. 6: {key.method} on {key.task}, held-out layout {int(traj['layout_seed'][0])} "
                  f"(seed {key.seed}); leader's path in red", fontsize=10)
-    return _save(fig, path, dpi)
+    return save_png(fig, path, dpi)
 
 
 def fig6_trajectories(root: str | Path, profile: str, out_dir: str | Path,
@@ -340,9 +340,9 @@ def comparison(root: str | Path, profile: str, out_dir: str | Path, dpi: int = D
         ValueError: ``summary.csv`` missing, malformed or without rows of ``profile``.
     """
     summary = read_summary(root, profile)
-    tasks = _order(summary["task"].astype(str), TASKS)
-    methods = _order(summary["method"].astype(str), METHOD_ORDER)
-    fig, axes = _figure((13.0, 2.8 * len(tasks) + 0.4), len(tasks), 4)
+    tasks = ordered(summary["task"].astype(str), TASKS)
+    methods = ordered(summary["method"].astype(str), METHOD_ORDER)
+    fig, axes = new_figure((13.0, 2.8 * len(tasks) + 0.4), len(tasks), 4)
     for row, task in zip(axes, tasks, strict=True):
         part = summary[summary["task"].astype(str) == task]
         for ax, (metric, label) in zip(row, comparison_panels(part["metric"]), strict=True):
@@ -362,7 +362,7 @@ def comparison(root: str | Path, profile: str, out_dir: str | Path, dpi: int = D
                 ax.text(0.5, 0.5, f"{metric}: not in summary.csv", ha="center", va="center",
                         transform=ax.transAxes, fontsize=7)
     fig.suptitle(f"{profile}: mean over seeds, 95 % bootstrap CI", fontsize=10)
-    return _save(fig, Path(out_dir) / "comparison.png", dpi)
+    return save_png(fig, Path(out_dir) / "comparison.png", dpi)
 
 
 # --- all -----------------------------------------------------------------------------------
