@@ -12,17 +12,56 @@ split per episode. Not a test: it takes as long as its budget.
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import sys
 import time
 
+import numpy as np
 import yaml
 
 from rruav_bench.algos.maddpg import Maddpg, MaddpgConfig
 from rruav_bench.evaluation import evaluate
 from rruav_bench.sim import heldout_seeds, task_config
+from rruav_bench.sim.layouts import training_seed
 
 TARGETS = {"reached": (0.97, ">="), "formation_ratio_tail": (0.80, ">="), "splits": (1.0, "<=")}
+
+
+class Selector:
+    """Keeps the actors that score best on validation layouts (training-range seeds
+    drawn from their own generator, disjoint from the held-out evaluation seeds):
+    the score is the tail assembly, counted only where the leader reaches the goal,
+    minus a tenth of a point per split above one. The time spent validating counts
+    against the training budget (it runs inside ``learn``'s wall clock)."""
+
+    def __init__(self, model: Maddpg, sim_cfg, args) -> None:
+        self.model, self.sim_cfg, self.every = model, sim_cfg, args.select_every
+        rng = np.random.default_rng([args.seed, 7])
+        self.seeds = training_seed(rng, args.select_layouts)
+        self.last = time.perf_counter()
+        self.best: tuple[float, dict, dict] | None = None
+        self.history: list[dict] = []
+
+    def __call__(self, model: Maddpg) -> None:
+        if model.num_timesteps < model.cfg.learning_starts or time.perf_counter() - self.last < self.every:
+            return
+        ev = evaluate(model, self.sim_cfg, "open", self.seeds).mean(numeric_only=True)
+        score = float((ev["formation_ratio_tail"] if ev["reached"] >= 0.95 else 0.0)
+                      - 0.1 * max(ev["splits"] - 1.0, 0.0))
+        self.history.append({"timesteps": model.num_timesteps, "score": score,
+                             **{k: float(ev[k]) for k in ("reached", "formation_ratio_tail", "splits")}})
+        print(f"validation at {model.num_timesteps:,d}: score {score:.3f}  reached {ev['reached']:.2f}  "
+              f"tail {ev['formation_ratio_tail']:.2f}  splits {ev['splits']:.2f}", file=sys.stderr,
+              flush=True)
+        if self.best is None or score > self.best[0]:
+            self.best = (score, copy.deepcopy(model.actor.state_dict()), dict(self.history[-1]))
+        self.last = time.perf_counter()
+
+    def restore_best(self) -> None:
+        if self.best is not None:
+            self.model.actor.load_state_dict(self.best[1])
+            print(f"selected the actors of {self.best[2]}", file=sys.stderr, flush=True)
 
 
 def main() -> int:
@@ -36,6 +75,11 @@ def main() -> int:
     ap.add_argument("--save", help="save the trained model to this folder")
     ap.add_argument("--train-max-steps", type=int, default=None,
                     help="episode length while training (evaluation always uses the task's 250)")
+    ap.add_argument("--select-every", type=float, default=0.0, metavar="SECONDS",
+                    help="policy selection: every SECONDS of training (after warm-up), score the "
+                    "deterministic policy on --select-layouts validation layouts drawn from the training "
+                    "range (never the held-out ones) and keep the best actors (0: off, the last policy)")
+    ap.add_argument("--select-layouts", type=int, default=32, help="validation layouts of the selection")
     args = ap.parse_args()
 
     def kv(items):
@@ -45,15 +89,20 @@ def main() -> int:
     sim_cfg = task_config("open", **kv(args.sim))
     train_cfg = sim_cfg if args.train_max_steps is None else sim_cfg.replace(max_steps=args.train_max_steps)
     model = Maddpg(cfg, train_cfg, "open", seed=args.seed, verbose=1)
+    selector = Selector(model, sim_cfg, args) if args.select_every else None
     t0 = time.perf_counter()
-    model.learn(10**12, max_seconds=60 * args.minutes)
+    model.learn(10**12, max_seconds=60 * args.minutes, callback=selector)
     train_s = time.perf_counter() - t0
+    if selector is not None:
+        selector.restore_best()
     if args.save:
         model.save(args.save)
     ev = evaluate(model, sim_cfg, "open", heldout_seeds("open", args.episodes))
     means = ev.drop(columns=["layout_seed"]).mean()
     result = {
         "minutes": train_s / 60, "transitions": model.num_timesteps, "updates": model.n_updates,
+        "selection": None if selector is None else {"chosen": selector.best and selector.best[2],
+                                                    "history": selector.history},
         "episodes": len(model.episodes), "config": cfg.to_dict(),
         **{k: float(means[k]) for k in ("reached", "success", "formation_ratio", "formation_ratio_tail",
                                         "docked_fraction", "splits", "merges", "return",
