@@ -22,6 +22,7 @@ the task's ``SimConfig``), then writes the run folder of ``docs/results.md``:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import platform
@@ -130,6 +131,11 @@ def resolve_config(key: RunKey, suite: SuiteProfile) -> RunConfig:
 
 def provenance() -> dict[str, Any]:
     """Versions and the git commit (when the package is a git checkout)."""
+    return dict(_provenance())
+
+
+@functools.cache
+def _provenance() -> dict[str, Any]:  # read once per process: one `git rev-parse`, not one per run
     import torch
 
     commit = None
@@ -197,8 +203,8 @@ def run_config(rc: RunConfig, root: str | Path, report: Report | None = None) ->
     report = report or (lambda fraction, message: None)
     t0 = time.perf_counter()
     spec = get_method(rc.learner)
-    model, sim_cfg, budget = spec.factory(rc.method_config, rc.sim_config, key.task, key.seed), \
-        rc.sim_config, rc.n_timesteps
+    sim_cfg, budget = rc.sim_config, rc.n_timesteps
+    model = spec.factory(rc.method_config, sim_cfg, key.task, key.seed)
     if spec.learns:
         model = _train(model, key, run_dir, sim_cfg, budget, rc.checkpoint_every, report)
         model.save(run_dir / MODEL_DIR)

@@ -29,7 +29,7 @@ from typing import Any, Literal, TextIO
 from rruav_bench.io import atomic_write_text
 from rruav_bench.results import FAILED_FILE, RunKey, read_failures
 from rruav_bench.runconfig import RunConfig
-from rruav_bench.runner import SuiteProfile, check_folder, provenance, resolve_config, run_config
+from rruav_bench.runner import SuiteProfile, check_folder, resolve_config, run_config
 
 BACKENDS = ("local", "ray")
 Backend = Literal["local", "ray"]
@@ -83,7 +83,7 @@ def sweep_runs(runs: Sequence[RunConfig], root: str | Path, jobs: int = 1, out: 
     result = SweepResult()
     pending = []
     for rc in runs:  # refuse a folder of another configuration before anything runs
-        if check_folder(rc.key.path(root), {**rc.to_dict(), "provenance": provenance()}):
+        if check_folder(rc.key.path(root), rc.to_dict()):  # provenance is not compared
             result.finished[rc.key] = {"skipped": True}
             print(f"skip  {rc.key}  (finished)", file=out, flush=True)
         else:
