@@ -4,6 +4,11 @@ writes, and a cell that fails is reported — never dropped — while the others
 from __future__ import annotations
 
 import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
 
 import pytest
 import yaml
@@ -53,6 +58,49 @@ def test_ray_backend_gives_the_local_backends_eval(ray_instance, tmp_path):
 
 def test_ray_tasks_are_retried_once():
     assert RAY_TASK_OPTIONS["max_retries"] == 1 and RAY_TASK_OPTIONS["retry_exceptions"] is True
+
+
+def _ray_task_pids() -> list[int]:
+    """Ray workers executing our task (Ray titles them ``ray::_ray_task``)."""
+    pids = []
+    for proc in Path("/proc").iterdir():
+        try:
+            if proc.name.isdigit() and (proc / "cmdline").read_bytes().startswith(b"ray::_ray_task"):
+                pids.append(int(proc.name))
+        except OSError:
+            continue
+    return pids
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds the Ray worker through /proc")
+def test_a_killed_ray_task_is_retried_and_resumes_to_the_same_result(ray_instance, tmp_path):
+    doc = {"name": "k", "method": "dmaddpg", "tasks": ["open"],
+           "profiles": {"smoke": {**SMOKE, "n_timesteps": 3000, "checkpoint_every": 1000}},
+           "groups": {"cells": [{"name": "corrected"}]}}
+    (tmp_path / "k.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
+    runs, _ = expand(load_sweep(tmp_path / "k.yaml"), "smoke")
+    assert sweep_runs(runs, tmp_path / "local", status_every=1e9).ok
+    folder = runs[0].key.path(tmp_path / "ray")
+    killed: list[int] = []
+
+    def kill_after_the_first_checkpoint() -> None:
+        deadline = time.monotonic() + 120
+        while not killed and time.monotonic() < deadline:
+            if list(folder.glob("checkpoints/step_*/complete")):
+                for pid in _ray_task_pids():
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(pid)
+            time.sleep(0.005)
+
+    killer = threading.Thread(target=kill_after_the_first_checkpoint)
+    killer.start()
+    result = sweep_runs(runs, tmp_path / "ray", jobs=2, status_every=1e9, backend="ray")
+    killer.join()
+    assert killed, "the Ray worker was not found"
+    assert result.ok and (folder / "run.json").is_file()
+    # the retried task resumed from the checkpoint the killed one left: the same run, exactly
+    for name in ("eval.csv", "progress.csv"):
+        assert (folder / name).read_bytes() == (runs[0].key.path(tmp_path / "local") / name).read_bytes()
 
 
 @pytest.mark.parametrize("backend", ["local", "ray"])
