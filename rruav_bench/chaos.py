@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from rruav_bench.io import read_npz
 from rruav_bench.results import RunKey
 from rruav_bench.runner import DISCARDED
 
@@ -217,9 +218,7 @@ def check_folder_integrity(run_dir: Path) -> tuple[list[str], int]:
             elif path.suffix == ".csv":
                 pd.read_csv(path)
             elif path.suffix == ".npz":
-                with np.load(path, allow_pickle=False) as data:
-                    for name in data.files:
-                        data[name]
+                read_npz(path)
             elif path.suffix == ".pt":
                 torch.load(path, map_location="cpu", weights_only=True)
             elif path.name == "complete":

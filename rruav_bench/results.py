@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from rruav_bench.io import read_npz
+
 RUN_FORMAT = "rruav-bench/run/1"
 CONFIG_FILE = "config.json"
 PROGRESS_FILE = "progress.csv"
@@ -111,8 +113,7 @@ def read_trajectories(run: Path) -> dict[str, np.ndarray]:
     """A run's ``trajectories.npz`` as a dict of arrays (no pickles)."""
     path = _need(run / TRAJECTORIES_FILE)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
+        return read_npz(path)
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
         raise ValueError(f"{path}: cannot read ({err})") from None
 

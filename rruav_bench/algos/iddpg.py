@@ -33,7 +33,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import VecEnv
 
-from rruav_bench.io import atomic_write, atomic_write_text
+from rruav_bench.io import atomic_write, atomic_write_text, read_npz
 from rruav_bench.sim import TASKS, SimConfig
 from rruav_bench.sim.metrics import agent_names
 
@@ -315,7 +315,7 @@ class Iddpg:
             _set_numpy_global_state(state["numpy_rng"])
             m.action_space.np_random.bit_generator.state = state["action_space_rng"]
             if (path / ENV_FILE).is_file() and isinstance(model.env, SimVecEnv):
-                arrays = _read_npz(path / ENV_FILE)
+                arrays = read_npz(path / ENV_FILE)
                 m._last_obs = arrays.pop("sb3.last_obs")
                 m._last_episode_starts = arrays.pop("sb3.last_episode_starts")
                 model.env._stats.ret[:] = arrays.pop("env.ret")
@@ -323,7 +323,7 @@ class Iddpg:
                 model.env.sim.load_state_dict({"arrays": arrays, "meta": state["sim"]})
                 model.env._was_reset = True
             if (path / BUFFER_FILE).is_file():
-                arrays = _read_npz(path / BUFFER_FILE)
+                arrays = read_npz(path / BUFFER_FILE)
                 buf = m.replay_buffer
                 for name in _BUFFER_ARRAYS:
                     getattr(buf, name)[: len(arrays[name])] = arrays[name]
@@ -351,11 +351,6 @@ def _numpy_global_state() -> dict[str, Any]:
 def _set_numpy_global_state(st: dict[str, Any]) -> None:
     key = np.asarray(st["state"]["key"], dtype=np.uint32)
     np.random.set_state({**st, "state": {"key": key, "pos": st["state"]["pos"]}})  # noqa: NPY002
-
-
-def _read_npz(path: Path) -> dict[str, np.ndarray]:
-    with np.load(path, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
 
 
 class NonFiniteGuard(BaseCallback):

@@ -52,7 +52,7 @@ from rruav_bench import __version__
 from rruav_bench.algos.base import MethodConfig, NonFiniteError, Obs
 from rruav_bench.algos.buffers import MultiAgentReplayBuffer
 from rruav_bench.algos.networks import BatchedMLP
-from rruav_bench.io import atomic_write, atomic_write_text
+from rruav_bench.io import atomic_write, atomic_write_text, read_npz
 from rruav_bench.sim import Sim, SimConfig
 
 
@@ -540,13 +540,11 @@ class Maddpg:
             model.rng.bit_generator.state = state["rng"]
             model.buffer.rng.bit_generator.state = state["buffer_rng"]
             torch.set_rng_state(state["torch_rng"])
-            with np.load(path / "env.npz", allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
+            arrays = read_npz(path / "env.npz")
             model._obs = arrays.pop("learner.obs", None)
             model.sim.load_state_dict({"arrays": arrays, "meta": state["sim"]})
             if (path / "buffer.npz").is_file():
-                with np.load(path / "buffer.npz", allow_pickle=False) as data:
-                    model.buffer.load_state_dict({k: data[k] for k in data.files})
+                model.buffer.load_state_dict(read_npz(path / "buffer.npz"))
         except FileNotFoundError as err:
             missing = Path(err.filename).name
             raise ValueError(f"{path}: not a training checkpoint ({missing} missing)") from None
