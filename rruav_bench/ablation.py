@@ -24,54 +24,36 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
-import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from rruav_bench.algos.base import MethodConfig
 from rruav_bench.algos.registry import BASELINES_DIR, PROFILES, get_method, load_profile, read_yaml
 from rruav_bench.io import atomic_write_text
 from rruav_bench.results import RunKey
-from rruav_bench.runconfig import EvalSpec, RunConfig
-from rruav_bench.sim import TASKS, SimConfig, heldout_seeds, task_config
+from rruav_bench.runconfig import RunConfig, RunSettings, check_name
+from rruav_bench.sim import TASKS, SimConfig, task_config
 
 ABLATIONS_DIR = BASELINES_DIR / "ablations"
 DEFAULT_ABLATION = ABLATIONS_DIR / "dmaddpg.yaml"
 CELLS_FILE = "cells.json"
 BASES = ("corrected", "literal")
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _SIM_FIELDS = frozenset(f.name for f in dataclasses.fields(SimConfig))
 
 
 @dataclasses.dataclass(frozen=True)
-class SweepProfile(MethodConfig):
-    """One profile of a sweep file: how many seeds, how long, how evaluated."""
+class SweepProfile(RunSettings):
+    """One profile of a sweep file: the seeds, evaluation and checkpoints of
+    :class:`RunSettings`, and the training budget."""
 
-    learns = False
-
-    seeds: tuple[int, ...] = (0,)
-    """Training seeds of every cell."""
+    trajectory_episodes: int = 0
+    """Held-out episodes recorded step by step (none by default: a grid has many cells)."""
     n_timesteps: int | None = None
     """Training budget per run (``None``: the method's profile's)."""
-    eval_episodes: int = 100
-    """Held-out layouts each run is evaluated on."""
-    trajectory_episodes: int = 0
-    """Held-out episodes recorded step by step."""
-    checkpoint_every: int = 50_000
-    """Training timesteps between checkpoints."""
-    eval_num_envs: int = 25
-    """Environments stepped together in evaluation."""
 
     def _check_ranges(self) -> None:
-        self._require("seeds", len(self.seeds) > 0 and len(set(self.seeds)) == len(self.seeds)
-                      and all(0 <= s < 2**31 for s in self.seeds), "distinct integers in [0, 2^31)")
+        super()._check_ranges()
         self._require("n_timesteps", self.n_timesteps is None or self.n_timesteps >= 1, "None or [1, inf)")
-        self._require("eval_episodes", self.eval_episodes >= 1, "[1, inf)")
-        self._require("trajectory_episodes", 0 <= self.trajectory_episodes <= self.eval_episodes,
-                      "[0, eval_episodes]")
-        self._require("checkpoint_every", self.checkpoint_every >= 1, "[1, inf)")
-        self._require("eval_num_envs", self.eval_num_envs >= 1, "[1, inf)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,9 +103,7 @@ def load_sweep(path: str | Path = DEFAULT_ABLATION) -> SweepFile:
     if not isinstance(data, dict):
         raise ValueError(f"{where}: expected a mapping with keys {', '.join(_TOP_KEYS)}")
     _keys(data, _TOP_KEYS, where, required=_TOP_KEYS)
-    name = data["name"]
-    if not isinstance(name, str) or not _NAME.match(name):
-        raise ValueError(f"{where}.name: {name!r}; expected letters, digits, '_', '-', '.'")
+    name = check_name(data["name"], f"{where}.name")
     method = data["method"]
     spec = get_method(method) if isinstance(method, str) else None
     if spec is None or not spec.learns:
@@ -184,9 +164,7 @@ def _cells(entry: Any, group: str, where: str) -> list[Cell]:
             raise ValueError(f"{where}.{key}: expected a mapping of fields")
     grid = entry.get("grid")
     if grid is None:
-        name = entry.get("name")
-        if not isinstance(name, str) or not _NAME.match(name):
-            raise ValueError(f"{where}.name: {name!r}; expected letters, digits, '_', '-', '.'")
+        name = check_name(entry.get("name"), f"{where}.name")
         return [Cell(name, group, base, dict(sim), dict(method))]
     if "name" in entry:
         raise ValueError(f"{where}: a grid entry names its cells itself; drop 'name'")
@@ -216,12 +194,9 @@ def _cell_config(sweep: SweepFile, cell: Cell, task: str, profile: str, seed: in
         sim_cfg = task_config(task, base=base, **{**spec.sim_overrides, **cell.sim})
     except (TypeError, ValueError) as err:
         raise ValueError(f"{where}: {err}") from None
-    ev = EvalSpec(episodes=prof.eval_episodes,
-                  layout_seeds=tuple(int(s) for s in heldout_seeds(task, prof.eval_episodes)),
-                  trajectory_episodes=prof.trajectory_episodes, num_envs=prof.eval_num_envs)
     key = RunKey(sweep.results_profile(profile), task, cell.name, seed)
-    return RunConfig(key, prof.n_timesteps or budget, method_cfg, sim_cfg, ev, prof.checkpoint_every,
-                     method=sweep.method, group=cell.group)
+    return RunConfig(key, prof.n_timesteps or budget, method_cfg, sim_cfg, prof.eval_spec(task),
+                     prof.checkpoint_every, method=sweep.method, group=cell.group)
 
 
 def expand(sweep: SweepFile, profile: str, tasks: tuple[str, ...] | None = None) -> tuple[

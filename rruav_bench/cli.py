@@ -171,9 +171,10 @@ def _key(args: argparse.Namespace):
     return RunKey(args.profile, args.task, args.method, args.seed)
 
 
-def default_figs_dir(profile: str) -> Path:
-    """``paper_figs/`` for the committed ``quick`` figures, ``paper_figs/<profile>/`` otherwise."""
-    return Path("paper_figs") if profile == "quick" else Path("paper_figs") / profile
+def default_figs_dir(profile: str, folder: str | None = None) -> Path:
+    """``paper_figs/`` for the committed ``quick`` figures, ``paper_figs/<folder>/`` otherwise
+    (``folder``: the results folder of the profile, default its name)."""
+    return Path("paper_figs") if profile == "quick" else Path("paper_figs") / (folder or profile)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -314,7 +315,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
         print(f"wrote {write_cells(grid, args.profile, args.results, aliases)}")
         _write_summary(args.results, name)
-        figs = args.figs or (Path("paper_figs") if args.profile == "quick" else Path("paper_figs") / name)
+        figs = args.figs or default_figs_dir(args.profile, name)
         task = args.tasks[0] if args.tasks else None
         for path in make_ablation_figures(args.results, name, figs, task=task):
             print(f"wrote {path}")
@@ -383,11 +384,12 @@ def _add_backend_args(p: argparse.ArgumentParser) -> None:
                    help="join this Ray cluster (default: start a local instance of --jobs CPUs)")
 
 
-def _add_sweep_args(p: argparse.ArgumentParser) -> None:
+def _add_sweep_args(p: argparse.ArgumentParser, figs_folder: str = "<name>-<profile>") -> None:
+    """``--jobs``, ``--figs`` and the backend options of every command that runs a sweep."""
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                    help="runs at once on this machine (default: one per core)")
     p.add_argument("--figs", type=Path, default=None,
-                   help="figures folder (default paper_figs/ for quick, paper_figs/<name>-<profile>/ "
+                   help=f"figures folder (default paper_figs/ for quick, paper_figs/{figs_folder}/ "
                    "otherwise)")
     _add_backend_args(p)
 
@@ -438,15 +440,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("reproduce", help="the whole suite of a profile, then summary and figures")
     _add_suite_args(p)
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
-                   help="runs at once on this machine (default: one per core)")
     p.add_argument("--methods", nargs="*", choices=list(METHODS), help="only these methods")
     p.add_argument("--tasks", nargs="*", choices=list(TASKS), help="only these tasks")
-    p.add_argument("--figs", type=Path, default=None,
-                   help="figures folder (default paper_figs/ for quick, paper_figs/<profile>/ otherwise)")
     p.add_argument("--estimate", action="store_true",
                    help="only estimate the training time on this machine (always done for paper)")
-    _add_backend_args(p)
+    _add_sweep_args(p, figs_folder="<profile>")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("ablate", help="the DMADDPG ablation grid (baselines/ablations/dmaddpg.yaml)")

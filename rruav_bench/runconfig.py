@@ -20,9 +20,16 @@ from typing import Any
 
 from rruav_bench.algos.base import MethodConfig
 from rruav_bench.results import RUN_FORMAT, RunKey
-from rruav_bench.sim import TASKS, SimConfig
+from rruav_bench.sim import TASKS, SimConfig, heldout_seeds
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+def check_name(value: Any, where: str) -> str:
+    """A profile, sweep or cell name: it becomes a folder of ``results/``."""
+    if not isinstance(value, str) or not _NAME.match(value):
+        raise ValueError(f"{where}: {value!r}; expected a name of letters, digits, '_', '-' and '.'")
+    return value
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,6 +55,42 @@ class EvalSpec(MethodConfig):
         self._require("trajectory_episodes", 0 <= self.trajectory_episodes <= self.episodes,
                       "[0, episodes]")
         self._require("num_envs", self.num_envs >= 1, "[1, inf)")
+
+    @classmethod
+    def heldout(cls, task: str, episodes: int, trajectory_episodes: int, num_envs: int) -> EvalSpec:
+        """Evaluation on the first ``episodes`` held-out layouts of ``task``."""
+        return cls(episodes=episodes, layout_seeds=tuple(int(s) for s in heldout_seeds(task, episodes)),
+                   trajectory_episodes=trajectory_episodes, num_envs=num_envs)
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSettings(MethodConfig):
+    """What every run of a suite or sweep profile shares: seeds, evaluation, checkpoints."""
+
+    learns = False
+
+    seeds: tuple[int, ...] = (0,)
+    """Training seeds (one run per seed of each method / cell and task)."""
+    eval_episodes: int = 100
+    """Held-out layouts each run is evaluated on (``heldout_seeds(task, n)``)."""
+    trajectory_episodes: int = 2
+    """Held-out episodes recorded step by step in ``trajectories.npz``."""
+    eval_num_envs: int = 25
+    """Environments stepped together in evaluation (the results do not depend on it)."""
+    checkpoint_every: int = 50_000
+    """Training timesteps between checkpoints (the method's unit)."""
+
+    def _check_ranges(self) -> None:
+        self._require("seeds", len(self.seeds) > 0 and len(set(self.seeds)) == len(self.seeds)
+                      and all(0 <= s < 2**31 for s in self.seeds), "distinct integers in [0, 2^31)")
+        self._require("eval_episodes", self.eval_episodes >= 1, "[1, inf)")
+        self._require("trajectory_episodes", 0 <= self.trajectory_episodes <= self.eval_episodes,
+                      "[0, eval_episodes]")
+        self._require("eval_num_envs", self.eval_num_envs >= 1, "[1, inf)")
+        self._require("checkpoint_every", self.checkpoint_every >= 1, "[1, inf)")
+
+    def eval_spec(self, task: str) -> EvalSpec:
+        return EvalSpec.heldout(task, self.eval_episodes, self.trajectory_episodes, self.eval_num_envs)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,9 +163,7 @@ class RunConfig:
         if data["format"] != RUN_FORMAT:
             raise ValueError(f"{where}.format: {data['format']!r}; this version reads {RUN_FORMAT!r}")
         profile, task, method, seed = (data[k] for k in ("profile", "task", "method", "seed"))
-        if not isinstance(profile, str) or not _NAME.match(profile):
-            raise ValueError(f"{where}.profile: {profile!r}; expected a name of letters, digits, "
-                             "'_', '-' and '.'")
+        check_name(profile, f"{where}.profile")
         if task not in TASKS:
             raise ValueError(f"{where}.task: unknown task {task!r}; allowed: {', '.join(TASKS)}")
         if method not in METHODS:
@@ -209,4 +250,4 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return out
 
 
-__all__ = ["EvalSpec", "RunConfig", "read_run_config"]
+__all__ = ["EvalSpec", "RunConfig", "RunSettings", "check_name", "read_run_config"]

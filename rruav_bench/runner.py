@@ -37,7 +37,6 @@ import numpy as np
 import pandas as pd
 
 from rruav_bench import __version__
-from rruav_bench.algos.base import MethodConfig
 from rruav_bench.algos.registry import BASELINES_DIR, PROFILES, build, get_method, load_profile, read_yaml
 from rruav_bench.evaluation import evaluate, record_episodes
 from rruav_bench.io import atomic_write, atomic_write_csv, atomic_write_text
@@ -49,8 +48,8 @@ from rruav_bench.results import (
     TRAJECTORIES_FILE,
     RunKey,
 )
-from rruav_bench.runconfig import EvalSpec, RunConfig
-from rruav_bench.sim import TASKS, SimConfig, heldout_seeds
+from rruav_bench.runconfig import RunConfig, RunSettings
+from rruav_bench.sim import TASKS, SimConfig
 from rruav_bench.sim.metrics import metric_names
 
 #: ``report(fraction_done, message)``: progress of one run, for the sweep's display
@@ -61,23 +60,14 @@ HEADLINE = ("success", "reached", "formation_ratio", "obstacle_collisions", "spl
 
 
 @dataclasses.dataclass(frozen=True)
-class SuiteProfile(MethodConfig):
-    """What a profile of the suite runs (``baselines/suite.yaml``)."""
+class SuiteProfile(RunSettings):
+    """What a profile of the suite runs (``baselines/suite.yaml``): its tasks and
+    methods, and the seeds, evaluation and checkpoints of :class:`RunSettings`."""
 
     tasks: tuple[str, ...] = ("gate",)
     """Tasks of :data:`rruav_bench.sim.TASKS`."""
     methods: tuple[str, ...] = ("dmaddpg", "maddpg", "iddpg", "planner")
     """Methods of the registry."""
-    seeds: tuple[int, ...] = (0,)
-    """Training seeds (one run per method, task and seed)."""
-    eval_episodes: int = 100
-    """Held-out layouts each run is evaluated on (``heldout_seeds(task, n)``)."""
-    trajectory_episodes: int = 2
-    """Held-out episodes recorded step by step in ``trajectories.npz``."""
-    eval_num_envs: int = 25
-    """Environments stepped together in evaluation (the results do not depend on it)."""
-    checkpoint_every: int = 50_000
-    """Training timesteps between checkpoints (the method's unit)."""
 
     def _check_ranges(self) -> None:
         self._require("tasks", len(self.tasks) > 0 and all(t in TASKS for t in self.tasks),
@@ -86,13 +76,7 @@ class SuiteProfile(MethodConfig):
 
         self._require("methods", len(self.methods) > 0 and all(m in METHODS for m in self.methods),
                       f"a non-empty list of {', '.join(METHODS)}")
-        self._require("seeds", len(self.seeds) > 0 and len(set(self.seeds)) == len(self.seeds)
-                      and all(0 <= s < 2**31 for s in self.seeds), "distinct integers in [0, 2^31)")
-        self._require("eval_episodes", self.eval_episodes >= 1, "[1, inf)")
-        self._require("trajectory_episodes", 0 <= self.trajectory_episodes <= self.eval_episodes,
-                      "[0, eval_episodes]")
-        self._require("eval_num_envs", self.eval_num_envs >= 1, "[1, inf)")
-        self._require("checkpoint_every", self.checkpoint_every >= 1, "[1, inf)")
+        super()._check_ranges()
 
     def keys(self, profile: str) -> list[RunKey]:
         """Every run of the profile, tasks x methods x seeds, in that order."""
@@ -123,10 +107,8 @@ def resolve_config(key: RunKey, suite: SuiteProfile) -> RunConfig:
     if key.task not in TASKS:
         raise ValueError(f"unknown task {key.task!r}; allowed: {', '.join(TASKS)}")
     cfg, budget = load_profile(key.method, key.profile)
-    ev = EvalSpec(episodes=suite.eval_episodes,
-                  layout_seeds=tuple(int(s) for s in heldout_seeds(key.task, suite.eval_episodes)),
-                  trajectory_episodes=suite.trajectory_episodes, num_envs=suite.eval_num_envs)
-    return RunConfig(key, budget, cfg, spec.sim_config(key.task), ev, suite.checkpoint_every)
+    return RunConfig(key, budget, cfg, spec.sim_config(key.task), suite.eval_spec(key.task),
+                     suite.checkpoint_every)
 
 
 def provenance() -> dict[str, Any]:
