@@ -53,7 +53,7 @@ from rruav_bench.algos.base import MethodConfig, NonFiniteError, Obs
 from rruav_bench.algos.buffers import MultiAgentReplayBuffer
 from rruav_bench.algos.networks import BatchedMLP
 from rruav_bench.io import atomic_write, atomic_write_text, read_npz
-from rruav_bench.sim import Sim, SimConfig
+from rruav_bench.sim import Sim, SimConfig, slot_offsets
 
 
 @dataclass(frozen=True)
@@ -113,6 +113,14 @@ class MaddpgConfig(MethodConfig):
     the goal relative to the leader, at a fifth of the size."""
     share_aux_params: bool = False
     """One actor and one critic for all aux agents."""
+    obs_flags: bool = False
+    """Append to every agent's observation, inside the learner, the magnet state
+    its observation already implies (docking snaps a module exactly onto its
+    slot): one flag per slot, 1 where a module sits on it, and one flag, 1 where
+    the agent itself is docked (the leader's is 0). No new information, but a
+    network cannot read an exact zero off a distance; without them an aux does
+    not see which slots are still free (docs/learning.md; False: the paper's
+    observation)."""
     device: Literal["cpu", "cuda", "auto"] = "cpu"
     """Torch device."""
     torch_threads: int = 1
@@ -144,6 +152,8 @@ Callback = Callable[["Maddpg"], bool | None]
 
 #: an aux this close to a slot in its observation is docked there (docking snaps it exactly)
 DOCKED_EPS = 1e-6
+#: a module this close to a slot, from a difference of two float32 observation columns, sits on it
+OCCUPIED_EPS = 1e-5
 
 
 class Maddpg:
@@ -179,9 +189,15 @@ class Maddpg:
         self.sim = Sim(sim_cfg, task=task, num_envs=cfg.num_envs, seed=self.seed)
         lay = self.sim.obs_layout
         n = self.n_agents = sim_cfg.n_modules
-        self.obs_dim = max(lay.leader_dim, lay.aux_dim)
+        self._layout = lay
+        self._slot_offsets = slot_offsets(sim_cfg.formation, sim_cfg.module_radius)
+        self.raw_dim = max(lay.leader_dim, lay.aux_dim)  # the env's observation, padded
+        self.n_flags = n if cfg.obs_flags else 0
+        self.obs_dim = self.raw_dim + self.n_flags
         groups = [0] + [1 if cfg.share_aux_params else i for i in range(1, n)]
-        self.state_dim = lay.leader_dim
+        # what a "state" critic sees: the leader's observation (and its flags)
+        self._state_cols = torch.tensor([*range(lay.leader_dim), *range(self.raw_dim, self.obs_dim)])
+        self.state_dim = len(self._state_cols)
         if not cfg.centralized:
             critic_in = self.obs_dim + 2
         elif cfg.critic_input == "state":
@@ -216,12 +232,33 @@ class Maddpg:
     # acting
     # ------------------------------------------------------------------------------
     def pad(self, obs: Obs) -> np.ndarray:
-        """Batched Sim observations → ``(E, N, d)`` float32, leader zero-padded."""
+        """Batched Sim observations → ``(E, N, d)`` float32, leader zero-padded,
+        then the magnet flags when ``obs_flags`` is on."""
         lead, aux = obs
         out = np.zeros((lead.shape[0], self.n_agents, self.obs_dim), dtype=np.float32)
         out[:, 0, : lead.shape[1]] = lead
         out[:, 1:, : aux.shape[2]] = aux
+        if self.n_flags:
+            out[:, :, self.raw_dim :] = self.magnet_flags(lead, aux)
         return out
+
+    def magnet_flags(self, lead: np.ndarray, aux: np.ndarray) -> np.ndarray:
+        """``(E, N, N)`` float32 flags read off the observations: per agent, slot
+        ``f`` occupied (columns ``0..N-2``) and the agent itself docked (last)."""
+        lay, n = self._layout, self.n_agents
+        mods = np.r_[tuple(lay.module_rel(j) for j in range(n))]  # the A_self - A_j columns
+        rel_lead = lead[:, mods].reshape(-1, n, 2)[:, 1:]  # A_lead - A_j of every aux j
+        # leader: aux j sits on slot f when A_j - A_lead == offset_f
+        gap = np.linalg.norm(rel_lead[:, :, None, :] + self._slot_offsets[None, None], axis=-1)
+        flags = np.zeros((lead.shape[0], n, n), dtype=np.float32)
+        flags[:, 0, : n - 1] = (gap < OCCUPIED_EPS).any(axis=1)
+        # aux i: slot f holds module j when (A_i - R_f) - (A_i - A_j) = A_j - R_f == 0
+        to_slot = aux[:, :, lay.slots].reshape(*aux.shape[:2], n - 1, 2)
+        to_mod = aux[:, :, mods].reshape(*aux.shape[:2], n, 2)
+        gap = np.linalg.norm(to_slot[:, :, :, None, :] - to_mod[:, :, None, :, :], axis=-1)
+        flags[:, 1:, : n - 1] = (gap < OCCUPIED_EPS).any(axis=-1)
+        flags[:, 1:, n - 1] = np.linalg.norm(to_slot, axis=-1).min(axis=-1) < DOCKED_EPS
+        return flags
 
     def _act(self, obs_padded: np.ndarray) -> np.ndarray:
         x = torch.from_numpy(obs_padded).to(self.device).transpose(0, 1)  # (N, E, d)
@@ -393,7 +430,7 @@ class Maddpg:
         ``seen`` is the same for all of them and enters through ``forward_split``."""
         n, b = self.n_agents, obs.shape[0]
         if self.cfg.centralized:
-            seen = obs[:, 0, : self.state_dim] if self.cfg.critic_input == "state" else obs.reshape(b, -1)
+            seen = obs[:, 0, self._state_cols] if self.cfg.critic_input == "state" else obs.reshape(b, -1)
             own = joint_act.reshape(n, b, -1)
         else:
             seen = None

@@ -67,7 +67,7 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
     "variant",
     [dict(share_aux_params=True), dict(centralized=False), dict(actor_output="none"),
      dict(critic_input="state"), dict(action_l2=0.1), dict(action_l2_aux=0.01), dict(action_l2_docked=0.02),
-     dict(noise_sigma_final=0.0)],
+     dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state")],
 )
 def test_variants_train(variant):
     cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), **variant, "learning_starts": 64})
@@ -133,3 +133,32 @@ def test_docked_aux_are_read_from_their_observations():
         seen_docked += truth.sum()
         seen_free += (~truth).sum()
     assert seen_docked > 100 and seen_free > 100  # both cases were checked
+
+
+@pytest.mark.parametrize("task", ["open", "gate"])
+def test_magnet_flags_are_the_simulators_magnet_state(task):
+    """``obs_flags``: every agent's slot-occupied flags and the aux's own docked flag,
+    read off the observations, equal the simulator's ``slot_of`` on every step."""
+    from rruav_bench.sim import Sim
+    from rruav_bench.sim.heuristic import HomingPolicy
+
+    cfg = task_config(task)
+    model = Maddpg(MaddpgConfig(hidden=(8,), num_envs=2, buffer_size=100, obs_flags=True), cfg, task)
+    n = cfg.n_modules
+    assert model.obs_dim == model.raw_dim + n
+    sim = Sim(cfg, task, num_envs=8, seed=3)
+    policy = HomingPolicy(cfg, 0)
+    obs, _ = sim.reset()
+    occupied_seen = 0
+    for _ in range(150):
+        obs, *_ = sim.step(policy.act(obs))
+        flags = model.pad(obs)[:, :, model.raw_dim :]
+        slot_of = sim.state.slot_of
+        occupied = np.zeros((sim.num_envs, n - 1), dtype=bool)
+        for e, f in zip(*np.nonzero(slot_of >= 0), strict=True):
+            occupied[e, slot_of[e, f]] = True
+        np.testing.assert_array_equal(flags[:, :, : n - 1], np.repeat(occupied[:, None], n, axis=1))
+        np.testing.assert_array_equal(flags[:, 1:, n - 1], slot_of >= 0)
+        assert not flags[:, 0, n - 1].any()
+        occupied_seen += occupied.sum()
+    assert 0 < occupied_seen < 150 * sim.num_envs * (n - 1)  # both states were checked
