@@ -237,8 +237,8 @@ def check_reference(model: Maddpg, loop: LoopMaddpg) -> tuple[float, float]:
         for i, net in enumerate(nets):
             linears = [m for m in net if isinstance(m, nn.Linear)]
             diff = scale = 0.0
-            for w, bias, lin in zip(batched.weights, batched.biases, linears, strict=True):
-                for got_g, ref_g in ((w.grad[i].T, lin.weight.grad), (bias.grad[i, 0], lin.bias.grad)):
+            for (w_grad, b_grad), lin in zip(batched.layer_grads(), linears, strict=True):
+                for got_g, ref_g in ((w_grad[i].T, lin.weight.grad), (b_grad[i, 0], lin.bias.grad)):
                     diff = max(diff, float((got_g - ref_g).abs().max()))
                     scale = max(scale, float(ref_g.abs().max()))
             grad_diff = max(grad_diff, diff / max(scale, 1e-30))

@@ -4,6 +4,12 @@ Each layer of every agent is one ``torch.baddbmm``: input ``(A, B, in)`` →
 output ``(A, B, out)``, instead of a Python loop over A separate networks.
 Agents may share parameters through ``groups``: agent ``a`` uses parameter
 group ``groups[a]`` (e.g. leader → 0, every aux → 1 with ``share_aux_params``).
+
+All weights and biases of a network live in one parameter ``flat`` of shape
+``(G, P)``, a row per group; the layers are views of it. So Adam, the
+per-group gradient clipping and the Polyak update each touch one tensor per
+network instead of two per layer: at small sizes the update is short enough
+for that per-tensor overhead to count (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -11,6 +17,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import torch
 from torch import nn
@@ -51,29 +58,59 @@ class BatchedMLP(nn.Module):
         self.shared = n_groups < len(groups_t)
         self.output = output
         sizes = [in_dim, *hidden, out_dim]
-        self.weights = nn.ParameterList()
-        self.biases = nn.ParameterList()
+        # per layer: weight (in, out) then bias (1, out), each flattened into the row
+        self._shapes = [shape for fan_in, fan_out in itertools.pairwise(sizes)
+                        for shape in ((fan_in, fan_out), (1, fan_out))]
+        chunks = []
         for fan_in, fan_out in itertools.pairwise(sizes):
             bound = 1.0 / math.sqrt(fan_in)
-            w = torch.empty(n_groups, fan_in, fan_out).uniform_(-bound, bound, generator=generator)
-            b = torch.empty(n_groups, 1, fan_out).uniform_(-bound, bound, generator=generator)
-            self.weights.append(nn.Parameter(w))
-            self.biases.append(nn.Parameter(b))
+            for numel in (fan_in * fan_out, fan_out):
+                chunks.append(torch.empty(n_groups, numel).uniform_(-bound, bound, generator=generator))
+        self.flat = nn.Parameter(torch.cat(chunks, dim=1))
 
     @property
     def n_agents(self) -> int:
         return len(self.groups)
 
-    def _layer(self, i: int) -> tuple[torch.Tensor, torch.Tensor]:
-        w, b = self.weights[i], self.biases[i]
+    @property
+    def n_layers(self) -> int:
+        return len(self._shapes) // 2
+
+    def _views(self, t: torch.Tensor) -> list[torch.Tensor]:
+        """``t (G, P)`` (the parameters or their gradient) as per-layer ``(G, in, out)``
+        weights and ``(G, 1, out)`` biases, alternating."""
+        parts = t.split([a * b for a, b in self._shapes], dim=1)
+        return [p.view(p.shape[0], *shape) for p, shape in zip(parts, self._shapes, strict=True)]
+
+    @property
+    def weights(self) -> list[torch.Tensor]:
+        """Per layer, the ``(G, in, out)`` weights (views of ``flat``)."""
+        return self._views(self.flat)[0::2]
+
+    @property
+    def biases(self) -> list[torch.Tensor]:
+        """Per layer, the ``(G, 1, out)`` biases (views of ``flat``)."""
+        return self._views(self.flat)[1::2]
+
+    def layer_grads(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """Per layer, the gradients of its weights and biases (views of ``flat.grad``)."""
+        if self.flat.grad is None:
+            raise RuntimeError("BatchedMLP.layer_grads: no gradient yet")
+        v = self._views(self.flat.grad)
+        return list(zip(v[0::2], v[1::2], strict=True))
+
+    def _layers(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """Per layer, ``(weight, bias)`` for each agent (groups expanded)."""
+        v = self._views(self.flat)
         if self.shared:
-            return w[self.groups], b[self.groups]
-        return w, b
+            v = [p[self.groups] for p in v]
+        return list(zip(v[0::2], v[1::2], strict=True))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(A, B, in)`` → ``(A, B, out)``."""
-        w, b = self._layer(0)
-        return self._from_first(torch.baddbmm(b, x, w))
+        layers = self._layers()
+        w, b = layers[0]
+        return self._from_first(torch.baddbmm(b, x, w), layers)
 
     def forward_split(self, shared: torch.Tensor, own: torch.Tensor) -> torch.Tensor:
         """The same as ``forward(cat([shared expanded to every agent, own], -1))``
@@ -82,39 +119,46 @@ class BatchedMLP(nn.Module):
         GEMM ``(B, S) @ (S, A·h)``, ``own (A, B, in − S)`` (e.g. the joint action
         each critic evaluates) in a batched one. No ``expand`` + ``cat`` copy, and
         when only ``own`` needs a gradient autograd skips the S input columns."""
-        w, b = self._layer(0)
+        layers = self._layers()
+        w, b = layers[0]
         s = shared.shape[-1]
         a, _, h = w.shape
         wide = w[:, :s].transpose(0, 1).reshape(s, a * h)
         first = (shared @ wide).view(-1, a, h).transpose(0, 1)
-        return self._from_first(torch.baddbmm(b, own, w[:, s:]) + first)
+        return self._from_first(torch.baddbmm(b, own, w[:, s:]) + first, layers)
 
-    def _from_first(self, x: torch.Tensor) -> torch.Tensor:
+    def _from_first(self, x: torch.Tensor, layers: list[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:
         """The rest of the network after the first layer's affine map."""
-        for i in range(1, len(self.weights)):
-            x = torch.relu(x)
-            w, b = self._layer(i)
-            x = torch.baddbmm(b, x, w)
+        for w, b in layers[1:]:
+            x = torch.baddbmm(b, torch.relu(x), w)
         return torch.tanh(x) if self.output == "tanh" else x
 
     def clip_grad_norm_(self, max_norm: float) -> torch.Tensor:
         """Clip the gradient of each parameter group to ``max_norm`` separately
         (what a per-agent ``clip_grad_norm_`` does); returns the norms ``(G,)``."""
-        params = [p for p in self.parameters() if p.grad is not None]
-        if not params:
+        grad = self.flat.grad
+        if grad is None:
             return torch.zeros(0)
-        sq = sum(p.grad.detach().pow(2).flatten(1).sum(1) for p in params)
-        norms = sq.sqrt()
-        scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
-        for p in params:
-            p.grad.mul_(scale.view(-1, *([1] * (p.grad.dim() - 1))))
+        norms = torch.linalg.vector_norm(grad, dim=1)
+        grad.mul_((max_norm / (norms + 1e-6)).clamp(max=1.0)[:, None])
         return norms
+
+    def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any) -> None:
+        """Also read checkpoints of rruav-bench before the flat layout
+        (``weights.i`` / ``biases.i`` per layer)."""
+        legacy = [f"{prefix}weights.{i}" for i in range(self.n_layers)]
+        if f"{prefix}flat" not in state_dict and all(k in state_dict for k in legacy):
+            chunks = []
+            for i in range(self.n_layers):
+                chunks += [state_dict.pop(f"{prefix}weights.{i}"), state_dict.pop(f"{prefix}biases.{i}")]
+            state_dict[f"{prefix}flat"] = torch.cat([c.flatten(1) for c in chunks], dim=1)
+        super()._load_from_state_dict(state_dict, prefix, *args)
 
     def agent_module(self, agent: int) -> nn.Sequential:
         """A plain ``nn.Sequential`` copy of one agent's network (for export and tests)."""
         layers: list[nn.Module] = []
         g = int(self.groups[agent])
-        last = len(self.weights) - 1
+        last = self.n_layers - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             lin = nn.Linear(w.shape[1], w.shape[2])
             with torch.no_grad():

@@ -22,9 +22,7 @@ def test_batched_equals_loop_outputs_and_gradients(groups, output):
 
     ((out - target) ** 2).sum().backward()
     ((ref - target) ** 2).sum().backward()
-    for layer in range(3):
-        w_grad = net.weights[layer].grad  # (G, in, out)
-        b_grad = net.biases[layer].grad
+    for layer, (w_grad, b_grad) in enumerate(net.layer_grads()):  # (G, in, out), (G, 1, out)
         for g in range(max(groups) + 1):
             members = [a for a, gg in enumerate(groups) if gg == g]
             lin = [loop[a][2 * layer] for a in members]  # Linear layers sit at 0, 2, 4
@@ -76,3 +74,15 @@ def test_forward_split_equals_forward_of_the_concatenated_input(groups):
     g_out = torch.autograd.grad(out.square().sum(), [shared, own, *net.parameters()])
     for a, b in zip(g_out, g_ref, strict=True):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_checkpoints_of_the_per_layer_layout_still_load():
+    """State dicts written before the flat parameter (``weights.i`` / ``biases.i``)."""
+    gen = torch.Generator().manual_seed(5)
+    net = BatchedMLP([0, 1, 2], 9, (8, 4), 2, "tanh", generator=gen)
+    legacy = {"groups": net.groups.clone()}
+    for i, (w, b) in enumerate(zip(net.weights, net.biases, strict=True)):
+        legacy[f"weights.{i}"], legacy[f"biases.{i}"] = w.detach().clone(), b.detach().clone()
+    other = BatchedMLP([0, 1, 2], 9, (8, 4), 2, "tanh")
+    other.load_state_dict(legacy)
+    torch.testing.assert_close(other.flat, net.flat, rtol=0, atol=0)
