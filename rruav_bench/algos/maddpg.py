@@ -100,6 +100,11 @@ class MaddpgConfig(MethodConfig):
     leader's command whatever it commands itself, so its critic is flat in its own
     action until the command strays past the release threshold; the penalty
     keeps it near zero there, which always obeys (0: off, the paper)."""
+    action_l2_leader: float = 0.0
+    """The same penalty on the leader only. The leader's reward has no term for the
+    assembly, so at the goal its critic is flat and its command jitters, and an
+    aux can only dock while its command is within the docking threshold of the
+    leader's; a small penalty makes a leader at the goal hover (0: off, the paper)."""
     action_l2_docked: float = 0.0
     """The same penalty on docked aux only (an aux whose observation puts it exactly
     on a slot): where its critic is flat, without slowing the undocked ones down
@@ -145,6 +150,7 @@ class MaddpgConfig(MethodConfig):
         self._require("action_l2", self.action_l2 >= 0, "[0, inf)")
         self._require("action_l2_aux", self.action_l2_aux >= 0, "[0, inf)")
         self._require("action_l2_docked", self.action_l2_docked >= 0, "[0, inf)")
+        self._require("action_l2_leader", self.action_l2_leader >= 0, "[0, inf)")
         self._require("torch_threads", self.torch_threads >= 0, "[0, inf)")
 
 
@@ -389,6 +395,8 @@ class Maddpg:
             actor_loss = actor_loss + cfg.action_l2 * mu.pow(2).sum(-1).mean(-1).sum()
         if cfg.action_l2_aux:
             actor_loss = actor_loss + cfg.action_l2_aux * mu[1:].pow(2).sum(-1).mean(-1).sum()
+        if cfg.action_l2_leader:
+            actor_loss = actor_loss + cfg.action_l2_leader * mu[0].pow(2).sum(-1).mean()
         if cfg.action_l2_docked:
             penalty = (mu[1:].pow(2).sum(-1) * self.docked(obs_a[1:])).mean(-1).sum()
             actor_loss = actor_loss + cfg.action_l2_docked * penalty

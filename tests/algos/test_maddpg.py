@@ -67,6 +67,7 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
     "variant",
     [dict(share_aux_params=True), dict(centralized=False), dict(actor_output="none"),
      dict(critic_input="state"), dict(action_l2=0.1), dict(action_l2_aux=0.01), dict(action_l2_docked=0.02),
+     dict(action_l2_leader=0.005),
      dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state")],
 )
 def test_variants_train(variant):
