@@ -92,6 +92,13 @@ class MaddpgConfig(MethodConfig):
     """Noise std at the end of training (linear decay); ``None``: constant."""
     max_grad_norm: float = 10.0
     """Per-agent gradient-norm clip of actors and critics."""
+    actor_smoothing: float = 0.0
+    """Std of a Gaussian perturbation of the actors' actions in the actor loss: each
+    actor ascends ``Q_i(x, .., μ_i(o_i) + ε, ..)``, the critic's slope averaged over
+    a neighbourhood of its action instead of at one point. Docking is a jump in
+    value just beyond the capture radius that a point gradient does not see: a
+    deterministic aux can rest just outside a slot (docs/learning.md; 0: off, the
+    paper's DDPG gradient)."""
     action_l2: float = 0.0
     """Weight of a mean squared-action penalty in the actor loss (a policy-side
     preference for small commands where the critic is flat; 0: off, the paper)."""
@@ -147,6 +154,7 @@ class MaddpgConfig(MethodConfig):
         self._require("noise_sigma_final", self.noise_sigma_final is None or self.noise_sigma_final >= 0,
                       "None or [0, inf)")
         self._require("max_grad_norm", self.max_grad_norm > 0, "(0, inf)")
+        self._require("actor_smoothing", self.actor_smoothing >= 0, "[0, inf)")
         self._require("action_l2", self.action_l2 >= 0, "[0, inf)")
         self._require("action_l2_aux", self.action_l2_aux >= 0, "[0, inf)")
         self._require("action_l2_docked", self.action_l2_docked >= 0, "[0, inf)")
@@ -226,6 +234,8 @@ class Maddpg:
         self.buffer = MultiAgentReplayBuffer(cfg.buffer_size, n, self.obs_dim,
                                              np.random.default_rng([self.seed, 2]))
         self.logger = logger or configure(None, ["stdout"] if verbose else [])
+        # the actor-loss perturbation's own stream (actor_smoothing), in the checkpoint
+        self._torch_gen = torch.Generator(device=self.device).manual_seed(self.seed + 3)
         self._eye = torch.eye(n, dtype=torch.bool, device=self.device)
         self._slot_cols = lay.slots  # an aux's A_i - R_f columns (the padding leaves them in place)
         self._agent_id = torch.eye(n, device=self.device)
@@ -387,7 +397,11 @@ class Maddpg:
         # ALGO LOGIC: actor i ascends Q_i(x, a_1..μ_i(o_i)..a_N); the critics are
         # frozen for this pass (their weight gradients would be thrown away)
         mu = self.actor(obs_a)  # (N, B, 2)
-        joint = torch.where(self._eye[:, None, :, None], mu[:, :, None, :], act[None])  # (N, B, N, 2)
+        mu_q = mu
+        if cfg.actor_smoothing:
+            eps = torch.randn(mu.shape, generator=self._torch_gen, device=self.device)
+            mu_q = mu + cfg.actor_smoothing * eps
+        joint = torch.where(self._eye[:, None, :, None], mu_q[:, :, None, :], act[None])  # (N, B, N, 2)
         self.critic.requires_grad_(False)
         actor_q = -self._q(self.critic, obs, joint).mean(dim=(1, 2))  # (N,)
         actor_loss = actor_q.sum()
@@ -558,6 +572,7 @@ class Maddpg:
             "rng": self.rng.bit_generator.state,
             "buffer_rng": self.buffer.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
+            "smoothing_rng": self._torch_gen.get_state(),
             "sim": sim_state["meta"],
         }
         arrays = dict(sim_state["arrays"])
@@ -585,6 +600,8 @@ class Maddpg:
             model.rng.bit_generator.state = state["rng"]
             model.buffer.rng.bit_generator.state = state["buffer_rng"]
             torch.set_rng_state(state["torch_rng"])
+            if "smoothing_rng" in state:  # absent in checkpoints before actor_smoothing
+                model._torch_gen.set_state(state["smoothing_rng"])
             arrays = read_npz(path / "env.npz")
             model._obs = arrays.pop("learner.obs", None)
             model.sim.load_state_dict({"arrays": arrays, "meta": state["sim"]})

@@ -67,7 +67,7 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
     "variant",
     [dict(share_aux_params=True), dict(centralized=False), dict(actor_output="none"),
      dict(critic_input="state"), dict(action_l2=0.1), dict(action_l2_aux=0.01), dict(action_l2_docked=0.02),
-     dict(action_l2_leader=0.005),
+     dict(action_l2_leader=0.005), dict(actor_smoothing=0.2),
      dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state")],
 )
 def test_variants_train(variant):
@@ -163,3 +163,19 @@ def test_magnet_flags_are_the_simulators_magnet_state(task):
         assert not flags[:, 0, n - 1].any()
         occupied_seen += occupied.sum()
     assert 0 < occupied_seen < 150 * sim.num_envs * (n - 1)  # both states were checked
+
+
+def test_a_checkpoint_resumes_the_actor_smoothing_stream(tmp_path):
+    """``actor_smoothing`` draws from the learner's own torch generator, which the
+    checkpoint carries: a resumed learner ends with the same weights."""
+    import torch
+
+    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "learning_starts": 64, "actor_smoothing": 0.2})
+    sim = task_config("open", max_steps=20)
+    m = Maddpg(cfg, sim, "open", seed=4).learn(320)
+    m.save_checkpoint(tmp_path / "ckpt")
+    m.learn(640)
+    resumed = Maddpg.load_checkpoint(tmp_path / "ckpt").learn(640)
+    assert resumed.n_updates == m.n_updates > 0
+    for a, b in zip(m.actor.parameters(), resumed.actor.parameters(), strict=True):
+        assert torch.equal(a, b)
