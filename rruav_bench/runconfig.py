@@ -172,10 +172,11 @@ class RunConfig:
         spec = METHODS[method]
         budget = _integer(data["n_timesteps"], f"{where}.n_timesteps", 1 if spec.learns else 0, None)
         every = _integer(data["checkpoint_every"], f"{where}.checkpoint_every", 1, None)
-        _complete(data["method_config"], spec.config, f"{where}.method_config")
+        method_data = spec.config.upgrade(data["method_config"])  # written before a field existed
+        _complete(method_data, spec.config, f"{where}.method_config")
         _complete(data["sim_config"], SimConfig, f"{where}.sim_config")
         _complete(data["eval"], EvalSpec, f"{where}.eval")
-        method_cfg = spec.config.from_dict(data["method_config"], where=f"{where}.method_config")
+        method_cfg = spec.config.from_dict(method_data, where=f"{where}.method_config")
         sim_cfg = _sim_config(data["sim_config"], f"{where}.sim_config")
         if sim_cfg.n_modules < 2:
             raise ValueError(f"{where}.sim_config.n_modules: a run needs a leader and at least one aux")

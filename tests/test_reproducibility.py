@@ -66,3 +66,29 @@ def test_train_from_a_bad_config_names_the_field(original, tmp_path, capsys, edi
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "r").exists()
+
+
+def test_a_config_written_before_a_method_field_existed_still_reads_and_matches(original, tmp_path):
+    """``MethodConfig.absent_means``: a ``config.json`` without the fields added
+    since (e.g. the committed ``results/quick``) reads as the same run, and its
+    folder counts as finished with this version's configuration of it."""
+    import shutil
+
+    from rruav_bench.algos.maddpg import MaddpgConfig
+    from rruav_bench.runconfig import read_run_config
+    from rruav_bench.runner import check_folder
+
+    run_dir = tmp_path / "old"
+    shutil.copytree(KEY.path(original), run_dir)
+    cfg = json.loads((run_dir / "config.json").read_text())
+    for name in MaddpgConfig.absent_means:
+        del cfg["method_config"][name]
+    (run_dir / "config.json").write_text(json.dumps(cfg))
+    rc, _ = read_run_config(run_dir / "config.json")
+    assert {k: getattr(rc.method_config, k) for k in MaddpgConfig.absent_means} == MaddpgConfig.absent_means
+    assert check_folder(run_dir, rc.to_dict()) is True
+    # a field that is not in absent_means is still required
+    del cfg["method_config"]["tau"]
+    (run_dir / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match="missing key"):
+        read_run_config(run_dir / "config.json")

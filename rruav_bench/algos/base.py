@@ -46,6 +46,18 @@ class MethodConfig:
     #: capability flags (BenchMARL style), read by the registry and the tests
     learns: ClassVar[bool] = True
     centralized_critic: ClassVar[bool] = False
+    #: fields added after configurations were first written, each with the value a
+    #: configuration without it stands for (the behaviour before the field existed),
+    #: so that older ``config.json`` files still read and still match their run
+    absent_means: ClassVar[Mapping[str, Any]] = {}
+
+    @classmethod
+    def upgrade(cls, data: Any) -> Any:
+        """``data`` with the fields of :attr:`absent_means` it lacks filled in
+        (anything that is not a mapping is returned as is, for the checks to name)."""
+        if not isinstance(data, Mapping):
+            return data
+        return {**{k: v for k, v in cls.absent_means.items() if k not in data}, **data}
 
     @classmethod
     def from_dict(cls: type[C], data: Mapping[str, Any], where: str = "") -> C:

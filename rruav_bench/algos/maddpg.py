@@ -61,6 +61,8 @@ class MaddpgConfig(MethodConfig):
     """Hyper-parameters of MADDPG (the paper's Table I values are the ``paper`` profile)."""
 
     centralized_critic: ClassVar[bool] = True
+    absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
+        "obs_flags": False, "action_l2_leader": 0.0, "actor_smoothing": 0.0}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
