@@ -7,6 +7,10 @@ the combination is fully assembled for >= 80 % of the last 50 steps, <= 1
 split per episode. Not a test: it takes as long as its budget.
 
     python bench/learning_open.py --minutes 20 [--set key=value ...] [--seed 0]
+
+The best setting measured so far (docs/learning.md, attempt 18)::
+
+    python bench/learning_open.py --minutes 20 --set action_l2_docked=0.02 actor_smoothing=0.2
 """
 
 from __future__ import annotations
