@@ -206,6 +206,7 @@ class Maddpg:
         lay = self.sim.obs_layout
         n = self.n_agents = sim_cfg.n_modules
         self._layout = lay
+        self._module_cols = np.r_[tuple(lay.module_rel(j) for j in range(n))]  # the A_self - A_j columns
         self._slot_offsets = slot_offsets(sim_cfg.formation, sim_cfg.module_radius)
         self.raw_dim = max(lay.leader_dim, lay.aux_dim)  # the env's observation, padded
         self.n_flags = n if cfg.obs_flags else 0
@@ -263,8 +264,7 @@ class Maddpg:
     def magnet_flags(self, lead: np.ndarray, aux: np.ndarray) -> np.ndarray:
         """``(E, N, N)`` float32 flags read off the observations: per agent, slot
         ``f`` occupied (columns ``0..N-2``) and the agent itself docked (last)."""
-        lay, n = self._layout, self.n_agents
-        mods = np.r_[tuple(lay.module_rel(j) for j in range(n))]  # the A_self - A_j columns
+        lay, n, mods = self._layout, self.n_agents, self._module_cols
         rel_lead = lead[:, mods].reshape(-1, n, 2)[:, 1:]  # A_lead - A_j of every aux j
         # leader: aux j sits on slot f when A_j - A_lead == offset_f
         gap = np.linalg.norm(rel_lead[:, :, None, :] + self._slot_offsets[None, None], axis=-1)
