@@ -62,7 +62,7 @@ class MaddpgConfig(MethodConfig):
 
     centralized_critic: ClassVar[bool] = True
     absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
-        "obs_flags": False, "action_l2_leader": 0.0, "actor_smoothing": 0.0}
+        "obs_flags": False, "action_l2_leader": 0.0, "actor_smoothing": 0.0, "n_step": 1}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -74,6 +74,12 @@ class MaddpgConfig(MethodConfig):
     """Adam learning rate of the critics (paper: 0.01)."""
     gamma: float = 0.97
     """Discount factor (paper: 0.97)."""
+    n_step: int = 1
+    """Steps of reward summed before the critic target bootstraps (the return
+    ``Σ_{k<n} γ^k r_i(t+k) + γ^n Q'_i`` of the same environment's next n steps,
+    cut at an episode end; 1: the paper's one-step target, eq. 3). Longer
+    returns carry a docking's value back to the approach faster; uncorrected
+    for the off-policy actions, as in D4PG and Rainbow."""
     tau: float = 0.01
     """Polyak coefficient of the target networks (paper eq. 5; value ours)."""
     buffer_size: int = 1_000_000
@@ -148,6 +154,7 @@ class MaddpgConfig(MethodConfig):
         for name in ("lr_actor", "lr_critic"):
             self._require(name, 0 < getattr(self, name) <= 1, "(0, 1]")
         self._require("gamma", 0 <= self.gamma <= 1, "[0, 1]")
+        self._require("n_step", self.n_step >= 1, "[1, inf)")
         self._require("tau", 0 < self.tau <= 1, "(0, 1]")
         for name in ("buffer_size", "batch_size", "num_envs", "train_freq", "gradient_steps"):
             self._require(name, getattr(self, name) >= 1, "[1, inf)")
@@ -235,7 +242,8 @@ class Maddpg:
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=fused)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr_critic, fused=fused)
         self.buffer = MultiAgentReplayBuffer(cfg.buffer_size, n, self.obs_dim,
-                                             np.random.default_rng([self.seed, 2]))
+                                             np.random.default_rng([self.seed, 2]),
+                                             n_step=cfg.n_step, gamma=cfg.gamma)
         self.logger = logger or configure(None, ["stdout"] if verbose else [])
         # the actor-loss perturbation's own stream (actor_smoothing), in the checkpoint
         self._torch_gen = torch.Generator(device=self.device).manual_seed(self.seed + 3)
@@ -360,7 +368,9 @@ class Maddpg:
             if len(done):  # the real last observation of each finished episode
                 real_next[done] = self.pad(info["final_obs"])
                 self._record_episodes(info)
-            self.buffer.add(obs, actions, rewards, real_next, terminated)
+            ended = np.zeros(sim.num_envs, dtype=bool)
+            ended[done] = True
+            self.buffer.add(obs, actions, rewards, real_next, terminated, ended)
             obs = self._obs = next_obs
             self.num_timesteps += sim.num_envs
             step = self.num_timesteps // sim.num_envs  # simulator steps since the start, across calls
@@ -379,14 +389,15 @@ class Maddpg:
     def train_step(self) -> dict[str, float]:
         """One gradient update of every critic and actor (eqs. 3-5)."""
         cfg, n = self.cfg, self.n_agents
-        obs, act, rew, next_obs, term = self.buffer.sample(cfg.batch_size, self.device)
+        obs, act, rew, next_obs, term, discount = self.buffer.sample(cfg.batch_size, self.device)
         obs_a, next_a = obs.transpose(0, 1), next_obs.transpose(0, 1)  # (N, B, d)
 
-        # ALGO LOGIC: critic targets y_i = r_i + γ (1 − done) Q'_i(x', μ'(o'))
+        # ALGO LOGIC: critic targets y_i = r_i + γ (1 − done) Q'_i(x', μ'(o')); with
+        # n_step, r_i is the n-step return and γ^m the discount of its m steps
         with torch.no_grad():
             next_act = self.actor_target(next_a).transpose(0, 1)  # (B, N, 2)
             q_next = self._q(self.critic_target, next_obs, next_act[None].expand(n, -1, -1, -1))
-            y = rew.T.unsqueeze(-1) + cfg.gamma * (1.0 - term)[None, :, None] * q_next  # (N, B, 1)
+            y = rew.T.unsqueeze(-1) + (discount * (1.0 - term))[None, :, None] * q_next  # (N, B, 1)
         q = self._q(self.critic, obs, act[None].expand(n, -1, -1, -1))
         critic_losses = ((q - y) ** 2).mean(dim=(1, 2))  # (N,)
         self._check_finite(critic_losses.detach(), "critic loss", agent_axis=0)

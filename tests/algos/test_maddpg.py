@@ -67,7 +67,7 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
     "variant",
     [dict(share_aux_params=True), dict(centralized=False), dict(actor_output="none"),
      dict(critic_input="state"), dict(action_l2=0.1), dict(action_l2_aux=0.01), dict(action_l2_docked=0.02),
-     dict(action_l2_leader=0.005), dict(actor_smoothing=0.2),
+     dict(action_l2_leader=0.005), dict(actor_smoothing=0.2), dict(n_step=3),
      dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state")],
 )
 def test_variants_train(variant):
@@ -95,6 +95,7 @@ def test_vanilla_maddpg_is_the_same_learner_on_the_switch_off_env():
         ({"actor_output": "sigmoid"}, r"MaddpgConfig\.actor_output: 'sigmoid' is not allowed"),
         ({"device": "tpu"}, r"MaddpgConfig\.device"),
         ({"tau": float("nan")}, r"MaddpgConfig\.tau: expected a finite number"),
+        ({"n_step": 0}, r"MaddpgConfig\.n_step: 0 is out of range; allowed: \[1, inf\)"),
     ],
 )
 def test_bad_config(bad, match):

@@ -56,8 +56,9 @@ def test_replay_buffer_size_formula_matches_its_arrays():
 
     buf = MultiAgentReplayBuffer(1000, 5, 54, np.random.default_rng(0))
     assert MultiAgentReplayBuffer.nbytes_for(1000, 5, 54) == buf.nbytes
-    # the paper's 1e6 transitions for N = 5 (README): 2.07 GiB
-    assert round(MultiAgentReplayBuffer.nbytes_for(1_000_000, 5, 54) / 2**30, 2) == 2.07
+    # the paper's 1e6 transitions for N = 5 (README): 2.08 GiB (2.07 of them the transitions,
+    # 13 bytes each the episode end, env index and step stamp that n-step returns read)
+    assert round(MultiAgentReplayBuffer.nbytes_for(1_000_000, 5, 54) / 2**30, 2) == 2.08
 
 
 @pytest.mark.parametrize("groups", [[0, 1, 2], [0, 1, 1]])
