@@ -46,7 +46,13 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 import torch
 from stable_baselines3.common.logger import Logger, configure
-from stable_baselines3.common.utils import get_device, polyak_update, set_random_seed
+from stable_baselines3.common.utils import (
+    LinearSchedule,
+    get_device,
+    polyak_update,
+    set_random_seed,
+    update_learning_rate,
+)
 
 from rruav_bench import __version__
 from rruav_bench.algos.base import MethodConfig, NonFiniteError, Obs
@@ -62,7 +68,8 @@ class MaddpgConfig(MethodConfig):
 
     centralized_critic: ClassVar[bool] = True
     absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
-        "obs_flags": False, "action_l2_leader": 0.0, "actor_smoothing": 0.0, "n_step": 1}
+        "obs_flags": False, "action_l2_leader": 0.0, "actor_smoothing": 0.0, "n_step": 1,
+        "lr_final_fraction": 1.0}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -72,6 +79,11 @@ class MaddpgConfig(MethodConfig):
     """Adam learning rate of the actors (paper: 0.01)."""
     lr_critic: float = 1e-3
     """Adam learning rate of the critics (paper: 0.01)."""
+    lr_final_fraction: float = 1.0
+    """Both learning rates at the end of training, as a fraction of their start
+    (a linear decay over the schedule, SB3's ``LinearSchedule``; 1: constant,
+    the paper). The deterministic policy at the deadline is one sample of a
+    noisy process; a decaying step lets it settle."""
     gamma: float = 0.97
     """Discount factor (paper: 0.97)."""
     n_step: int = 1
@@ -153,6 +165,7 @@ class MaddpgConfig(MethodConfig):
                       "one or more positive sizes")
         for name in ("lr_actor", "lr_critic"):
             self._require(name, 0 < getattr(self, name) <= 1, "(0, 1]")
+        self._require("lr_final_fraction", 0 <= self.lr_final_fraction <= 1, "[0, 1]")
         self._require("gamma", 0 <= self.gamma <= 1, "[0, 1]")
         self._require("n_step", self.n_step >= 1, "[1, inf)")
         self._require("tau", 0 < self.tau <= 1, "(0, 1]")
@@ -324,6 +337,11 @@ class Maddpg:
             return self.cfg.noise_sigma
         return self.cfg.noise_sigma + (end - self.cfg.noise_sigma) * progress
 
+    def _set_learning_rates(self, progress: float) -> None:
+        scale = LinearSchedule(1.0, self.cfg.lr_final_fraction, 1.0)(1.0 - progress)
+        update_learning_rate(self.actor_opt, self.cfg.lr_actor * scale)
+        update_learning_rate(self.critic_opt, self.cfg.lr_critic * scale)
+
     # ------------------------------------------------------------------------------
     # learning
     # ------------------------------------------------------------------------------
@@ -376,6 +394,8 @@ class Maddpg:
             step = self.num_timesteps // sim.num_envs  # simulator steps since the start, across calls
 
             if self.buffer.size >= max(warm, 1) and step % cfg.train_freq == 0:
+                if cfg.lr_final_fraction != 1.0:
+                    self._set_learning_rates(progress)
                 for _ in range(cfg.gradient_steps):
                     self.train_step()
             if callback is not None and callback(self) is False:

@@ -67,7 +67,7 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
     "variant",
     [dict(share_aux_params=True), dict(centralized=False), dict(actor_output="none"),
      dict(critic_input="state"), dict(action_l2=0.1), dict(action_l2_aux=0.01), dict(action_l2_docked=0.02),
-     dict(action_l2_leader=0.005), dict(actor_smoothing=0.2), dict(n_step=3),
+     dict(action_l2_leader=0.005), dict(actor_smoothing=0.2), dict(n_step=3), dict(lr_final_fraction=0.1),
      dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state")],
 )
 def test_variants_train(variant):
@@ -112,6 +112,19 @@ def test_wall_clock_budget_stops_training_and_drives_the_schedule():
     assert m._progress(10**12, elapsed=0.75, max_seconds=1.0) == 0.75
     assert m._progress(10**12, elapsed=0.75, max_seconds=None) < 1e-6
     assert m._noise_sigma(m._progress(10**12, 1.0, 1.0)) == 0.0 and m._noise_sigma(0.0) == cfg.noise_sigma
+
+
+def test_learning_rates_decay_linearly_over_the_schedule():
+    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "learning_starts": 64, "lr_final_fraction": 0.1,
+                                  "lr_actor": 1e-3, "lr_critic": 2e-3})
+    m = Maddpg(cfg, SIM, "open", seed=0).learn(320, schedule_timesteps=640)
+    # the last round of updates ran at progress (320 - 16) / 640: 1 - 0.9 * 0.475
+    scale = 1 - 0.9 * (320 - 16) / 640
+    assert m.actor_opt.param_groups[0]["lr"] == pytest.approx(1e-3 * scale)
+    assert m.critic_opt.param_groups[0]["lr"] == pytest.approx(2e-3 * scale)
+    constant = Maddpg(SMALL, SIM, "open", seed=0)
+    constant.learn(2000)
+    assert constant.actor_opt.param_groups[0]["lr"] == SMALL.lr_actor
 
 
 def test_docked_aux_are_read_from_their_observations():
