@@ -69,7 +69,7 @@ class MaddpgConfig(MethodConfig):
     centralized_critic: ClassVar[bool] = True
     absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
         "obs_flags": False, "action_l2_leader": 0.0, "actor_smoothing": 0.0, "n_step": 1,
-        "lr_final_fraction": 1.0}
+        "lr_final_fraction": 1.0, "docked_target": "zero"}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -136,6 +136,12 @@ class MaddpgConfig(MethodConfig):
     """The same penalty on docked aux only (an aux whose observation puts it exactly
     on a slot): where its critic is flat, without slowing the undocked ones down
     (0: off, the paper)."""
+    docked_target: Literal["zero", "leader"] = "zero"
+    """What ``action_l2_docked`` pulls a docked aux's command towards: ``zero``, or
+    ``leader``, the leader actor's command for the same state (not differentiated
+    through). A zero command obeys any leader command of norm up to the release
+    threshold (1.3), but a full-speed diagonal leader command has norm √2 and
+    releases it; the leader's own command always obeys."""
     centralized: bool = True
     """Centralized critics (all observations and actions); ``False``: own only."""
     critic_input: Literal["observations", "state"] = "observations"
@@ -445,8 +451,7 @@ class Maddpg:
         if cfg.action_l2_leader:
             actor_loss = actor_loss + cfg.action_l2_leader * mu[0].pow(2).sum(-1).mean()
         if cfg.action_l2_docked:
-            penalty = (mu[1:].pow(2).sum(-1) * self.docked(obs_a[1:])).mean(-1).sum()
-            actor_loss = actor_loss + cfg.action_l2_docked * penalty
+            actor_loss = actor_loss + cfg.action_l2_docked * self.docked_penalty(mu, obs_a)
         if not bool(torch.isfinite(actor_loss)):  # whose: its actor's output, or its Q term
             self.critic.requires_grad_(True)
             self._check_finite(mu.detach(), "actor output", agent_axis=0)
@@ -471,6 +476,13 @@ class Maddpg:
             self.logger.record("train/n_updates", self.n_updates)
             self.logger.dump(self.num_timesteps)
         return stats
+
+    def docked_penalty(self, mu: torch.Tensor, obs_a: torch.Tensor) -> torch.Tensor:
+        """``action_l2_docked``'s term from the actors' commands ``(N, B, 2)`` and
+        observations ``(N, B, d)``: per aux the batch mean of ``|μ_i − target|²``
+        over its docked samples (0 elsewhere), summed over the aux."""
+        target = mu[:1].detach() if self.cfg.docked_target == "leader" else 0.0
+        return ((mu[1:] - target).pow(2).sum(-1) * self.docked(obs_a[1:])).mean(-1).sum()
 
     def docked(self, aux_obs: torch.Tensor) -> torch.Tensor:
         """Which aux are docked, from their (padded) observations ``(..., d)``: an

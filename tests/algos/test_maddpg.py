@@ -67,6 +67,7 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
     "variant",
     [dict(share_aux_params=True), dict(centralized=False), dict(actor_output="none"),
      dict(critic_input="state"), dict(action_l2=0.1), dict(action_l2_aux=0.01), dict(action_l2_docked=0.02),
+     dict(action_l2_docked=0.02, docked_target="leader"),
      dict(action_l2_leader=0.005), dict(actor_smoothing=0.2), dict(n_step=3), dict(lr_final_fraction=0.1),
      dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state")],
 )
@@ -95,6 +96,7 @@ def test_vanilla_maddpg_is_the_same_learner_on_the_switch_off_env():
         ({"actor_output": "sigmoid"}, r"MaddpgConfig\.actor_output: 'sigmoid' is not allowed"),
         ({"device": "tpu"}, r"MaddpgConfig\.device"),
         ({"tau": float("nan")}, r"MaddpgConfig\.tau: expected a finite number"),
+        ({"docked_target": "aux"}, r"MaddpgConfig\.docked_target: 'aux' is not allowed"),
         ({"n_step": 0}, r"MaddpgConfig\.n_step: 0 is out of range; allowed: \[1, inf\)"),
     ],
 )
@@ -148,6 +150,33 @@ def test_docked_aux_are_read_from_their_observations():
         seen_docked += truth.sum()
         seen_free += (~truth).sum()
     assert seen_docked > 100 and seen_free > 100  # both cases were checked
+
+
+def test_docked_penalty_by_hand():
+    """``action_l2_docked``: the squared command of docked aux, towards zero or
+    towards the leader's command (``docked_target``), nothing for undocked aux."""
+    import torch
+
+    from rruav_bench.sim import Sim
+    from rruav_bench.sim.observations import observations
+
+    cfg = task_config("open")
+    sim = Sim(cfg, "open", num_envs=2, seed=1)
+    sim.reset()
+    sim.state.pos[:, 1] = sim.state.pos[:, 0] + sim._offsets[0]  # aux 1 docked on slot 0 in both envs
+    sim.state.slot_of[:, 0] = 0
+    obs = observations(sim.state, cfg)
+    model = Maddpg(MaddpgConfig(hidden=(8,), num_envs=2, buffer_size=100), cfg, "open")
+    obs_a = torch.from_numpy(model.pad(obs)).transpose(0, 1)  # (N, B, d)
+    assert model.docked(obs_a[1:]).tolist() == [[True, True], [False, False], [False, False], [False, False]]
+    mu = torch.zeros(5, 2, 2)
+    mu[0] = torch.tensor([[1.0, 1.0], [0.5, 0.0]])  # the leader's commands in the two envs
+    mu[1] = torch.tensor([[1.0, 0.0], [0.0, 0.0]])  # the docked aux
+    mu[2:] = 0.9  # undocked aux: never penalised
+    assert model.docked_penalty(mu, obs_a).item() == pytest.approx((1.0 + 0.0) / 2)
+    leader = Maddpg(MaddpgConfig(hidden=(8,), num_envs=2, buffer_size=100, docked_target="leader"),
+                    cfg, "open")
+    assert leader.docked_penalty(mu, obs_a).item() == pytest.approx((1.0 + 0.25) / 2)
 
 
 @pytest.mark.parametrize("task", ["open", "gate"])
