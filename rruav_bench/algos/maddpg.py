@@ -69,7 +69,8 @@ class MaddpgConfig(MethodConfig):
     centralized_critic: ClassVar[bool] = True
     absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
         "obs_flags": False, "action_l2_leader": 0.0, "actor_smoothing": 0.0, "n_step": 1,
-        "lr_final_fraction": 1.0, "docked_target": "zero"}
+        "lr_final_fraction": 1.0, "docked_target": "zero",
+        "action_smoothness": 0.0}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -142,6 +143,14 @@ class MaddpgConfig(MethodConfig):
     through). A zero command obeys any leader command of norm up to the release
     threshold (1.3), but a full-speed diagonal leader command has norm √2 and
     releases it; the leader's own command always obeys."""
+    action_smoothness: float = 0.0
+    """Weight of a temporal-smoothness penalty in the actor loss, the mean
+    ``|μ_i(o_i) − μ_i(o_i')|²`` between a transition's two observations (CAPS,
+    Mysore et al. 2021). A deterministic actor near an optimum its critic cannot
+    resolve flips between two full-speed commands every step (the leader at the
+    goal, and an aux answering its last command in anti-phase, so it never obeys
+    and never docks; docs/learning.md); the penalty makes the flip cost what it
+    is, a command that changes by its whole range (0: off, the paper)."""
     centralized: bool = True
     """Centralized critics (all observations and actions); ``False``: own only."""
     critic_input: Literal["observations", "state"] = "observations"
@@ -187,6 +196,7 @@ class MaddpgConfig(MethodConfig):
         self._require("action_l2_aux", self.action_l2_aux >= 0, "[0, inf)")
         self._require("action_l2_docked", self.action_l2_docked >= 0, "[0, inf)")
         self._require("action_l2_leader", self.action_l2_leader >= 0, "[0, inf)")
+        self._require("action_smoothness", self.action_smoothness >= 0, "[0, inf)")
         self._require("torch_threads", self.torch_threads >= 0, "[0, inf)")
 
 
@@ -452,6 +462,9 @@ class Maddpg:
             actor_loss = actor_loss + cfg.action_l2_leader * mu[0].pow(2).sum(-1).mean()
         if cfg.action_l2_docked:
             actor_loss = actor_loss + cfg.action_l2_docked * self.docked_penalty(mu, obs_a)
+        if cfg.action_smoothness:
+            flips = (mu - self.actor(next_a)).pow(2).sum(-1).mean(-1).sum()
+            actor_loss = actor_loss + cfg.action_smoothness * flips
         if not bool(torch.isfinite(actor_loss)):  # whose: its actor's output, or its Q term
             self.critic.requires_grad_(True)
             self._check_finite(mu.detach(), "actor output", agent_axis=0)

@@ -68,7 +68,8 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
     [dict(share_aux_params=True), dict(centralized=False), dict(actor_output="none"),
      dict(critic_input="state"), dict(action_l2=0.1), dict(action_l2_aux=0.01), dict(action_l2_docked=0.02),
      dict(action_l2_docked=0.02, docked_target="leader"),
-     dict(action_l2_leader=0.005), dict(actor_smoothing=0.2), dict(n_step=3), dict(lr_final_fraction=0.1),
+     dict(action_l2_leader=0.005), dict(actor_smoothing=0.2), dict(n_step=3),
+     dict(lr_final_fraction=0.1), dict(action_smoothness=0.02),
      dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state")],
 )
 def test_variants_train(variant):
