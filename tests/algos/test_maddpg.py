@@ -209,12 +209,14 @@ def test_magnet_flags_are_the_simulators_magnet_state(task):
     assert 0 < occupied_seen < 150 * sim.num_envs * (n - 1)  # both states were checked
 
 
-def test_a_checkpoint_resumes_the_actor_smoothing_stream(tmp_path):
-    """``actor_smoothing`` draws from the learner's own torch generator, which the
-    checkpoint carries: a resumed learner ends with the same weights."""
+@pytest.mark.parametrize("extra", [{"actor_smoothing": 0.2}, {"n_step": 3, "action_smoothness": 0.02}])
+def test_a_checkpoint_resumes_the_actor_smoothing_stream(tmp_path, extra):
+    """``actor_smoothing`` draws from the learner's own torch generator, and n-step
+    returns read the buffer's step stamps; the checkpoint carries both: a resumed
+    learner ends with the same weights."""
     import torch
 
-    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "learning_starts": 64, "actor_smoothing": 0.2})
+    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "learning_starts": 64, **extra})
     sim = task_config("open", max_steps=20)
     m = Maddpg(cfg, sim, "open", seed=4).learn(320)
     m.save_checkpoint(tmp_path / "ckpt")
