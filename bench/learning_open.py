@@ -8,9 +8,9 @@ split per episode. Not a test: it takes as long as its budget.
 
     python bench/learning_open.py --minutes 20 [--set key=value ...] [--seed 0]
 
-The best setting measured so far (docs/learning.md, attempt 18)::
-
-    python bench/learning_open.py --minutes 20 --set action_l2_docked=0.02 actor_smoothing=0.2
+It trains with ``BEST``, the setting that met the targets (docs/learning.md,
+attempts 29-31), unless ``--base defaults`` starts from ``MaddpgConfig``'s
+defaults (the paper's one-step DDPG losses); ``--set`` overrides either.
 """
 
 from __future__ import annotations
@@ -29,6 +29,9 @@ from rruav_bench.evaluation import evaluate
 from rruav_bench.sim import heldout_seeds, task_config
 from rruav_bench.sim.layouts import training_seed
 
+#: the learner setting that met the targets (docs/learning.md, attempts 29-31)
+BEST = {"action_l2_docked": 0.02, "actor_smoothing": 0.2, "n_step": 3, "action_smoothness": 0.02,
+        "torch_threads": 2}
 TARGETS = {"reached": (0.97, ">="), "formation_ratio_tail": (0.80, ">="), "splits": (1.0, "<=")}
 
 
@@ -73,6 +76,8 @@ def main() -> int:
     ap.add_argument("--minutes", type=float, default=20.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=100, help="held-out evaluation layouts")
+    ap.add_argument("--base", choices=("best", "defaults"), default="best",
+                    help="start from BEST or from MaddpgConfig's defaults (before --set)")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="MaddpgConfig overrides")
     ap.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE", help="SimConfig overrides")
     ap.add_argument("--out", help="write the result as JSON here")
@@ -89,7 +94,8 @@ def main() -> int:
     def kv(items):
         return {k: yaml.safe_load(v) for k, _, v in (i.partition("=") for i in items)}
 
-    cfg = MaddpgConfig.from_dict({"learning_starts": 20_000, **kv(args.set)})
+    base = BEST if args.base == "best" else {}
+    cfg = MaddpgConfig.from_dict({"learning_starts": 20_000, **base, **kv(args.set)})
     sim_cfg = task_config("open", **kv(args.sim))
     train_cfg = sim_cfg if args.train_max_steps is None else sim_cfg.replace(max_steps=args.train_max_steps)
     model = Maddpg(cfg, train_cfg, "open", seed=args.seed, verbose=1)
