@@ -179,7 +179,7 @@ class LoopMaddpg:
     def train_step(self) -> dict[str, float]:
         """One gradient update of every critic and actor, agent by agent."""
         cfg, n = self.cfg, self.n_agents
-        obs, act, rew, next_obs, term = self.buffer.sample(cfg.batch_size, self.device)
+        obs, act, rew, next_obs, term, discount = self.buffer.sample(cfg.batch_size, self.device)
         b = obs.shape[0]
         obs_flat = obs.reshape(b, -1)
 
@@ -187,8 +187,8 @@ class LoopMaddpg:
         with torch.no_grad():
             next_act = torch.stack([self.actor_targets[j](next_obs[:, j]) for j in range(n)], dim=1)
             x_next = torch.cat([next_obs.reshape(b, -1), next_act.reshape(b, -1)], dim=1)
-            not_done = (1.0 - term)[:, None]
-            ys = [rew[:, i : i + 1] + cfg.gamma * not_done * self.critic_targets[i](x_next) for i in range(n)]
+            not_done = (discount * (1.0 - term))[:, None]  # γ^m (1 − done), m = 1 without n_step
+            ys = [rew[:, i : i + 1] + not_done * self.critic_targets[i](x_next) for i in range(n)]
 
         # critics: per-agent MSE, Adam, clipping
         x = torch.cat([obs_flat, act.reshape(b, -1)], dim=1)

@@ -103,7 +103,11 @@ class MultiAgentReplayBuffer:
         ``terminated`` those of each sample's last step, ``discount (B,)`` the
         bootstrap's ``γ^m``."""
         idx = self.rng.integers(0, self.size, batch_size)
-        rewards, last, discount = self._n_step(idx)
+        if self.n_step == 1:  # the stored transitions as they are
+            rewards, last = self.rewards[idx], idx
+            discount = np.full(batch_size, self.gamma, dtype=np.float32)
+        else:
+            rewards, last, discount = self._n_step(idx)
         arrays = (self.obs[idx], self.actions[idx], rewards, self.next_obs[last], self.terminated[last],
                   discount)
         return tuple(torch.from_numpy(a).to(device) for a in arrays)
