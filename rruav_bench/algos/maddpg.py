@@ -84,7 +84,8 @@ class MaddpgConfig(MethodConfig):
     """Both learning rates at the end of training, as a fraction of their start
     (a linear decay over the schedule, SB3's ``LinearSchedule``; 1: constant,
     the paper). The deterministic policy at the deadline is one sample of a
-    noisy process; a decaying step lets it settle."""
+    noisy process; a decaying step lets it settle (to a tenth: no gain,
+    docs/learning.md, attempt 27)."""
     gamma: float = 0.97
     """Discount factor (paper: 0.97)."""
     n_step: int = 1
@@ -142,7 +143,8 @@ class MaddpgConfig(MethodConfig):
     ``leader``, the leader actor's command for the same state (not differentiated
     through). A zero command obeys any leader command of norm up to the release
     threshold (1.3), but a full-speed diagonal leader command has norm √2 and
-    releases it; the leader's own command always obeys."""
+    releases it; the leader's own command always obeys. Measured worse than
+    ``zero`` (docs/learning.md, attempt 28)."""
     action_smoothness: float = 0.0
     """Weight of a temporal-smoothness penalty in the actor loss, the mean
     ``|μ_i(o_i) − μ_i(o_i')|²`` between a transition's two observations (CAPS,
