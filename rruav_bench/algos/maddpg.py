@@ -353,7 +353,7 @@ class Maddpg:
         end = self.cfg.noise_sigma_final
         if end is None:
             return self.cfg.noise_sigma
-        return self.cfg.noise_sigma + (end - self.cfg.noise_sigma) * progress
+        return LinearSchedule(self.cfg.noise_sigma, end, 1.0)(1.0 - progress)
 
     def _set_learning_rates(self, progress: float) -> None:
         scale = LinearSchedule(1.0, self.cfg.lr_final_fraction, 1.0)(1.0 - progress)
