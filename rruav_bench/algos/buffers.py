@@ -36,6 +36,9 @@ class MultiAgentReplayBuffer:
         gamma: discount of the n-step return and of its bootstrap.
     """
 
+    #: the per-transition arrays (what a checkpoint holds and ``nbytes`` counts)
+    _STORED = ("obs", "next_obs", "actions", "rewards", "terminated", "ended", "env", "step")
+
     def __init__(self, capacity: int, n_agents: int, obs_dim: int, rng: np.random.Generator,
                  n_step: int = 1, gamma: float = 1.0) -> None:
         if capacity < 1:
@@ -66,8 +69,7 @@ class MultiAgentReplayBuffer:
 
     @property
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.obs, self.next_obs, self.actions, self.rewards,
-                                      self.terminated, self.ended, self.env, self.step))
+        return sum(getattr(self, key).nbytes for key in self._STORED)
 
     def add(
         self,
@@ -135,8 +137,6 @@ class MultiAgentReplayBuffer:
         n = self.size
         return {**{key: getattr(self, key)[:n] for key in self._STORED}, "pos": self.pos,
                 "n_adds": self.n_adds, "width": self.width}
-
-    _STORED = ("obs", "next_obs", "actions", "rewards", "terminated", "ended", "env", "step")
 
     def load_state_dict(self, state: dict) -> None:
         """Restore :meth:`state_dict`. A checkpoint written before the buffer kept

@@ -395,7 +395,7 @@ class Maddpg:
             else:
                 sigma = self._noise_sigma(progress)
                 actions = self._act(obs) + self.rng.normal(0.0, sigma, (sim.num_envs, n, 2))
-            next_raw, rewards, terminated, _, info = sim.step(actions)
+            next_raw, rewards, terminated, truncated, info = sim.step(actions)
             next_obs = self.pad(next_raw)
             self._check_finite(next_obs, "observation", agent_axis=1)
             self._check_finite(rewards, "reward", agent_axis=1)
@@ -404,9 +404,7 @@ class Maddpg:
             if len(done):  # the real last observation of each finished episode
                 real_next[done] = self.pad(info["final_obs"])
                 self._record_episodes(info)
-            ended = np.zeros(sim.num_envs, dtype=bool)
-            ended[done] = True
-            self.buffer.add(obs, actions, rewards, real_next, terminated, ended)
+            self.buffer.add(obs, actions, rewards, real_next, terminated, terminated | truncated)
             obs = self._obs = next_obs
             self.num_timesteps += sim.num_envs
             step = self.num_timesteps // sim.num_envs  # simulator steps since the start, across calls
