@@ -255,10 +255,9 @@ class Maddpg:
         self.state_dim = len(self._state_cols)
         if not cfg.centralized:
             critic_in = self.obs_dim + 2
-        elif cfg.critic_input == "state":
-            critic_in = self.state_dim + 2 * n
         else:
-            critic_in = n * self.obs_dim + 2 * n
+            seen_dim = self.state_dim if cfg.critic_input == "state" else n * self.obs_dim
+            critic_in = seen_dim + 2 * n
         if cfg.share_aux_params:
             critic_in += n  # one-hot agent id
         mk = dict(generator=gen)
@@ -278,9 +277,12 @@ class Maddpg:
         self.logger = logger or configure(None, ["stdout"] if verbose else [])
         # the actor-loss perturbation's own stream (actor_smoothing), in the checkpoint
         self._torch_gen = torch.Generator(device=self.device).manual_seed(self.seed + 3)
-        self._eye = torch.eye(n, dtype=torch.bool, device=self.device)
         self._slot_cols = lay.slots  # an aux's A_i - R_f columns (the padding leaves them in place)
         self._agent_id = torch.eye(n, device=self.device)
+        if cfg.centralized:  # where critic i reads agent i's action and its one-hot id
+            own_cols = seen_dim + 2 * torch.arange(n)[:, None] + torch.arange(2)
+            id_cols = (seen_dim + 2 * n + torch.arange(n)).expand(n, -1)
+            self._own_cols, self._id_cols = own_cols.to(self.device), id_cols.to(self.device)
         self.num_timesteps = 0
         self.n_updates = 0
         self._obs: np.ndarray | None = None  # the observations the next step acts on (None: reset first)
@@ -432,9 +434,9 @@ class Maddpg:
         # n_step, r_i is the n-step return and γ^m the discount of its m steps
         with torch.no_grad():
             next_act = self.actor_target(next_a).transpose(0, 1)  # (B, N, 2)
-            q_next = self._q(self.critic_target, next_obs, next_act[None].expand(n, -1, -1, -1))
+            q_next = self._q(self.critic_target, next_obs, next_act)
             y = rew.T.unsqueeze(-1) + (discount * (1.0 - term))[None, :, None] * q_next  # (N, B, 1)
-        q = self._q(self.critic, obs, act[None].expand(n, -1, -1, -1))
+        q = self._q(self.critic, obs, act)
         critic_losses = ((q - y) ** 2).mean(dim=(1, 2))  # (N,)
         self._check_finite(critic_losses.detach(), "critic loss", agent_axis=0)
         critic_loss = critic_losses.sum()
@@ -450,9 +452,8 @@ class Maddpg:
         if cfg.actor_smoothing:
             eps = torch.randn(mu.shape, generator=self._torch_gen, device=self.device)
             mu_q = mu + cfg.actor_smoothing * eps
-        joint = torch.where(self._eye[:, None, :, None], mu_q[:, :, None, :], act[None])  # (N, B, N, 2)
         self.critic.requires_grad_(False)
-        actor_q = -self._q(self.critic, obs, joint).mean(dim=(1, 2))  # (N,)
+        actor_q = -self._q(self.critic, obs, act, mu_q).mean(dim=(1, 2))  # (N,)
         actor_loss = actor_q.sum()
         if cfg.action_l2:
             actor_loss = actor_loss + cfg.action_l2 * mu.pow(2).sum(-1).mean(-1).sum()
@@ -503,21 +504,39 @@ class Maddpg:
         slots = aux_obs[..., self._slot_cols].unflatten(-1, (self.n_agents - 1, 2))
         return slots.norm(dim=-1).amin(dim=-1) < DOCKED_EPS
 
-    def _q(self, critic: BatchedMLP, obs: torch.Tensor, joint_act: torch.Tensor) -> torch.Tensor:
-        """``Q_i`` of every critic ``(N, B, 1)`` from observations ``(B, N, d)`` and,
-        per critic i, the joint action it evaluates ``(N, B, N, 2)``. A critic's
-        input is ``[seen, joint action, (one-hot id)]``; with centralized critics
-        ``seen`` is the same for all of them and enters through ``forward_split``."""
+    def _q(self, critic: BatchedMLP, obs: torch.Tensor, act: torch.Tensor,
+           mu: torch.Tensor | None = None) -> torch.Tensor:
+        """``Q_i`` of every critic ``(N, B, 1)`` from observations ``(B, N, d)`` and
+        the joint action ``(B, N, 2)``; given ``mu (N, B, 2)``, critic i evaluates
+        agent i's action ``mu[i]`` in place of ``act[:, i]`` (the actor loss).
+
+        A centralized critic's input ``[seen, joint action, (one-hot id)]`` is the
+        same for every critic but for agent i's own action (and id), so it is built
+        once and each critic's own columns enter as a patch
+        (:meth:`BatchedMLP.forward`)."""
         n, b = self.n_agents, obs.shape[0]
-        if self.cfg.centralized:
-            seen = obs[:, 0, self._state_cols] if self.cfg.critic_input == "state" else obs.reshape(b, -1)
-            own = joint_act.reshape(n, b, -1)
-        else:
-            seen = None
-            own = torch.cat([obs.transpose(0, 1), joint_act[torch.arange(n), :, torch.arange(n)]], dim=-1)
-        if self.cfg.share_aux_params:
-            own = torch.cat([own, self._agent_id[:, None, :].expand(-1, b, -1)], dim=-1)
-        return critic(own) if seen is None else critic.forward_split(seen, own)
+        ids = self._agent_id[:, None, :].expand(-1, b, -1)
+        if not self.cfg.centralized:  # own observation and own action
+            own = [obs.transpose(0, 1), act.transpose(0, 1) if mu is None else mu]
+            if self.cfg.share_aux_params:
+                own.append(ids)
+            return critic(torch.cat(own, dim=-1))
+        seen = obs[:, 0, self._state_cols] if self.cfg.critic_input == "state" else obs.reshape(b, -1)
+        parts = [seen, act.reshape(b, -1)]
+        cols, values = [], []
+        if mu is not None:
+            cols.append(self._own_cols)
+            values.append(mu)
+        if self.cfg.share_aux_params:  # the id columns are 0 in the shared input
+            parts.append(seen.new_zeros(b, n))
+            cols.append(self._id_cols)
+            values.append(ids)
+        x = torch.cat(parts, dim=-1)
+        if not cols:
+            return critic(x)
+        if len(cols) == 1:
+            return critic(x, (cols[0], values[0]))
+        return critic(x, (torch.cat(cols, dim=1), torch.cat(values, dim=-1)))
 
     # ------------------------------------------------------------------------------
     # bookkeeping

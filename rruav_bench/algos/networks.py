@@ -106,26 +106,32 @@ class BatchedMLP(nn.Module):
             v = [p[self.groups] for p in v]
         return list(zip(v[0::2], v[1::2], strict=True))
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``(A, B, in)`` → ``(A, B, out)``."""
-        layers = self._layers()
-        w, b = layers[0]
-        return self._from_first(torch.baddbmm(b, x, w), layers)
+    def forward(self, x: torch.Tensor,
+                patch: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+        """``(A, B, in)`` → ``(A, B, out)``; or ``x (B, in)``, one input every agent
+        sees (e.g. all observations and actions, for centralized critics), which is
+        broadcast along the agent axis without a copy.
 
-    def forward_split(self, shared: torch.Tensor, own: torch.Tensor) -> torch.Tensor:
-        """The same as ``forward(cat([shared expanded to every agent, own], -1))``
-        without building that input: ``shared (B, S)`` (e.g. every observation, the
-        same for all agents' critics) goes through the first layer in one wide
-        GEMM ``(B, S) @ (S, A·h)``, ``own (A, B, in − S)`` (e.g. the joint action
-        each critic evaluates) in a batched one. No ``expand`` + ``cat`` copy, and
-        when only ``own`` needs a gradient autograd skips the S input columns."""
+        ``patch = (cols, values)``, with ``x (B, in)`` only: agent ``a`` sees
+        ``values[a] (B, k)`` in its input columns ``cols[a] (k,)`` instead of
+        ``x[:, cols[a]]`` (e.g. critic i evaluates its own actor's action in place
+        of the replayed one). The first layer then computes
+        ``x W_a + (values_a − x[:, cols_a]) W_a[cols_a]``: the shared product plus a
+        rank-k correction, and the gradient reaches ``values`` through the
+        correction alone (no copy of the input per agent)."""
         layers = self._layers()
         w, b = layers[0]
-        s = shared.shape[-1]
-        a, _, h = w.shape
-        wide = w[:, :s].transpose(0, 1).reshape(s, a * h)
-        first = (shared @ wide).view(-1, a, h).transpose(0, 1)
-        return self._from_first(torch.baddbmm(b, own, w[:, s:]) + first, layers)
+        if x.dim() == 3:
+            if patch is not None:
+                raise ValueError("BatchedMLP.forward: a patch needs one shared input (B, in)")
+            return self._from_first(torch.baddbmm(b, x, w), layers)
+        first = torch.baddbmm(b, x.expand(self.n_agents, -1, -1), w)
+        if patch is not None:
+            cols, values = patch
+            replaced = x[:, cols].transpose(0, 1)  # (B, A, k) → (A, B, k)
+            agents = torch.arange(self.n_agents, device=cols.device)[:, None]
+            first = torch.baddbmm(first, values - replaced, w[agents, cols])
+        return self._from_first(first, layers)
 
     def _from_first(self, x: torch.Tensor, layers: list[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:
         """The rest of the network after the first layer's affine map."""

@@ -62,19 +62,27 @@ def test_replay_buffer_size_formula_matches_its_arrays():
 
 
 @pytest.mark.parametrize("groups", [[0, 1, 2], [0, 1, 1]])
-def test_forward_split_equals_forward_of_the_concatenated_input(groups):
+def test_shared_input_with_a_patch_equals_forward_of_each_agents_input(groups):
+    """``forward(x (B, in), (cols, values))``: agent a sees ``x`` with its columns
+    ``cols[a]`` replaced by ``values[a]``; the same outputs and gradients (input,
+    replacement values, parameters) as the per-agent inputs built explicitly."""
     gen = torch.Generator().manual_seed(3)
-    net = BatchedMLP(groups, 7 + 4, (16, 8), 1, "none", generator=gen)
-    shared = torch.randn(5, 7, generator=gen, requires_grad=True)
-    own = torch.randn(3, 5, 4, generator=gen, requires_grad=True)
-    full = torch.cat([shared[None].expand(3, -1, -1), own], dim=-1)
+    net = BatchedMLP(groups, 11, (16, 8), 1, "none", generator=gen)
+    x = torch.randn(5, 11, generator=gen, requires_grad=True)
+    cols = torch.tensor([[7, 8], [9, 10], [2, 9]])  # agent 2's columns are not contiguous
+    values = torch.randn(3, 5, 2, generator=gen, requires_grad=True)
+    full = torch.stack([x.index_put((torch.arange(5)[:, None], cols[a]), values[a]) for a in range(3)])
     ref = net(full)
-    out = net.forward_split(shared, own)
+    out = net(x, (cols, values))
     torch.testing.assert_close(out, ref, rtol=1e-6, atol=1e-6)
-    g_ref = torch.autograd.grad(ref.square().sum(), [shared, own, *net.parameters()])
-    g_out = torch.autograd.grad(out.square().sum(), [shared, own, *net.parameters()])
+    g_ref = torch.autograd.grad(ref.square().sum(), [x, values, *net.parameters()])
+    g_out = torch.autograd.grad(out.square().sum(), [x, values, *net.parameters()])
     for a, b in zip(g_out, g_ref, strict=True):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    # without a patch, a shared input is every agent's input
+    torch.testing.assert_close(net(x), net(x[None].expand(3, -1, -1)), rtol=0, atol=0)
+    with pytest.raises(ValueError, match="patch needs one shared input"):
+        net(full, (cols, values))
 
 
 def test_checkpoints_of_the_per_layer_layout_still_load():
