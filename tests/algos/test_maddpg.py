@@ -225,3 +225,43 @@ def test_a_checkpoint_resumes_the_actor_smoothing_stream(tmp_path, extra):
     assert resumed.n_updates == m.n_updates > 0
     for a, b in zip(m.actor.parameters(), resumed.actor.parameters(), strict=True):
         assert torch.equal(a, b)
+
+
+@pytest.mark.parametrize("extra", [{}, {"share_aux_params": True}, {"critic_input": "state"},
+                                   {"critic_input": "state", "share_aux_params": True},
+                                   {"centralized": False}, {"centralized": False, "share_aux_params": True}])
+def test_each_critic_sees_the_input_of_eq_3(extra):
+    """``_q`` against critic inputs built by hand: a centralized critic i sees
+    ``[all observations (or the state), a_1..a_N, (its one-hot id)]``, in the actor
+    loss with ``μ_i`` in place of ``a_i``; an independent one its own observation
+    and action. Outputs and the gradient to ``μ`` agree."""
+    import torch
+
+    cfg = task_config("open", n_modules=4, formation="square")
+    model = Maddpg(MaddpgConfig(hidden=(16, 8), num_envs=2, buffer_size=100, **extra), cfg, "open")
+    n, b, d = 4, 7, model.obs_dim
+    gen = torch.Generator().manual_seed(0)
+    obs, act = torch.randn(b, n, d, generator=gen), torch.randn(b, n, 2, generator=gen)
+    mu = torch.randn(n, b, 2, generator=gen, requires_grad=True)
+    for replace in (False, True):
+        rows = []
+        for i in range(n):
+            joint = act.clone()
+            if replace:
+                joint[:, i] = mu[i]
+            if model.cfg.centralized:
+                state = model.cfg.critic_input == "state"
+                seen = obs[:, 0, model._state_cols] if state else obs.reshape(b, -1)
+                parts = [seen, joint.reshape(b, -1)]
+            else:
+                parts = [obs[:, i], joint[:, i]]
+            if model.cfg.share_aux_params:
+                parts.append(torch.eye(n)[i].expand(b, -1))
+            rows.append(torch.cat(parts, dim=-1))
+        ref = model.critic(torch.stack(rows))
+        out = model._q(model.critic, obs, act, mu if replace else None)
+        torch.testing.assert_close(out, ref, rtol=1e-5, atol=1e-6)
+        if replace:
+            g_ref, = torch.autograd.grad(ref.sum(), mu)
+            g_out, = torch.autograd.grad(out.sum(), mu)
+            torch.testing.assert_close(g_out, g_ref, rtol=1e-5, atol=1e-6)
