@@ -8,9 +8,10 @@ split per episode. Not a test: it takes as long as its budget.
 
     python bench/learning_open.py --minutes 20 [--set key=value ...] [--seed 0]
 
-It trains with ``BEST``, the setting that met the targets (docs/learning.md,
-attempts 29-31), unless ``--base defaults`` starts from ``MaddpgConfig``'s
-defaults (the paper's one-step DDPG losses); ``--set`` overrides either.
+It trains with ``BEST``, the best setting measured (docs/learning.md: it met
+the targets in six of its seven runs, attempts 29-35), unless ``--base
+defaults`` starts from ``MaddpgConfig``'s defaults (the paper's one-step DDPG
+losses); ``--set`` overrides either.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from rruav_bench.evaluation import evaluate
 from rruav_bench.sim import heldout_seeds, task_config
 from rruav_bench.sim.layouts import training_seed
 
-#: the learner setting that met the targets (docs/learning.md, attempts 29-31)
+#: the best learner setting measured: the targets met in 6 of 7 runs (docs/learning.md, attempts 29-35)
 BEST = {"action_l2_docked": 0.02, "actor_smoothing": 0.2, "n_step": 3, "action_smoothness": 0.02,
         "torch_threads": 2}
 TARGETS = {"reached": (0.97, ">="), "formation_ratio_tail": (0.80, ">="), "splits": (1.0, "<=")}
