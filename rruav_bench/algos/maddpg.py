@@ -73,7 +73,7 @@ class MaddpgConfig(MethodConfig):
     absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
         "obs_flags": False, "action_l2_leader": 0.0, "actor_smoothing": 0.0, "n_step": 1,
         "lr_final_fraction": 1.0, "docked_target": "zero",
-        "action_smoothness": 0.0}
+        "action_smoothness": 0.0, "obs_zoom": 0.0}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -173,6 +173,15 @@ class MaddpgConfig(MethodConfig):
     network cannot read an exact zero off a distance; without them an aux does
     not see which slots are still free (docs/learning.md; False: the paper's
     observation)."""
+    obs_zoom: float = 0.0
+    """Append to every agent's observation, inside the learner, its targets seen
+    through a zoom of this radius: ``tanh((A_i − R_f) / obs_zoom)`` for each slot
+    f of an aux, ``tanh((A_lead − T) / obs_zoom)`` for the leader (zero-padded).
+    No new information, but at 0.1 the last tenth of an approach spans the whole
+    input range. An aux docks only inside the 0.04 capture radius and with a
+    command within 0.447 of the leader's; a deterministic aux that cannot resolve
+    the slot that finely comes to rest beside it, commanding nothing
+    (docs/learning.md; 0: off, the paper's observation)."""
     device: Literal["cpu", "cuda", "auto"] = "cpu"
     """Torch device."""
     torch_threads: int = 1
@@ -202,6 +211,7 @@ class MaddpgConfig(MethodConfig):
         self._require("action_l2_docked", self.action_l2_docked >= 0, "[0, inf)")
         self._require("action_l2_leader", self.action_l2_leader >= 0, "[0, inf)")
         self._require("action_smoothness", self.action_smoothness >= 0, "[0, inf)")
+        self._require("obs_zoom", self.obs_zoom >= 0, "[0, inf)")
         self._require("torch_threads", self.torch_threads >= 0, "[0, inf)")
 
 
@@ -251,7 +261,8 @@ class Maddpg:
         self._slot_offsets = slot_offsets(sim_cfg.formation, sim_cfg.module_radius)
         self.raw_dim = max(lay.leader_dim, lay.aux_dim)  # the env's observation, padded
         self.n_flags = n if cfg.obs_flags else 0
-        self.obs_dim = self.raw_dim + self.n_flags
+        self.n_zoom = 2 * (n - 1) if cfg.obs_zoom else 0
+        self.obs_dim = self.raw_dim + self.n_flags + self.n_zoom
         groups = [0] + [1 if cfg.share_aux_params else i for i in range(1, n)]
         # what a "state" critic sees: the leader's observation (and its flags)
         self._state_cols = torch.tensor([*range(lay.leader_dim), *range(self.raw_dim, self.obs_dim)])
@@ -296,13 +307,18 @@ class Maddpg:
     # ------------------------------------------------------------------------------
     def pad(self, obs: Obs) -> np.ndarray:
         """Batched Sim observations → ``(E, N, d)`` float32, leader zero-padded,
-        then the magnet flags when ``obs_flags`` is on."""
+        then the magnet flags when ``obs_flags`` is on, then the zoomed targets
+        when ``obs_zoom`` is (leader: the goal, zero-padded; aux: the slots)."""
         lead, aux = obs
         out = np.zeros((lead.shape[0], self.n_agents, self.obs_dim), dtype=np.float32)
         out[:, 0, : lead.shape[1]] = lead
         out[:, 1:, : aux.shape[2]] = aux
         if self.n_flags:
-            out[:, :, self.raw_dim :] = self.magnet_flags(lead, aux)
+            out[:, :, self.raw_dim : self.raw_dim + self.n_flags] = self.magnet_flags(lead, aux)
+        if self.n_zoom:
+            zoom, lay = self.raw_dim + self.n_flags, self._layout
+            out[:, 0, zoom : zoom + 2] = np.tanh(lead[:, lay.goal] / self.cfg.obs_zoom)
+            out[:, 1:, zoom:] = np.tanh(aux[:, :, lay.slots] / self.cfg.obs_zoom)
         return out
 
     def magnet_flags(self, lead: np.ndarray, aux: np.ndarray) -> np.ndarray:

@@ -70,7 +70,8 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
      dict(action_l2_docked=0.02, docked_target="leader"),
      dict(action_l2_leader=0.005), dict(actor_smoothing=0.2), dict(n_step=3),
      dict(lr_final_fraction=0.1), dict(action_smoothness=0.02),
-     dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state")],
+     dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state"),
+     dict(obs_zoom=0.1), dict(obs_zoom=0.1, obs_flags=True, critic_input="state")],
 )
 def test_variants_train(variant):
     cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), **variant, "learning_starts": 64})
@@ -207,6 +208,43 @@ def test_magnet_flags_are_the_simulators_magnet_state(task):
         assert not flags[:, 0, n - 1].any()
         occupied_seen += occupied.sum()
     assert 0 < occupied_seen < 150 * sim.num_envs * (n - 1)  # both states were checked
+
+
+@pytest.mark.parametrize("flags", [False, True])
+def test_zoomed_targets_follow_the_raw_observation_and_the_flags(flags):
+    """``obs_zoom``: after the raw observation (and the flags), the leader sees
+    ``tanh((A_lead − T) / r)`` then zeros, each aux ``tanh((A_i − R_f) / r)`` per
+    slot; a docked aux reads exactly 0 for its own slot."""
+    from rruav_bench.sim import Sim
+    from rruav_bench.sim.heuristic import HomingPolicy
+
+    cfg = task_config("open")
+    n, r = cfg.n_modules, 0.1
+    model = Maddpg(MaddpgConfig(hidden=(8,), num_envs=2, buffer_size=100, obs_flags=flags, obs_zoom=r),
+                   cfg, "open")
+    start = model.raw_dim + (n if flags else 0)
+    assert model.obs_dim == start + 2 * (n - 1)
+    sim = Sim(cfg, "open", num_envs=4, seed=5)
+    policy = HomingPolicy(cfg, 0)
+    obs, _ = sim.reset()
+    docked_seen = 0
+    for _ in range(150):
+        obs, *_ = sim.step(policy.act(obs))
+        x = model.pad(obs)
+        st = sim.state
+        goal = np.tanh((st.pos[:, 0] - st.goal) / r)
+        np.testing.assert_allclose(x[:, 0, start : start + 2], goal, atol=1e-5)
+        assert not x[:, 0, start + 2 :].any()
+        slots = st.pos[:, :1, None, :] + model._slot_offsets[None, None]  # (E, 1, N-1, 2)
+        want = np.tanh((st.pos[:, 1:, None, :] - slots) / r).reshape(sim.num_envs, n - 1, -1)
+        np.testing.assert_allclose(x[:, 1:, start:], want, atol=1e-4)
+        if flags:
+            np.testing.assert_array_equal(x[:, :, model.raw_dim : start], model.magnet_flags(*obs))
+        for e, i in zip(*np.nonzero(st.slot_of >= 0), strict=True):
+            f = st.slot_of[e, i]
+            assert not x[e, 1 + i, start + 2 * f : start + 2 * f + 2].any()
+            docked_seen += 1
+    assert docked_seen > 0
 
 
 @pytest.mark.parametrize("extra", [{"actor_smoothing": 0.2}, {"n_step": 3, "action_smoothness": 0.02}])
