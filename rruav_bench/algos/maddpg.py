@@ -73,7 +73,7 @@ class MaddpgConfig(MethodConfig):
     absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
         "obs_flags": False, "action_l2_leader": 0.0, "actor_smoothing": 0.0, "n_step": 1,
         "lr_final_fraction": 1.0, "docked_target": "zero",
-        "action_smoothness": 0.0, "obs_zoom": 0.0}
+        "action_smoothness": 0.0, "obs_zoom": 0.0, "noise_per_env": "same"}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -115,6 +115,13 @@ class MaddpgConfig(MethodConfig):
     """Std of the Gaussian exploration noise added to the actors' actions."""
     noise_sigma_final: float | None = None
     """Noise std at the end of training (linear decay); ``None``: constant."""
+    noise_per_env: Literal["same", "linear"] = "same"
+    """How the noise std varies over the simulator's environments: ``same``, or
+    ``linear``, environment e's std ``σ · 2e / (E − 1)``: from 0 (the deterministic
+    policy) to 2σ, the same mean (per-actor exploration as in Ape-X, Horgan et al.
+    2018). The evaluated policy is deterministic, and where noise kicks a module
+    out of a rest point beside a slot, the deterministic one stays there and no
+    transition shows it (docs/learning.md)."""
     max_grad_norm: float = 10.0
     """Per-agent gradient-norm clip of actors and critics."""
     actor_smoothing: float = 0.0
@@ -297,6 +304,9 @@ class Maddpg:
             own_cols = seen_dim + 2 * torch.arange(n)[:, None] + torch.arange(2)
             id_cols = (seen_dim + 2 * n + torch.arange(n)).expand(n, -1)
             self._own_cols, self._id_cols = own_cols.to(self.device), id_cols.to(self.device)
+        e = cfg.num_envs
+        spread = 2.0 * np.arange(e) / max(e - 1, 1) if cfg.noise_per_env == "linear" and e > 1 else np.ones(e)
+        self._env_noise = spread[:, None, None]  # (E, 1, 1) factors of the noise std
         self.num_timesteps = 0
         self.n_updates = 0
         self._obs: np.ndarray | None = None  # the observations the next step acts on (None: reset first)
@@ -414,8 +424,8 @@ class Maddpg:
             if self.num_timesteps < cfg.learning_starts:
                 actions = self.rng.uniform(-1.0, 1.0, (sim.num_envs, n, 2))
             else:
-                sigma = self._noise_sigma(progress)
-                actions = self._act(obs) + self.rng.normal(0.0, sigma, (sim.num_envs, n, 2))
+                sigma = self._noise_sigma(progress) * self._env_noise
+                actions = self._act(obs) + self.rng.normal(0.0, 1.0, (sim.num_envs, n, 2)) * sigma
             next_raw, rewards, terminated, truncated, info = sim.step(actions)
             next_obs = self.pad(next_raw)
             self._check_finite(next_obs, "observation", agent_axis=1)

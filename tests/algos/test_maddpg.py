@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 
 from rruav_bench.algos.maddpg import Maddpg, MaddpgConfig
 from rruav_bench.evaluation import evaluate
@@ -71,7 +72,8 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
      dict(action_l2_leader=0.005), dict(actor_smoothing=0.2), dict(n_step=3),
      dict(lr_final_fraction=0.1), dict(action_smoothness=0.02),
      dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state"),
-     dict(obs_zoom=0.1), dict(obs_zoom=0.1, obs_flags=True, critic_input="state")],
+     dict(obs_zoom=0.1), dict(obs_zoom=0.1, obs_flags=True, critic_input="state"),
+     dict(noise_per_env="linear")],
 )
 def test_variants_train(variant):
     cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), **variant, "learning_starts": 64})
@@ -208,6 +210,23 @@ def test_magnet_flags_are_the_simulators_magnet_state(task):
         assert not flags[:, 0, n - 1].any()
         occupied_seen += occupied.sum()
     assert 0 < occupied_seen < 150 * sim.num_envs * (n - 1)  # both states were checked
+
+
+def test_linear_noise_per_env_runs_from_the_deterministic_policy_to_twice_sigma():
+    """``noise_per_env`` linear: environment e's exploration noise has std
+    ``σ · 2e / (E − 1)``; environment 0 acts with the deterministic policy."""
+    cfg = MaddpgConfig(hidden=(8,), num_envs=5, buffer_size=4000, learning_starts=0, noise_sigma=0.3,
+                       noise_per_env="linear", actor_output="none")
+    m = Maddpg(cfg, task_config("open", max_steps=50), "open", seed=4)
+    m.train_step = lambda: {}  # a fixed actor: the stored actions are its outputs plus the noise
+    m.learn(5 * 400)
+    b = m.buffer
+    with torch.no_grad():
+        mu = m.actor(torch.from_numpy(b.obs[: b.size]).transpose(0, 1)).transpose(0, 1).numpy()
+    noise = b.actions[: b.size] - mu
+    std = np.array([noise[b.env[: b.size] == e].std() for e in range(5)])
+    assert np.abs(noise[b.env[: b.size] == 0]).max() < 1e-6
+    np.testing.assert_allclose(std[1:], 0.3 * 2 * np.arange(1, 5) / 4, rtol=0.06)
 
 
 @pytest.mark.parametrize("flags", [False, True])
