@@ -6,7 +6,7 @@ layouts. Targets (the methods issue): leader reaches the goal in >= 97 %,
 the combination is fully assembled for >= 80 % of the last 50 steps, <= 1
 split per episode. Not a test: it takes as long as its budget.
 
-    python bench/learning_open.py --minutes 20 [--set key=value ...] [--seed 0]
+    python bench/learning_open.py --minutes 20 [--set key=value ...] [--seed 0] [--average-taus 0.001]
 
 It trains with ``BEST``, the best setting measured (docs/learning.md: it met
 the targets in six of its seven runs, attempts 29-35), unless ``--base
@@ -23,10 +23,13 @@ import sys
 import time
 
 import numpy as np
+import torch
 import yaml
+from stable_baselines3.common.utils import polyak_update
 
 from rruav_bench.algos.maddpg import Maddpg, MaddpgConfig
 from rruav_bench.evaluation import evaluate
+from rruav_bench.io import atomic_write_text
 from rruav_bench.sim import heldout_seeds, task_config
 from rruav_bench.sim.layouts import training_seed
 
@@ -72,6 +75,34 @@ class Selector:
             print(f"selected the actors of {self.best[2]}", file=sys.stderr, flush=True)
 
 
+class Averages:
+    """Polyak averages of the actors, one per τ, updated after every gradient update
+    (``SB3``'s ``polyak_update``); they never act during training."""
+
+    def __init__(self, model: Maddpg, taus: list[float]) -> None:
+        self.model, self.n_updates = model, model.n_updates
+        self.nets = {tau: copy.deepcopy(model.actor) for tau in taus}
+
+    def __call__(self, model: Maddpg) -> None:
+        if self.nets and model.n_updates > self.n_updates:
+            self.n_updates = model.n_updates
+            with torch.no_grad():
+                for tau, net in self.nets.items():
+                    polyak_update(model.actor.parameters(), net.parameters(), tau)
+
+    def evaluate(self, sim_cfg, episodes: int) -> dict[float, dict[str, float]]:
+        """Each average's held-out scores; the model's own actors are restored after."""
+        own, out = copy.deepcopy(self.model.actor.state_dict()), {}
+        for tau, net in self.nets.items():
+            self.model.actor.load_state_dict(net.state_dict())
+            seeds = heldout_seeds("open", episodes)
+            ev = evaluate(self.model, sim_cfg, "open", seeds).mean(numeric_only=True)
+            out[tau] = {k: float(ev[k]) for k in TARGETS}
+            print(f"average tau {tau:g}: " + "  ".join(f"{k} {v:.3f}" for k, v in out[tau].items()))
+        self.model.actor.load_state_dict(own)
+        return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--minutes", type=float, default=20.0)
@@ -90,6 +121,9 @@ def main() -> int:
                     "deterministic policy on --select-layouts validation layouts drawn from the training "
                     "range (never the held-out ones) and keep the best actors (0: off, the last policy)")
     ap.add_argument("--select-layouts", type=int, default=32, help="validation layouts of the selection")
+    ap.add_argument("--average-taus", nargs="*", type=float, default=[], metavar="TAU",
+                    help="also keep a Polyak average of the actors at each TAU (per update) and evaluate "
+                    "each on the held-out layouts after the last policy (results under 'averages')")
     args = ap.parse_args()
 
     def kv(items):
@@ -101,8 +135,15 @@ def main() -> int:
     train_cfg = sim_cfg if args.train_max_steps is None else sim_cfg.replace(max_steps=args.train_max_steps)
     model = Maddpg(cfg, train_cfg, "open", seed=args.seed, verbose=1)
     selector = Selector(model, sim_cfg, args) if args.select_every else None
+    averages = Averages(model, args.average_taus)
+
+    def callback(m: Maddpg) -> None:
+        averages(m)
+        if selector is not None:
+            selector(m)
+
     t0 = time.perf_counter()
-    model.learn(10**12, max_seconds=60 * args.minutes, callback=selector)
+    model.learn(10**12, max_seconds=60 * args.minutes, callback=callback)
     train_s = time.perf_counter() - t0
     if selector is not None:
         selector.restore_best()
@@ -119,6 +160,8 @@ def main() -> int:
                                         "docked_fraction", "splits", "merges", "return",
                                         "module_collisions")},
     }
+    if averages.nets:
+        result["averages"] = {str(tau): v for tau, v in averages.evaluate(sim_cfg, args.episodes).items()}
     print(json.dumps(result, indent=1))
     ok = True
     for key, (target, op) in TARGETS.items():
@@ -126,8 +169,7 @@ def main() -> int:
         ok &= met
         print(f"{key:22s} {result[key]:6.3f}  target {op} {target}  {'met' if met else 'MISSED'}")
     if args.out:
-        with open(args.out, "w") as f:
-            json.dump(result, f, indent=1)
+        atomic_write_text(args.out, json.dumps(result, indent=1))
     return 0 if ok else 1
 
 
