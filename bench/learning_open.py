@@ -9,7 +9,7 @@ split per episode. Not a test: it takes as long as its budget.
     python bench/learning_open.py --minutes 20 [--set key=value ...] [--seed 0] [--average-taus 0.001]
 
 It trains with ``BEST``, the best setting measured (docs/learning.md: it met
-the targets in six of its seven runs, attempts 29-35), unless ``--base
+the targets in seven of its eight runs, attempts 29-35 and 37), unless ``--base
 defaults`` starts from ``MaddpgConfig``'s defaults (the paper's one-step DDPG
 losses); ``--set`` overrides either.
 """
@@ -33,7 +33,7 @@ from rruav_bench.io import atomic_write_text
 from rruav_bench.sim import heldout_seeds, task_config
 from rruav_bench.sim.layouts import training_seed
 
-#: the best learner setting measured: the targets met in 6 of 7 runs (docs/learning.md, attempts 29-35)
+#: the best learner setting measured: the targets met in 7 of 8 runs (docs/learning.md, attempts 29-35, 37)
 BEST = {"action_l2_docked": 0.02, "actor_smoothing": 0.2, "n_step": 3, "action_smoothness": 0.02,
         "torch_threads": 2}
 TARGETS = {"reached": (0.97, ">="), "formation_ratio_tail": (0.80, ">="), "splits": (1.0, "<=")}
@@ -93,9 +93,9 @@ class Averages:
     def evaluate(self, sim_cfg, episodes: int) -> dict[float, dict[str, float]]:
         """Each average's held-out scores; the model's own actors are restored after."""
         own, out = copy.deepcopy(self.model.actor.state_dict()), {}
+        seeds = heldout_seeds("open", episodes)
         for tau, net in self.nets.items():
             self.model.actor.load_state_dict(net.state_dict())
-            seeds = heldout_seeds("open", episodes)
             ev = evaluate(self.model, sim_cfg, "open", seeds).mean(numeric_only=True)
             out[tau] = {k: float(ev[k]) for k in TARGETS}
             print(f"average tau {tau:g}: " + "  ".join(f"{k} {v:.3f}" for k, v in out[tau].items()))

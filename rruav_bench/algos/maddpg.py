@@ -121,7 +121,7 @@ class MaddpgConfig(MethodConfig):
     policy) to 2σ, the same mean (per-actor exploration as in Ape-X, Horgan et al.
     2018). The evaluated policy is deterministic, and where noise kicks a module
     out of a rest point beside a slot, the deterministic one stays there and no
-    transition shows it (docs/learning.md)."""
+    transition shows it (measured no better, docs/learning.md, attempt 39)."""
     max_grad_norm: float = 10.0
     """Per-agent gradient-norm clip of actors and critics."""
     actor_smoothing: float = 0.0
@@ -187,8 +187,8 @@ class MaddpgConfig(MethodConfig):
     No new information, but at 0.1 the last tenth of an approach spans the whole
     input range. An aux docks only inside the 0.04 capture radius and with a
     command within 0.447 of the leader's; a deterministic aux that cannot resolve
-    the slot that finely comes to rest beside it, commanding nothing
-    (docs/learning.md; 0: off, the paper's observation)."""
+    the slot that finely comes to rest beside it, commanding nothing (measured
+    worse, docs/learning.md, attempt 38; 0: off, the paper's observation)."""
     device: Literal["cpu", "cuda", "auto"] = "cpu"
     """Torch device."""
     torch_threads: int = 1
@@ -271,7 +271,7 @@ class Maddpg:
         self.n_zoom = 2 * (n - 1) if cfg.obs_zoom else 0
         self.obs_dim = self.raw_dim + self.n_flags + self.n_zoom
         groups = [0] + [1 if cfg.share_aux_params else i for i in range(1, n)]
-        # what a "state" critic sees: the leader's observation (and its flags)
+        # what a "state" critic sees: the leader's observation (and its flags and zoom)
         self._state_cols = torch.tensor([*range(lay.leader_dim), *range(self.raw_dim, self.obs_dim)])
         self.state_dim = len(self._state_cols)
         if not cfg.centralized:
