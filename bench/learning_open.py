@@ -39,6 +39,11 @@ BEST = {"action_l2_docked": 0.02, "actor_smoothing": 0.2, "n_step": 3, "action_s
 TARGETS = {"reached": (0.97, ">="), "formation_ratio_tail": (0.80, ">="), "splits": (1.0, "<=")}
 
 
+def acting(model: Maddpg) -> torch.nn.Module:
+    """The actors ``predict`` acts with: their average (``actor_average_tau``), or themselves."""
+    return model.actor if model.actor_average is None else model.actor_average
+
+
 class Selector:
     """Keeps the actors that score best on validation layouts (training-range seeds
     drawn from their own generator, disjoint from the held-out evaluation seeds):
@@ -66,12 +71,12 @@ class Selector:
               f"tail {ev['formation_ratio_tail']:.2f}  splits {ev['splits']:.2f}", file=sys.stderr,
               flush=True)
         if self.best is None or score > self.best[0]:
-            self.best = (score, copy.deepcopy(model.actor.state_dict()), dict(self.history[-1]))
+            self.best = (score, copy.deepcopy(acting(model).state_dict()), dict(self.history[-1]))
         self.last = time.perf_counter()
 
     def restore_best(self) -> None:
         if self.best is not None:
-            self.model.actor.load_state_dict(self.best[1])
+            acting(self.model).load_state_dict(self.best[1])
             print(f"selected the actors of {self.best[2]}", file=sys.stderr, flush=True)
 
 
@@ -90,16 +95,21 @@ class Averages:
                 for tau, net in self.nets.items():
                     polyak_update(model.actor.parameters(), net.parameters(), tau)
 
-    def evaluate(self, sim_cfg, episodes: int) -> dict[float, dict[str, float]]:
-        """Each average's held-out scores; the model's own actors are restored after."""
-        own, out = copy.deepcopy(self.model.actor.state_dict()), {}
+    def evaluate(self, sim_cfg, episodes: int) -> dict[str, dict[str, float]]:
+        """Each average's held-out scores (and the online actors' where ``predict``
+        acts with the model's own average); the model is restored after."""
+        net_used = acting(self.model)
+        nets = {f"{tau:g}": net for tau, net in self.nets.items()}
+        if net_used is not self.model.actor:
+            nets["online"] = self.model.actor
+        own, out = copy.deepcopy(net_used.state_dict()), {}
         seeds = heldout_seeds("open", episodes)
-        for tau, net in self.nets.items():
-            self.model.actor.load_state_dict(net.state_dict())
+        for name, net in nets.items():
+            net_used.load_state_dict(net.state_dict())
             ev = evaluate(self.model, sim_cfg, "open", seeds).mean(numeric_only=True)
-            out[tau] = {k: float(ev[k]) for k in TARGETS}
-            print(f"average tau {tau:g}: " + "  ".join(f"{k} {v:.3f}" for k, v in out[tau].items()))
-        self.model.actor.load_state_dict(own)
+            out[name] = {k: float(ev[k]) for k in TARGETS}
+            print(f"actors {name}: " + "  ".join(f"{k} {v:.3f}" for k, v in out[name].items()))
+        net_used.load_state_dict(own)
         return out
 
 
@@ -123,7 +133,8 @@ def main() -> int:
     ap.add_argument("--select-layouts", type=int, default=32, help="validation layouts of the selection")
     ap.add_argument("--average-taus", nargs="*", type=float, default=[], metavar="TAU",
                     help="also keep a Polyak average of the actors at each TAU (per update) and evaluate "
-                    "each on the held-out layouts after the last policy (results under 'averages')")
+                    "each on the held-out layouts after the last policy (results under 'averages', with "
+                    "the online actors' as 'online' where actor_average_tau is set)")
     args = ap.parse_args()
 
     def kv(items):
@@ -160,8 +171,8 @@ def main() -> int:
                                         "docked_fraction", "splits", "merges", "return",
                                         "module_collisions")},
     }
-    if averages.nets:
-        result["averages"] = {str(tau): v for tau, v in averages.evaluate(sim_cfg, args.episodes).items()}
+    if averages.nets or model.actor_average is not None:
+        result["averages"] = averages.evaluate(sim_cfg, args.episodes)
     print(json.dumps(result, indent=1))
     ok = True
     for key, (target, op) in TARGETS.items():

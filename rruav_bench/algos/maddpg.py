@@ -36,6 +36,7 @@ Design:
 
 from __future__ import annotations
 
+import copy
 import json
 import pickle
 import sys
@@ -73,7 +74,8 @@ class MaddpgConfig(MethodConfig):
     absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
         "obs_flags": False, "action_l2_leader": 0.0, "actor_smoothing": 0.0, "n_step": 1,
         "lr_final_fraction": 1.0, "docked_target": "zero",
-        "action_smoothness": 0.0, "obs_zoom": 0.0, "noise_per_env": "same"}
+        "action_smoothness": 0.0, "obs_zoom": 0.0, "noise_per_env": "same",
+        "actor_average_tau": 0.0}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -99,6 +101,16 @@ class MaddpgConfig(MethodConfig):
     for the off-policy actions, as in D4PG and Rainbow."""
     tau: float = 0.01
     """Polyak coefficient of the target networks (paper eq. 5; value ours)."""
+    actor_average_tau: float = 0.0
+    """Polyak coefficient of an average of the actors, updated after every gradient
+    update, that ``predict`` acts with (an exponential moving average of the
+    weights, as in Polyak-Ruppert averaging and the EMA of supervised training;
+    the noisy exploration during training still acts with the online actors). The
+    deterministic policy at the deadline is one sample of a noisy process that
+    leaves a module resting beside its slot in some runs and not in others;
+    averaging over about ``1 / actor_average_tau`` updates smooths that sample
+    (docs/learning.md, attempts 43-45; 0: off, ``predict`` uses the last actors,
+    the paper)."""
     buffer_size: int = 1_000_000
     """Replay capacity in joint transitions (paper: 1e6)."""
     batch_size: int = 512
@@ -205,6 +217,7 @@ class MaddpgConfig(MethodConfig):
         self._require("gamma", 0 <= self.gamma <= 1, "[0, 1]")
         self._require("n_step", self.n_step >= 1, "[1, inf)")
         self._require("tau", 0 < self.tau <= 1, "(0, 1]")
+        self._require("actor_average_tau", 0 <= self.actor_average_tau <= 1, "[0, 1]")
         for name in ("buffer_size", "batch_size", "num_envs", "train_freq", "gradient_steps"):
             self._require(name, getattr(self, name) >= 1, "[1, inf)")
         self._require("learning_starts", self.learning_starts >= 0, "[0, inf)")
@@ -289,6 +302,8 @@ class Maddpg:
         self.critic_target = BatchedMLP(groups, critic_in, cfg.hidden, 1, "none", **mk).to(self.device)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.critic_target.load_state_dict(self.critic.state_dict())
+        # the actors predict acts with: their Polyak average (actor_average_tau), or themselves
+        self.actor_average = copy.deepcopy(self.actor) if cfg.actor_average_tau else None
         fused = self.device.type in ("cpu", "cuda")
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr_actor, fused=fused)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr_critic, fused=fused)
@@ -348,10 +363,10 @@ class Maddpg:
         flags[:, 1:, n - 1] = np.linalg.norm(to_slot, axis=-1).min(axis=-1) < DOCKED_EPS
         return flags
 
-    def _act(self, obs_padded: np.ndarray) -> np.ndarray:
+    def _act(self, obs_padded: np.ndarray, actor: BatchedMLP | None = None) -> np.ndarray:
         x = torch.from_numpy(obs_padded).to(self.device).transpose(0, 1)  # (N, E, d)
         with torch.no_grad():
-            act = self.actor(x).transpose(0, 1).cpu().numpy().astype(np.float64)
+            act = (actor or self.actor)(x).transpose(0, 1).cpu().numpy().astype(np.float64)
         self._check_finite(act, "actor output", agent_axis=1)
         return act
 
@@ -369,8 +384,9 @@ class Maddpg:
             "(try lower learning rates or a smaller max_grad_norm)")
 
     def predict(self, obs: Obs, deterministic: bool = True) -> np.ndarray:
-        """Actions ``(E, N, 2)`` for batched observations (noise unless deterministic)."""
-        act = self._act(self.pad(obs))
+        """Actions ``(E, N, 2)`` for batched observations (noise unless deterministic),
+        from the averaged actors when ``actor_average_tau`` is on."""
+        act = self._act(self.pad(obs), self.actor_average)
         if not deterministic:
             act = act + self.rng.normal(0.0, self.cfg.noise_sigma, act.shape)
         return act
@@ -511,6 +527,8 @@ class Maddpg:
         with torch.no_grad():
             polyak_update(self.critic.parameters(), self.critic_target.parameters(), cfg.tau)
             polyak_update(self.actor.parameters(), self.actor_target.parameters(), cfg.tau)
+            if self.actor_average is not None:
+                polyak_update(self.actor.parameters(), self.actor_average.parameters(), cfg.actor_average_tau)
         self.n_updates += 1
         stats = {"train/critic_loss": critic_loss.item() / n, "train/actor_loss": actor_loss.item() / n}
         if self.n_updates % 1000 == 0:
@@ -596,6 +614,11 @@ class Maddpg:
     # ------------------------------------------------------------------------------
     # persistence: weights with torch.save, configuration as JSON, never a pickle
     # ------------------------------------------------------------------------------
+    def _networks(self) -> tuple[str, ...]:
+        """The attributes holding this learner's networks (what ``weights.pt`` holds)."""
+        average = ("actor_average",) if self.actor_average is not None else ()
+        return ("actor", "critic", "actor_target", "critic_target", *average)
+
     def save(self, path: str | Path) -> Path:
         """Write ``path/weights.pt`` (state dicts) and ``path/model.json``."""
         path = Path(path)
@@ -610,8 +633,7 @@ class Maddpg:
             "maddpg": self.cfg.to_dict(),
             "sim": self.sim_cfg.to_dict(),
         }
-        weights = {name: getattr(self, name).state_dict()
-                   for name in ("actor", "critic", "actor_target", "critic_target")}
+        weights = {name: getattr(self, name).state_dict() for name in self._networks()}
         atomic_write(path / "weights.pt", lambda f: torch.save(weights, f), binary=True)
         atomic_write_text(path / "model.json", json.dumps(meta, indent=2))
         return path
@@ -645,7 +667,7 @@ class Maddpg:
                              f"{model.obs_dim}")
         try:
             weights = torch.load(path / "weights.pt", map_location=model.device, weights_only=True)
-            for name in ("actor", "critic", "actor_target", "critic_target"):
+            for name in model._networks():
                 getattr(model, name).load_state_dict(weights[name])
         except (RuntimeError, KeyError, EOFError, OSError, pickle.UnpicklingError) as err:
             raise ValueError(f"{path}/weights.pt: cannot load ({err})") from None

@@ -73,7 +73,7 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
      dict(lr_final_fraction=0.1), dict(action_smoothness=0.02),
      dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state"),
      dict(obs_zoom=0.1), dict(obs_zoom=0.1, obs_flags=True, critic_input="state"),
-     dict(noise_per_env="linear")],
+     dict(noise_per_env="linear"), dict(actor_average_tau=0.01)],
 )
 def test_variants_train(variant):
     cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), **variant, "learning_starts": 64})
@@ -102,6 +102,7 @@ def test_vanilla_maddpg_is_the_same_learner_on_the_switch_off_env():
         ({"tau": float("nan")}, r"MaddpgConfig\.tau: expected a finite number"),
         ({"docked_target": "aux"}, r"MaddpgConfig\.docked_target: 'aux' is not allowed"),
         ({"n_step": 0}, r"MaddpgConfig\.n_step: 0 is out of range; allowed: \[1, inf\)"),
+        ({"actor_average_tau": 2}, r"MaddpgConfig\.actor_average_tau: 2 is out of range; allowed: \[0, 1\]"),
     ],
 )
 def test_bad_config(bad, match):
@@ -266,7 +267,8 @@ def test_zoomed_targets_follow_the_raw_observation_and_the_flags(flags):
     assert docked_seen > 0
 
 
-@pytest.mark.parametrize("extra", [{"actor_smoothing": 0.2}, {"n_step": 3, "action_smoothness": 0.02}])
+@pytest.mark.parametrize("extra", [{"actor_smoothing": 0.2}, {"n_step": 3, "action_smoothness": 0.02},
+                                   {"actor_average_tau": 0.01}])
 def test_a_checkpoint_resumes_the_actor_smoothing_stream(tmp_path, extra):
     """``actor_smoothing`` draws from the learner's own torch generator, and n-step
     returns read the buffer's step stamps; the checkpoint carries both: a resumed
@@ -280,8 +282,9 @@ def test_a_checkpoint_resumes_the_actor_smoothing_stream(tmp_path, extra):
     m.learn(640)
     resumed = Maddpg.load_checkpoint(tmp_path / "ckpt").learn(640)
     assert resumed.n_updates == m.n_updates > 0
-    for a, b in zip(m.actor.parameters(), resumed.actor.parameters(), strict=True):
-        assert torch.equal(a, b)
+    for name in m._networks():
+        for a, b in zip(getattr(m, name).parameters(), getattr(resumed, name).parameters(), strict=True):
+            assert torch.equal(a, b), name
 
 
 @pytest.mark.parametrize("extra", [{}, {"share_aux_params": True}, {"critic_input": "state"},
@@ -322,3 +325,39 @@ def test_each_critic_sees_the_input_of_eq_3(extra):
             g_ref, = torch.autograd.grad(ref.sum(), mu)
             g_out, = torch.autograd.grad(out.sum(), mu)
             torch.testing.assert_close(g_out, g_ref, rtol=1e-5, atol=1e-6)
+
+
+def test_predict_acts_with_the_polyak_average_of_the_actors(tmp_path):
+    """``actor_average_tau``: after every update the average moves ``τ`` of the way
+    to the online actors (checked against the recursion by hand from the
+    initial weights); training explores with the online actors, ``predict`` acts
+    with the average, and a saved model predicts the same."""
+    tau = 0.05
+    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "learning_starts": 64, "gradient_steps": 1,
+                                  "actor_average_tau": tau})
+    sim = task_config("open", max_steps=20)
+    m = Maddpg(cfg, sim, "open", seed=2)
+    ref = [p.detach().clone() for p in m.actor.parameters()]
+    seen = {"updates": 0}
+
+    def follow(model):  # one update per simulator step at most (train_freq 1, gradient_steps 1 here)
+        if model.n_updates > seen["updates"]:
+            seen["updates"] = model.n_updates
+            for r, p in zip(ref, model.actor.parameters(), strict=True):
+                r.mul_(1 - tau).add_(tau * p.detach())
+
+    m.learn(640, callback=follow)
+    assert m.n_updates == seen["updates"] > 10
+    for r, a in zip(ref, m.actor_average.parameters(), strict=True):
+        torch.testing.assert_close(a, r, rtol=1e-5, atol=1e-6)
+    obs = m.sim.reset(seed=5)[0]
+    x = torch.from_numpy(m.pad(obs)).transpose(0, 1)
+    with torch.no_grad():
+        averaged, online = (net(x).transpose(0, 1).numpy() for net in (m.actor_average, m.actor))
+    np.testing.assert_allclose(m.predict(obs), averaged, rtol=1e-6)
+    assert np.abs(averaged - online).max() > 1e-3  # the two differ, so predict did choose
+    loaded = Maddpg.load(m.save(tmp_path / "ckpt"))
+    np.testing.assert_array_equal(loaded.predict(obs), m.predict(obs))
+    # off: predict is the online actors, and nothing else is kept
+    plain = Maddpg(SMALL, sim, "open", seed=2)
+    assert plain.actor_average is None and "actor_average" not in plain._networks()
