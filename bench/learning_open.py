@@ -40,11 +40,6 @@ BEST = {"action_l2_docked": 0.02, "actor_smoothing": 0.2, "n_step": 3, "action_s
 TARGETS = {"reached": (0.97, ">="), "formation_ratio_tail": (0.80, ">="), "splits": (1.0, "<=")}
 
 
-def acting(model: Maddpg) -> torch.nn.Module:
-    """The actors ``predict`` acts with: their average (``actor_average_tau``), or themselves."""
-    return model.actor if model.actor_average is None else model.actor_average
-
-
 class Selector:
     """Keeps the actors that score best on validation layouts (training-range seeds
     drawn from their own generator, disjoint from the held-out evaluation seeds):
@@ -72,12 +67,12 @@ class Selector:
               f"tail {ev['formation_ratio_tail']:.2f}  splits {ev['splits']:.2f}", file=sys.stderr,
               flush=True)
         if self.best is None or score > self.best[0]:
-            self.best = (score, copy.deepcopy(acting(model).state_dict()), dict(self.history[-1]))
+            self.best = (score, copy.deepcopy(model.acting_actor.state_dict()), dict(self.history[-1]))
         self.last = time.perf_counter()
 
     def restore_best(self) -> None:
         if self.best is not None:
-            acting(self.model).load_state_dict(self.best[1])
+            self.model.acting_actor.load_state_dict(self.best[1])
             print(f"selected the actors of {self.best[2]}", file=sys.stderr, flush=True)
 
 
@@ -99,7 +94,7 @@ class Averages:
     def evaluate(self, sim_cfg, episodes: int) -> dict[str, dict[str, float]]:
         """Each average's held-out scores (and the online actors' where ``predict``
         acts with the model's own average); the model is restored after."""
-        net_used = acting(self.model)
+        net_used = self.model.acting_actor
         nets = {f"{tau:g}": net for tau, net in self.nets.items()}
         if net_used is not self.model.actor:
             nets["online"] = self.model.actor

@@ -363,10 +363,18 @@ class Maddpg:
         flags[:, 1:, n - 1] = np.linalg.norm(to_slot, axis=-1).min(axis=-1) < DOCKED_EPS
         return flags
 
+    @property
+    def acting_actor(self) -> BatchedMLP:
+        """The actors ``predict`` acts with: their Polyak average when
+        ``actor_average_tau`` is on, else the online actors (training explores
+        with the online ones either way)."""
+        return self.actor if self.actor_average is None else self.actor_average
+
     def _act(self, obs_padded: np.ndarray, actor: BatchedMLP | None = None) -> np.ndarray:
         x = torch.from_numpy(obs_padded).to(self.device).transpose(0, 1)  # (N, E, d)
+        net = self.actor if actor is None else actor
         with torch.no_grad():
-            act = (actor or self.actor)(x).transpose(0, 1).cpu().numpy().astype(np.float64)
+            act = net(x).transpose(0, 1).cpu().numpy().astype(np.float64)
         self._check_finite(act, "actor output", agent_axis=1)
         return act
 
@@ -386,7 +394,7 @@ class Maddpg:
     def predict(self, obs: Obs, deterministic: bool = True) -> np.ndarray:
         """Actions ``(E, N, 2)`` for batched observations (noise unless deterministic),
         from the averaged actors when ``actor_average_tau`` is on."""
-        act = self._act(self.pad(obs), self.actor_average)
+        act = self._act(self.pad(obs), self.acting_actor)
         if not deterministic:
             act = act + self.rng.normal(0.0, self.cfg.noise_sigma, act.shape)
         return act

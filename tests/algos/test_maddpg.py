@@ -361,3 +361,4 @@ def test_predict_acts_with_the_polyak_average_of_the_actors(tmp_path):
     # off: predict is the online actors, and nothing else is kept
     plain = Maddpg(SMALL, sim, "open", seed=2)
     assert plain.actor_average is None and "actor_average" not in plain._networks()
+    assert plain.acting_actor is plain.actor and m.acting_actor is m.actor_average
