@@ -10,7 +10,7 @@ split per episode. Not a test: it takes as long as its budget.
 
 It trains with ``BEST``, the best setting measured (docs/learning.md: γ 0.99
 and a Polyak average of the actors acting, on top of the setting of attempts
-29-37; it met the targets in every one of its runs, attempts 43-49), unless
+29-37; it met the targets in every one of its runs, attempts 43-50), unless
 ``--base defaults`` starts from ``MaddpgConfig``'s defaults (the paper's
 one-step DDPG losses); ``--set`` overrides either.
 """
@@ -34,7 +34,7 @@ from rruav_bench.io import atomic_write_text
 from rruav_bench.sim import heldout_seeds, task_config
 from rruav_bench.sim.layouts import training_seed
 
-#: the best learner setting measured: the targets met in every run (docs/learning.md, attempts 43-49)
+#: the best learner setting measured: the targets met in every run (docs/learning.md, attempts 43-50)
 BEST = {"action_l2_docked": 0.02, "actor_smoothing": 0.2, "n_step": 3, "action_smoothness": 0.02,
         "gamma": 0.99, "actor_average_tau": 0.001, "torch_threads": 2}
 TARGETS = {"reached": (0.97, ">="), "formation_ratio_tail": (0.80, ">="), "splits": (1.0, "<=")}

@@ -109,7 +109,7 @@ class MaddpgConfig(MethodConfig):
     deterministic policy at the deadline is one sample of a noisy process that
     leaves a module resting beside its slot in some runs and not in others;
     averaging over about ``1 / actor_average_tau`` updates smooths that sample
-    (docs/learning.md, attempts 43-49; 0: off, ``predict`` uses the last actors,
+    (docs/learning.md, attempts 43-50; 0: off, ``predict`` uses the last actors,
     the paper)."""
     buffer_size: int = 1_000_000
     """Replay capacity in joint transitions (paper: 1e6)."""
