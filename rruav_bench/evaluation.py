@@ -10,6 +10,7 @@ import pandas as pd
 
 from rruav_bench.algos.base import Policy
 from rruav_bench.sim import Sim, SimConfig
+from rruav_bench.sim.crossing import WALL_TASKS, CrossingTracker
 
 
 def evaluate(
@@ -23,7 +24,9 @@ def evaluate(
     """One episode per layout seed; rows in the order of ``layout_seeds``.
 
     The result does not depend on ``num_envs`` (each episode sees only its own
-    layout and the policy's actions).
+    layout and the policy's actions). Besides the simulator's metrics each row
+    has ``split_rejoin`` (:mod:`rruav_bench.sim.crossing`: 1 / 0 on a task with a
+    wall, NaN on the others).
     """
     seeds = np.asarray(layout_seeds, dtype=np.int64)
     if seeds.ndim != 1 or len(seeds) == 0 or len(np.unique(seeds)) != len(seeds):
@@ -33,16 +36,28 @@ def evaluate(
     obs, _ = sim.reset()
     if hasattr(policy, "reset"):
         policy.reset()
+    tracker = CrossingTracker(sim.obs_layout, num_envs) if task in WALL_TASKS else None
+    if tracker is not None:
+        tracker.observe(*obs)
     rows: dict[int, dict[str, float]] = {}
     while len(rows) < len(seeds):
         obs, _, _, _, info = sim.step(policy.predict(obs, deterministic=deterministic))
         done = info["done_envs"]
+        crossed = np.full(len(done), np.nan)
+        if tracker is not None:
+            going = np.setdiff1d(np.arange(num_envs), done)
+            tracker.observe(obs[0][going], obs[1][going], going)
+            if len(done):
+                tracker.observe(*info["final_obs"], done)
+                crossed = tracker.finish(done)
+                tracker.observe(obs[0][done], obs[1][done], done)
         if len(done):
             m = info["metrics"]
             for j, seed in enumerate(info["layout_seed"]):
                 order = int(np.flatnonzero(seeds == seed)[0])
                 if order not in rows:
-                    rows[order] = {"layout_seed": int(seed), **{k: float(v[j]) for k, v in m.items()}}
+                    rows[order] = {"layout_seed": int(seed), **{k: float(v[j]) for k, v in m.items()},
+                                   "split_rejoin": float(crossed[j])}
     return pd.DataFrame([rows[i] for i in range(len(seeds))])
 
 

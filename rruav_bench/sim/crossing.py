@@ -1,0 +1,141 @@
+"""The `gate` task's split-and-rejoin event (``split_rejoin``, docs/results.md).
+
+An episode *splits and rejoins* at the wall when all of these hold, with the
+wall the line through the first and the last cylinder (the `gate` layout lists
+them bottom to top along a straight wall) and a module's side the sign of its
+centre's signed distance to that line, positive on the leader's start side:
+
+1. the leader crosses the wall line at some step ``t_c`` (its first step on
+   the goal side);
+2. the combination was fully assembled and then released at some step
+   ``t_r ≤ t_c`` (fully assembled at ``t_r − 1``, not at ``t_r``); of such
+   steps the last one counts;
+3. at ``t_r − 1`` every module was on the start side (assembled *before* the wall);
+4. at ``t_r`` the leader was within :data:`NEAR_WALL` of the wall line (released
+   *at* the wall, not somewhere on the way);
+5. at some step ``t ≥ t_c`` the combination was fully assembled with every
+   module on the goal side (every module crossed and it reassembled *after*
+   the wall).
+
+The event is read from the observations alone (positions relative to the
+leader and the cylinders, the docking snap), as :func:`evaluate
+<rruav_bench.evaluation.evaluate>` sees them, or from recorded positions and
+slots (``trajectories.npz``); both go through :func:`split_rejoin_from_sides`.
+Tasks without a wall (``K < 2``, or a task other than `gate`) have no such
+event: callers write NaN.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .observations import ObsLayout
+
+#: the leader's largest distance from the wall line at a release that counts as "at the wall"
+#: (the planner releases 0.05-0.2 from it: its split point backs off from the gap's entry)
+NEAR_WALL = 0.25
+#: an aux this close to a slot in its observation is docked (docking snaps it exactly)
+DOCKED_EPS = 1e-6
+
+
+def split_rejoin_from_sides(dist: np.ndarray, assembled: np.ndarray, near: float = NEAR_WALL) -> bool:
+    """The event from per-step signed wall distances ``(T+1, N)`` (leader first,
+    positive on the start side) and the fully-assembled flag ``(T+1,)``, steps
+    ``0..T`` of one episode."""
+    dist = np.asarray(dist, dtype=np.float64)
+    assembled = np.asarray(assembled, dtype=bool)
+    if dist.ndim != 2 or assembled.shape != dist.shape[:1]:
+        raise ValueError(f"split_rejoin_from_sides: dist (T+1, N) and assembled (T+1,), got "
+                         f"{dist.shape} and {assembled.shape}")
+    across = np.flatnonzero(dist[:, 0] < 0.0)
+    if not len(across):
+        return False
+    t_c = int(across[0])
+    released = np.flatnonzero(assembled[: t_c] & ~assembled[1 : t_c + 1]) + 1
+    if not len(released):
+        return False
+    t_r = int(released[-1])
+    before = bool((dist[t_r - 1] > 0.0).all())
+    at_wall = bool(dist[t_r, 0] <= near)
+    after = bool((assembled[t_c:] & (dist[t_c:] < 0.0).all(axis=1)).any())
+    return before and at_wall and after
+
+
+def wall_distances(pos: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
+    """Signed distances ``(..., N)`` of module centres ``pos (..., N, 2)`` to the
+    line through the first and the last of ``obstacles (K, 2)``, positive on the
+    side where the leader starts (``pos[0, 0]``)."""
+    pos, obstacles = np.asarray(pos, dtype=np.float64), np.asarray(obstacles, dtype=np.float64)
+    d = _signed(pos - obstacles[0], obstacles[-1] - obstacles[0])
+    first = d.reshape(-1, d.shape[-1])[0, 0]
+    return d if first >= 0 else -d
+
+
+def split_rejoin(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, length: int | None = None,
+                 near: float = NEAR_WALL) -> bool:
+    """The event of one recorded episode: ``pos (T+1, N, 2)``, ``slot_of (T+1, N−1)``
+    (−1 undocked), ``obstacles (K, 2)``, the first ``length + 1`` steps (default all)."""
+    end = len(pos) if length is None else int(length) + 1
+    assembled = (np.asarray(slot_of)[:end] >= 0).all(axis=1)
+    return split_rejoin_from_sides(wall_distances(pos[:end], obstacles), assembled, near)
+
+
+def _signed(rel: np.ndarray, along: np.ndarray) -> np.ndarray:
+    """Cross product ``along × rel / |along|`` over the last axis."""
+    along = along / np.linalg.norm(along, axis=-1, keepdims=True)
+    if along.ndim < rel.ndim:
+        along = np.expand_dims(along, axis=tuple(range(along.ndim - 1, rel.ndim - 1)))
+    return along[..., 0] * rel[..., 1] - along[..., 1] * rel[..., 0]
+
+
+class CrossingTracker:
+    """Follows E envs' episodes through their observations and scores each
+    finished one with :func:`split_rejoin_from_sides`.
+
+    Call :meth:`observe` with the observations every episode starts from and
+    every step returns (for a finished env, its final observation instead of
+    the next episode's first), then :meth:`finish` for the envs whose episode
+    ended; it returns their events and starts them afresh.
+    """
+
+    def __init__(self, layout: ObsLayout, num_envs: int, near: float = NEAR_WALL) -> None:
+        if layout.n_obstacles < 2:
+            raise ValueError("CrossingTracker: the event needs a wall of at least two cylinders")
+        self.layout, self.near = layout, near
+        self._dist: list[list[np.ndarray]] = [[] for _ in range(num_envs)]
+        self._assembled: list[list[bool]] = [[] for _ in range(num_envs)]
+        self._sign = np.ones(num_envs)
+
+    def observe(self, lead: np.ndarray, aux: np.ndarray, envs: np.ndarray | None = None) -> None:
+        """Record one step of ``envs`` (default all) from their observations
+        ``lead (M, d_l)`` and ``aux (M, N−1, d_a)``."""
+        lay = self.layout
+        envs = np.arange(len(self._dist)) if envs is None else np.asarray(envs)
+        if not len(envs):
+            return
+        n = lay.n_modules
+        obst = lead[:, lay.obstacles].reshape(len(lead), lay.n_obstacles, 2).astype(np.float64)  # A_lead − B
+        mods = np.stack([lead[:, lay.module_rel(j)] for j in range(n)], axis=1).astype(np.float64)
+        rel = obst[:, :1] - mods  # A_j − B_0 = (A_lead − B_0) − (A_lead − A_j)
+        d = _signed(rel, obst[:, 0] - obst[:, -1])  # along B_{K−1} − B_0
+        slots = aux[:, :, lay.slots].reshape(*aux.shape[:2], n - 1, 2)
+        assembled = (np.linalg.norm(slots, axis=-1).min(axis=-1) < DOCKED_EPS).all(axis=1)
+        for row, e in enumerate(envs):
+            if not self._dist[e]:
+                self._sign[e] = 1.0 if d[row, 0] >= 0 else -1.0
+            self._dist[e].append(d[row] * self._sign[e])
+            self._assembled[e].append(bool(assembled[row]))
+
+    def finish(self, envs: np.ndarray) -> np.ndarray:
+        """The events ``(M,)`` float (1 / 0) of the episodes of ``envs`` just
+        ended (their final observation already observed); they start afresh."""
+        out = np.zeros(len(envs))
+        for row, e in enumerate(envs):
+            out[row] = float(split_rejoin_from_sides(np.array(self._dist[e]), np.array(self._assembled[e]),
+                                                     self.near))
+            self._dist[e], self._assembled[e] = [], []
+        return out
+
+
+#: tasks whose layout is a wall the event is defined for
+WALL_TASKS: tuple[str, ...] = ("gate",)
