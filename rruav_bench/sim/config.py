@@ -71,6 +71,24 @@ class SimConfig:
     within 4 r_u + σ of the leader, no leader term)."""
     leader_pays_combination: bool = True
     """The leader's obstacle term includes its docked aux's terms (correction 4)."""
+    goal_distance: str = field(default="euclidean", metadata=_choice("euclidean", "geodesic"))
+    """How the leader's goal term measures its distance: ``euclidean`` (the paper's
+    ``dist_l``) or ``geodesic``, along the shortest obstacle-free path of one
+    module (a per-layout grid field, :mod:`~rruav_bench.sim.geodesic`): a wall
+    across the straight line is then no trap (docs/model.md). The ``reached``
+    test stays Euclidean."""
+    contact_penalty: float = field(default=0.0, metadata=_rng(0.0, None))
+    """Every module touching a cylinder (centre distance within ``contact_tol`` of
+    ``r_o + r_u``) costs its agent this much per step, and the leader as much for
+    each docked member touching one when ``leader_pays_combination``. With hard
+    obstacles the warning term alone prices a contact at λ3 σ = 0.035 per step,
+    less than a detour, while any contact fails the episode (DESIGN §6); 0: the
+    paper's terms only."""
+    aux_goal_weight: float = field(default=0.0, metadata=_rng(0.0, None))
+    """Every aux also pays ``λ1 · aux_goal_weight`` times the leader's goal distance
+    (as ``goal_distance`` measures it): the team's progress in each aux's reward,
+    so that leaving the combination to let the leader through pays. 0: the
+    paper's aux reward (dr, pr, or only)."""
 
     # --- kinematics ----------------------------------------------------------
     max_steps: int = field(default=250, metadata=_rng(1, None))

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels
+from . import geodesic, kernels
 from .config import SimConfig
 from .state import State
 
@@ -26,7 +26,7 @@ class RewardTerms:
         or_: ``(E, N)`` each module's own obstacle term, leader first (the
             leader's reward adds its docked aux's terms when
             ``leader_pays_combination``).
-        goal_dist: ``(E,)`` leader-goal distance.
+        goal_dist: ``(E,)`` leader-goal distance (as ``goal_distance`` measures it).
     """
 
     dr: np.ndarray
@@ -55,7 +55,58 @@ def _compute(state: State, cfg: SimConfig) -> tuple[np.ndarray, RewardTerms]:
         state.pos, state.slot_of, state.obstacles, state.goal, offsets, perms,
         kernels.kernel_params(cfg), rew, dr, goal_dist, or_mod, pr, np.empty((e, n - 1, n - 1)),
     )
+    if extra_terms(cfg):
+        fields = None if cfg.goal_distance == "euclidean" else goal_fields(state.obstacles, state.goal, cfg)
+        extra, goal_dist = reward_extras(state.pos, state.slot_of, state.obstacles, state.goal, cfg, fields)
+        rew += extra
     return rew, RewardTerms(dr=dr, pr=pr, or_=or_mod, goal_dist=goal_dist)
+
+
+def extra_terms(cfg: SimConfig) -> bool:
+    """Whether ``goal_distance``, ``aux_goal_weight`` or ``contact_penalty`` change
+    the kernel's rewards (:func:`reward_extras`)."""
+    return cfg.goal_distance != "euclidean" or cfg.aux_goal_weight > 0 or cfg.contact_penalty > 0
+
+
+def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, goal: np.ndarray,
+                  cfg: SimConfig, fields: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """``(extra (E, N), goal_dist (E,))``: what ``goal_distance``, ``aux_goal_weight``
+    and ``contact_penalty`` add to the kernel's rewards (which pay the Euclidean
+    goal distance and neither term), and the leader's goal distance as
+    ``goal_distance`` measures it (``fields`` from :func:`goal_fields` for
+    ``geodesic``)."""
+    euclid = np.linalg.norm(pos[:, 0] - goal, axis=1)
+    used = leader_goal_distance(pos[:, 0], goal, obstacles, cfg, fields)
+    out = np.zeros((len(pos), cfg.n_modules))
+    out[:, 0] = cfg.lambda1 * cfg.w_goal * (euclid - used)
+    out[:, 1:] = -cfg.lambda1 * cfg.aux_goal_weight * used[:, None]
+    if cfg.contact_penalty > 0 and obstacles.shape[1]:
+        gap = np.linalg.norm(pos[:, :, None, :] - obstacles[:, None, :, :], axis=-1)
+        touch = (gap <= cfg.obstacle_radius + cfg.module_radius + cfg.contact_tol).any(axis=-1)  # (E, N)
+        out -= cfg.contact_penalty * touch
+        if cfg.leader_pays_combination:  # the leader pays for its docked members too (correction 4)
+            out[:, 0] -= cfg.contact_penalty * (touch[:, 1:] & (slot_of >= 0)).sum(axis=1)
+    return out, used
+
+
+def goal_fields(obstacles: np.ndarray, goal: np.ndarray, cfg: SimConfig) -> np.ndarray:
+    """``(E, n·n)`` float32 goal fields (:func:`~rruav_bench.sim.geodesic.goal_field`)
+    of E layouts: obstacles ``(E, K, 2)``, goals ``(E, 2)``."""
+    contact, lim = cfg.obstacle_radius + cfg.module_radius, 1.0 - cfg.module_radius
+    return np.stack([geodesic.goal_field(o, g, contact, lim) for o, g in zip(obstacles, goal, strict=True)])
+
+
+def leader_goal_distance(lead: np.ndarray, goal: np.ndarray, obstacles: np.ndarray, cfg: SimConfig,
+                         fields: np.ndarray | None) -> np.ndarray:
+    """``(E,)`` the leader's goal distance as ``cfg.goal_distance`` measures it
+    (``fields`` from :func:`goal_fields` for ``geodesic``)."""
+    if cfg.goal_distance == "euclidean":
+        return np.linalg.norm(lead - goal, axis=1)
+    n, h = geodesic.grid_cells()
+    out = np.empty(len(lead))
+    return geodesic.field_distances(fields, np.ascontiguousarray(lead), np.ascontiguousarray(goal),
+                                    np.ascontiguousarray(obstacles), cfg.obstacle_radius + cfg.module_radius,
+                                    n, h, out)
 
 
 def rewards(state: State, cfg: SimConfig) -> np.ndarray:

@@ -14,8 +14,10 @@ import numpy as np
 
 from . import kernels, layouts
 from .config import SimConfig
+from .geodesic import grid_cells
 from .metrics import agent_names, episode_metrics
 from .observations import ObsLayout
+from .rewards import extra_terms, goal_fields, reward_extras
 from .state import State
 
 Obs = tuple[np.ndarray, np.ndarray]
@@ -97,6 +99,12 @@ class Sim:
         self._flags = np.zeros((e, kernels.N_FLAGS), dtype=np.int8)
         self._zero_noise = np.zeros((e, 2))
         self._needs_reset = np.ones(e, dtype=bool)
+        self._extra_terms = extra_terms(self.cfg)
+        # the goal fields of goal_distance="geodesic", one per env (derived from the layout)
+        self._fields = None
+        if self.cfg.goal_distance == "geodesic":
+            self._fields = np.zeros((e, grid_cells()[0] ** 2), dtype=np.float32)
+        self._field_cache: dict[int, np.ndarray] = {}
         self._seed(seed)
 
     # ------------------------------------------------------------------------
@@ -134,12 +142,26 @@ class Sim:
         st.armed[rows] = True
         st.t[rows] = 0
         self.layout_seed[rows] = seeds
+        if self._fields is not None:
+            self._set_fields(rows)
         self._acc[rows] = 0.0
         self._acc[rows, kernels.ACC_TIME_TO_GOAL] = -1.0
         self._acc[rows, kernels.ACC_FIRST_CONTACT] = -1.0
         self._ret[rows] = 0.0
         self._tail[rows] = 0
         self._needs_reset[rows] = False
+
+    def _set_fields(self, rows: np.ndarray) -> None:
+        """The goal fields of ``rows``' layouts (cached per seed in evaluation mode)."""
+        st = self.state
+        for e in rows:
+            seed = int(self.layout_seed[e])
+            field = self._field_cache.get(seed) if self._eval_seeds is not None else None
+            if field is None:
+                field = goal_fields(st.obstacles[e : e + 1], st.goal[e : e + 1], self.cfg)[0]
+                if self._eval_seeds is not None:
+                    self._field_cache[seed] = field
+            self._fields[e] = field
 
     def _empty_obs(self) -> Obs:
         e, n = self.num_envs, self.cfg.n_modules
@@ -186,6 +208,11 @@ class Sim:
             self._offsets, self._perms, self._params, self._acc, self._ret, self._tail,
             self._cmd, self._old, self._or, self._pr, self._dmat, obs[0], obs[1], rew, self._flags,
         )
+        if self._extra_terms:  # goal_distance, aux_goal_weight, contact_penalty: not in the kernel
+            paid = rew.copy()
+            extra, _ = reward_extras(st.pos, st.slot_of, st.obstacles, st.goal, self.cfg, self._fields)
+            rew += extra.astype(np.float32)
+            self._ret += rew.astype(np.float64) - paid  # returns add up the float32 rewards paid
         terminated = self._flags[:, kernels.FLAG_TERMINATED].astype(bool)
         truncated = self._flags[:, kernels.FLAG_TRUNCATED].astype(bool)
         info: dict[str, Any] = {
@@ -241,6 +268,8 @@ class Sim:
         self._layout_rng.bit_generator.state = meta["layout_rng"]
         self._noise_rng.bit_generator.state = meta["noise_rng"]
         self._eval_cursor = int(meta["eval_cursor"])
+        if self._fields is not None:  # derived from the restored layouts
+            self._set_fields(np.arange(self.num_envs))
 
     def _state_targets(self) -> list[tuple[str, np.ndarray]]:
         return ([(f"state.{name}", getattr(self.state, name)) for name in _STATE_FIELDS]

@@ -12,8 +12,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from ...sim.geodesic import MOVES_8, dijkstra
 from .geometry import _clearance_points, _regions
-from .grid import _DX, _DY, _arc, _dijkstra, _Grid, _route_points
+from .grid import _arc, _Grid, _route_points
 
 if TYPE_CHECKING:
     from ..planner import PlannerConfig
@@ -148,7 +149,7 @@ def _plan_route(
         cp = _plus_clearance(centres, region, obstacles, members, m.contact)
         lead_cost = np.where(cp >= pc.fit_clearance, _cell_cost(cp, pc), pc.narrow_weight * aux_cost)
         lead_cost = np.where(cm >= pc.min_clearance, lead_cost, np.inf)
-        dist, nxt = _dijkstra(lead_cost, grid.nx, grid.ny, grid.h, grid.cell(np.zeros(2)), _DX, _DY)
+        dist, nxt = dijkstra(lead_cost, grid.nx, grid.ny, grid.h, grid.cell(np.zeros(2)), *MOVES_8)
         if np.isfinite(dist[grid.cell(start)]):
             pts = _route_points(start, grid, nxt)
             arc = _arc(pts)
@@ -204,7 +205,7 @@ def _formation_fields(
     for f, t in enumerate(targets):
         others = np.delete(near, f + 1, axis=1).any(axis=1)
         cost = np.where(others, FORMATION_COST * aux_cost, aux_cost)
-        d, n = _dijkstra(cost, g.nx, g.ny, g.h, g.cell(t), _DX, _DY)
+        d, n = dijkstra(cost, g.nx, g.ny, g.h, g.cell(t), *MOVES_8)
         dist.append(d)
         nxt.append(n)
     return _Field(targets, dist, nxt)

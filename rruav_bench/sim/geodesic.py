@@ -1,0 +1,240 @@
+"""Distances along the shortest obstacle-free path of one module (``goal_distance``
+``"geodesic"``, docs/model.md), and the grid Dijkstra the planner shares.
+
+**Field.** Over the arena, cells of size :data:`GEODESIC_RESOLUTION` (centres
+``−1 + h/2 + i h``); a cell is free when a module centred there is inside the
+arena (``|x|, |y| ≤ 1 − r_u``) and touches no cylinder (centre distance above
+``r_o + r_u``). A free cell with a clear straight line to the goal has its
+Euclidean distance; from those, :func:`dijkstra_from` on the 16-connected grid
+(the 8 neighbours and the 8 knight moves; a move needs the cells it cuts through
+free) gives every other free cell its path length. 16 moves keep the grid metric
+within about 3 % of the Euclidean one (8 moves: 8 %), and that error only
+accrues in the goal's shadow.
+
+**Lookup.** A module at ``p`` is :func:`field_distances`' ``min_c (D_c + |p − c|)``
+over the four cell centres ``c`` around ``p`` that are free (the path goes to a
+neighbouring cell first; the 16 or 36 around it where those four are blocked),
+and exactly ``|p − goal|`` where the straight segment
+to the goal keeps clear of every cylinder (then nothing is shorter). Cells are
+resolved finely enough for the `gate`'s narrowest gap (0.13 surface to surface:
+0.03 of free width for a module's centre, three cells).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+#: cell size of the goal field (arena units)
+GEODESIC_RESOLUTION = 0.01
+
+#: the 8-connected moves (the planner's grid)
+MOVES_8 = (np.array([1, -1, 0, 0, 1, 1, -1, -1], dtype=np.int64),
+           np.array([0, 0, 1, -1, 1, -1, 1, -1], dtype=np.int64))
+#: the 16-connected moves: the 8 neighbours and the knight moves
+MOVES_16 = (np.concatenate([MOVES_8[0], np.array([2, 2, -2, -2, 1, 1, -1, -1], dtype=np.int64)]),
+            np.concatenate([MOVES_8[1], np.array([1, -1, 1, -1, 2, -2, 2, -2], dtype=np.int64)]))
+
+
+@nb.njit(cache=True)
+def _heap_push(keys, vals, size, key, val):
+    i = size
+    keys[i] = key
+    vals[i] = val
+    while i > 0:
+        parent = (i - 1) // 2
+        if keys[parent] <= keys[i]:
+            break
+        keys[parent], keys[i] = keys[i], keys[parent]
+        vals[parent], vals[i] = vals[i], vals[parent]
+        i = parent
+    return size + 1
+
+
+@nb.njit(cache=True)
+def _heap_pop(keys, vals, size):
+    key, val = keys[0], vals[0]
+    size -= 1
+    keys[0], vals[0] = keys[size], vals[size]
+    i = 0
+    while True:
+        left = 2 * i + 1
+        if left >= size:
+            break
+        child = left
+        if left + 1 < size and keys[left + 1] < keys[left]:
+            child = left + 1
+        if keys[i] <= keys[child]:
+            break
+        keys[child], keys[i] = keys[i], keys[child]
+        vals[child], vals[i] = vals[i], vals[child]
+        i = child
+    return key, val, size
+
+
+@nb.njit(cache=True)
+def _cut_free(cost, nx, cx, cy, dx, dy):
+    """Whether the cells a move from ``(cx, cy)`` by ``(dx, dy)`` cuts through are free."""
+    if abs(dx) == 2:
+        a, b = (cy * nx + cx + dx // 2), ((cy + dy) * nx + cx + dx // 2)
+    elif abs(dy) == 2:
+        a, b = ((cy + dy // 2) * nx + cx), ((cy + dy // 2) * nx + cx + dx)
+    elif dx != 0 and dy != 0:
+        a, b = (cy * nx + cx + dx), ((cy + dy) * nx + cx)
+    else:
+        return True
+    return np.isfinite(cost[a]) and np.isfinite(cost[b])
+
+
+@nb.njit(cache=True)
+def dijkstra(cost, nx, ny, h, target, dx, dy):
+    """Cost-to-go field to cell ``target`` on a grid (row-major, row = y) with the
+    moves ``(dx, dy)`` (:data:`MOVES_8`, :data:`MOVES_16`).
+
+    A move costs its length times the mean of its two cells' costs (``inf`` =
+    blocked); a diagonal or knight move needs the cells it cuts through free.
+    Returns ``(dist (n,), nxt (n,))``: cost to go and the next cell toward the
+    target (−1 at the target and where unreachable).
+    """
+    dist = np.full(nx * ny, np.inf)
+    if np.isfinite(cost[target]):
+        dist[target] = 0.0
+    return dijkstra_from(cost, nx, ny, h, dist, dx, dy)
+
+
+@nb.njit(cache=True)
+def dijkstra_from(cost, nx, ny, h, dist, dx, dy):
+    """:func:`dijkstra` from every cell whose ``dist`` is finite (its cost to go
+    given; ``dist`` is updated in place and returned with ``nxt``)."""
+    n = nx * ny
+    nxt = np.full(n, -1, np.int64)
+    done = np.zeros(n, np.bool_)
+    keys = np.empty(len(dx) * n + n + 1)
+    vals = np.empty(len(dx) * n + n + 1, np.int64)
+    size = 0
+    for c in range(n):
+        if np.isfinite(dist[c]):
+            size = _heap_push(keys, vals, size, dist[c], c)
+    while size > 0:
+        d, c, size = _heap_pop(keys, vals, size)
+        if done[c]:
+            continue
+        done[c] = True
+        cx, cy = c % nx, c // nx
+        for k in range(len(dx)):
+            x, y = cx + dx[k], cy + dy[k]
+            if x < 0 or x >= nx or y < 0 or y >= ny:
+                continue
+            nb_ = y * nx + x
+            if done[nb_] or not np.isfinite(cost[nb_]):
+                continue
+            if not _cut_free(cost, nx, cx, cy, dx[k], dy[k]):
+                continue
+            step = h * math.sqrt(dx[k] * dx[k] + dy[k] * dy[k])
+            nd = d + step * 0.5 * (cost[c] + cost[nb_])
+            if nd < dist[nb_]:
+                dist[nb_] = nd
+                nxt[nb_] = c
+                size = _heap_push(keys, vals, size, nd, nb_)
+    return dist, nxt
+
+
+def grid_cells(resolution: float = GEODESIC_RESOLUTION) -> tuple[int, float]:
+    """``(n, h)``: cells per axis over ``[−1, 1]`` and their size (``h ≤ resolution``)."""
+    n = math.ceil(2.0 / resolution - 1e-9)
+    return n, 2.0 / n
+
+
+@nb.njit(cache=True)
+def _free_cost(obstacles, contact, lim, n, h):
+    """``(n·n,)``: 1 where a module centred on the cell is inside and touches nothing, else inf."""
+    cost = np.full(n * n, np.inf)
+    for j in range(n):
+        y = -1.0 + (j + 0.5) * h
+        for i in range(n):
+            x = -1.0 + (i + 0.5) * h
+            if abs(x) > lim or abs(y) > lim:
+                continue
+            ok = True
+            for k in range(len(obstacles)):
+                ox, oy = x - obstacles[k, 0], y - obstacles[k, 1]
+                if ox * ox + oy * oy <= contact * contact:
+                    ok = False
+                    break
+            if ok:
+                cost[j * n + i] = 1.0
+    return cost
+
+
+def goal_field(obstacles: np.ndarray, goal: np.ndarray, contact: float, lim: float,
+               resolution: float = GEODESIC_RESOLUTION) -> np.ndarray:
+    """``(n·n,)`` float32 path lengths to ``goal`` of a module on each cell (inf where
+    blocked or cut off): obstacles ``(K, 2)``, contact distance ``r_o + r_u``, the
+    largest ``|x|``, ``|y|`` of a module centre ``lim``. A cell that sees the goal
+    (a straight move clear of the cylinders) has its Euclidean distance; the
+    others get theirs from :func:`dijkstra_from` on the 16-connected grid."""
+    n, h = grid_cells(resolution)
+    obstacles = np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 2)
+    cost = _free_cost(obstacles, contact, lim, n, h)
+    dist = _visible_distances(cost, obstacles, np.asarray(goal, dtype=np.float64), contact, n, h)
+    dist, _ = dijkstra_from(cost, n, n, h, dist, *MOVES_16)
+    return dist.astype(np.float32)
+
+
+@nb.njit(cache=True)
+def _visible_distances(cost, obstacles, goal, contact, n, h):
+    """Euclidean distance to the goal of every free cell with a clear line to it, inf elsewhere."""
+    dist = np.full(n * n, np.inf)
+    p = np.empty(2)
+    for c in range(n * n):
+        if not np.isfinite(cost[c]):
+            continue
+        p[0], p[1] = -1.0 + (c % n + 0.5) * h, -1.0 + (c // n + 0.5) * h
+        if _segment_clear(p, goal, obstacles, contact):
+            dist[c] = math.hypot(p[0] - goal[0], p[1] - goal[1])
+    return dist
+
+
+@nb.njit(cache=True)
+def _segment_clear(p, q, obstacles, contact):
+    dx, dy = q[0] - p[0], q[1] - p[1]
+    ll = dx * dx + dy * dy
+    for k in range(len(obstacles)):
+        ox, oy = obstacles[k, 0] - p[0], obstacles[k, 1] - p[1]
+        t = 0.0 if ll == 0.0 else min(1.0, max(0.0, (ox * dx + oy * dy) / ll))
+        ex, ey = ox - t * dx, oy - t * dy
+        if ex * ex + ey * ey <= contact * contact:
+            return False
+    return True
+
+
+@nb.njit(cache=True)
+def field_distances(fields, pos, goal, obstacles, contact, n, h, out):
+    """Path lengths ``out (E,)`` of points ``pos (E, 2)`` to ``goal (E, 2)`` from each
+    env's field ``fields (E, n·n)`` (the module docstring's lookup)."""
+    for e in range(len(pos)):
+        p = pos[e]
+        if _segment_clear(p, goal[e], obstacles[e], contact):
+            out[e] = math.hypot(p[0] - goal[e, 0], p[1] - goal[e, 1])
+            continue
+        fx, fy = (p[0] + 1.0) / h - 0.5, (p[1] + 1.0) / h - 0.5
+        i0, j0 = int(np.floor(fx)), int(np.floor(fy))
+        best = np.inf
+        for r in range(1, 4):  # the four cells around p; wider where they are all blocked
+            for j in range(j0 + 1 - r, j0 + 1 + r):
+                for i in range(i0 + 1 - r, i0 + 1 + r):
+                    if i < 0 or i >= n or j < 0 or j >= n:
+                        continue
+                    d = fields[e, j * n + i]
+                    if not np.isfinite(d):
+                        continue
+                    cx, cy = -1.0 + (i + 0.5) * h, -1.0 + (j + 0.5) * h
+                    d += math.hypot(p[0] - cx, p[1] - cy)
+                    if d < best:
+                        best = d
+            if np.isfinite(best):
+                break
+        out[e] = best if np.isfinite(best) else math.hypot(p[0] - goal[e, 0], p[1] - goal[e, 1])
+    return out

@@ -1,0 +1,110 @@
+"""The reward levers of the learning work: the geodesic goal distance
+(``goal_distance="geodesic"``) against paths computed by hand, the team goal term
+(``aux_goal_weight``) and the contact penalty (``contact_penalty``) by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rruav_bench.sim import Sim, SimConfig, reward_terms, rewards, task_config
+from rruav_bench.sim.geodesic import MOVES_8, MOVES_16, dijkstra, field_distances, goal_field, grid_cells
+from tests.conftest import make_state
+
+CONTACT, LIM = 0.1, 0.95  # r_o + r_u, 1 - r_u
+
+
+def distance(p, goal, obstacles) -> float:
+    obstacles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 2)
+    field = goal_field(obstacles, np.asarray(goal, float), CONTACT, LIM)
+    n, h = grid_cells()
+    out = np.empty(1)
+    field_distances(field[None], np.asarray([p], float), np.asarray([goal], float), obstacles[None], CONTACT,
+                    n, h, out)
+    return float(out[0])
+
+
+def test_a_clear_line_is_the_euclidean_distance():
+    assert distance((-0.5, 0.2), (0.4, -0.3), []) == pytest.approx(math.hypot(0.9, 0.5), abs=1e-12)
+    assert distance((-0.5, 0.0), (0.5, 0.0), [(0.0, 0.5)]) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_around_one_cylinder_the_path_is_two_tangents_and_an_arc():
+    # centre (0, 0), contact radius 0.1; from (-0.5, 0) to (0.5, 0): tangents of
+    # length sqrt(0.5² − 0.1²) each and the arc between the tangent points,
+    # 0.1 · (π − 2 acos(0.1 / 0.5))
+    exact = 2 * math.sqrt(0.25 - 0.01) + 0.1 * (math.pi - 2 * math.acos(0.2))
+    d = distance((-0.5, 0.0), (0.5, 0.0), [(0.0, 0.0)])
+    assert exact == pytest.approx(1.0201, abs=1e-4)
+    assert exact - 1e-3 <= d <= exact * 1.03  # the 16-connected grid: within 3 %
+
+
+def test_a_wall_with_one_gap_is_passed_through_the_gap():
+    # cylinders every 0.08 along x = 0 (no module passes between them) but a gap at y = 0.5
+    ys = [y for y in np.arange(-0.96, 0.97, 0.08) if abs(y - 0.5) > 0.1]
+    wall = [(0.0, y) for y in ys]
+    via_gap = 2 * math.hypot(0.5, 0.5)  # through the gap's centre (0, 0.5)
+    d = distance((-0.5, 0.0), (0.5, 0.0), wall)
+    assert via_gap * 0.99 <= d <= via_gap * 1.03
+    assert math.isinf(goal_field(np.array([*wall, (0.0, 0.5)]), np.array([0.5, 0.0]), CONTACT, LIM)[
+        grid_cells()[0] * 100 + 50])  # the gap closed: the left side is cut off
+
+
+def test_the_eight_connected_grid_is_the_planners():
+    # a free 5 x 5 grid: 8 moves reach the far corner in 4 diagonals, 16 moves the same
+    cost = np.ones(25)
+    d8, _ = dijkstra(cost, 5, 5, 1.0, 0, *MOVES_8)
+    d16, _ = dijkstra(cost, 5, 5, 1.0, 0, *MOVES_16)
+    assert d8[24] == pytest.approx(4 * math.sqrt(2))
+    assert d8[2 * 5 + 4] == pytest.approx(2 + 2 * math.sqrt(2))  # (4, 2): two straight, two diagonal
+    assert d16[2 * 5 + 4] == pytest.approx(2 * math.sqrt(5))  # two knight moves
+
+
+def test_rewards_pay_the_geodesic_goal_distance_and_the_team_term():
+    st = make_state([(-0.5, 0.0), (0.5, 0.6), (0.5, 0.7), (0.5, 0.8), (0.5, 0.9)], obstacles=[(0.0, 0.0)],
+                    goal=(0.5, 0.0))
+    plain = SimConfig()
+    geo = SimConfig(goal_distance="geodesic", aux_goal_weight=2.0)
+    d = distance((-0.5, 0.0), (0.5, 0.0), [(0.0, 0.0)])
+    r0, r1 = rewards(st, plain)[0], rewards(st, geo)[0]
+    assert reward_terms(st, geo).goal_dist[0] == pytest.approx(d)
+    assert r1[0] == pytest.approx(r0[0] - 0.1 * (d - 1.0), abs=1e-6)  # λ1 (geodesic − Euclidean) more
+    assert r1[1:] == pytest.approx(r0[1:] - 0.1 * 2.0 * d, abs=1e-6)  # each aux: λ1 · w · d
+    assert SimConfig.paper_literal().goal_distance == "euclidean"
+    assert SimConfig.paper_literal().aux_goal_weight == 0.0
+
+
+def test_the_contact_penalty_by_hand():
+    # aux_0 docked in E (0.1, 0) touches the cylinder at (0.2, 0); aux_2 free, touching (−0.5, 0.6)
+    obstacles = [(0.2, 0.0), (-0.5, 0.6)]
+    st = make_state([(0.0, 0.0), (0.1, 0.0), (0.5, 0.5), (-0.5, 0.5), (0.5, -0.5)], obstacles=obstacles,
+                    slot_of=[0, -1, -1, -1])
+    plain, pen = SimConfig(), SimConfig(contact_penalty=0.5)
+    delta = rewards(st, pen)[0] - rewards(st, plain)[0]
+    assert delta == pytest.approx([-0.5, -0.5, 0.0, -0.5, 0.0])  # the leader pays for its docked aux_0
+    alone = SimConfig(contact_penalty=0.5, leader_pays_combination=False)
+    assert (rewards(st, alone)[0] - rewards(st, SimConfig(leader_pays_combination=False))[0])[0] == 0.0
+    assert SimConfig.paper_literal().contact_penalty == 0.0
+
+
+@pytest.mark.parametrize("task", ["gate", "open"])
+def test_the_simulator_pays_what_the_pure_rewards_say(task):
+    cfg = task_config(task, goal_distance="geodesic", aux_goal_weight=0.5, contact_penalty=0.2)
+    sim = Sim(cfg, task=task, num_envs=3, seed=4)
+    sim.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        _, r, *_ = sim.step(rng.uniform(-1, 1, (3, 5, 2)))
+        assert r == pytest.approx(rewards(sim.state, cfg), abs=1e-5)
+
+
+def test_a_resumed_simulator_rebuilds_its_fields():
+    cfg = task_config("gate", goal_distance="geodesic")
+    a, b = Sim(cfg, task="gate", num_envs=2, seed=1), Sim(cfg, task="gate", num_envs=2, seed=9)
+    a.reset()
+    b.reset()
+    b.load_state_dict(a.state_dict())
+    acts = np.random.default_rng(1).uniform(-1, 1, (2, 5, 2))
+    assert a.step(acts)[1] == pytest.approx(b.step(acts)[1])
