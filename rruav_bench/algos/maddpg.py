@@ -75,7 +75,8 @@ class MaddpgConfig(MethodConfig):
         "obs_flags": False, "action_l2_leader": 0.0, "actor_smoothing": 0.0, "n_step": 1,
         "lr_final_fraction": 1.0, "docked_target": "zero",
         "action_smoothness": 0.0, "obs_zoom": 0.0, "noise_per_env": "same",
-        "actor_average_tau": 0.0}
+        "actor_average_tau": 0.0, "demo_episodes": 0, "demo_fraction": 0.25, "demo_bc": 0.0,
+        "demo_q_filter": True, "demo_pretrain_updates": 0, "obs_sort_obstacles": False}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -175,6 +176,26 @@ class MaddpgConfig(MethodConfig):
     goal, and an aux answering its last command in anti-phase, so it never obeys
     and never docks; docs/learning.md); the penalty makes the flip cost what it
     is, a command that changes by its whole range (0: off, the paper)."""
+    demo_episodes: int = 0
+    """Episodes of the scripted planner (DESIGN §5, on the same model) collected on
+    training layouts of their own stream when learning starts, into a replay
+    buffer of demonstrations kept for the whole run: DDPG from demonstrations
+    (Večerík et al. 2017; Nair et al. 2018), a different method from the paper's,
+    named as such where reported. Their collection counts against the training
+    budget. 0: off, the paper."""
+    demo_fraction: float = 0.25
+    """Share of every minibatch drawn from the demonstrations (with ``demo_episodes``)."""
+    demo_bc: float = 0.0
+    """Weight of a behaviour-cloning term ``|μ_i(o_i) − a_i|²`` on the demonstration
+    samples of each minibatch in the actor loss (0: the demonstrations only feed
+    the critics)."""
+    demo_q_filter: bool = True
+    """Clone a demonstrated action only where the agent's critic rates it above its
+    actor's (the Q-filter of Nair et al. 2018), so the learner may outgrow the
+    demonstrator."""
+    demo_pretrain_updates: int = 0
+    """Updates on demonstrations alone (every sample a demonstration) before the
+    first environment step, once per run."""
     centralized: bool = True
     """Centralized critics (all observations and actions); ``False``: own only."""
     critic_input: Literal["observations", "state"] = "observations"
@@ -201,6 +222,12 @@ class MaddpgConfig(MethodConfig):
     command within 0.447 of the leader's; a deterministic aux that cannot resolve
     the slot that finely comes to rest beside it, commanding nothing (measured
     worse, docs/learning.md, attempt 38; 0: off, the paper's observation)."""
+    obs_sort_obstacles: bool = False
+    """Reorder, inside the learner, each agent's cylinder vectors ``A_self − B_k`` by
+    distance, nearest first. No new information (the paper's observation lists
+    them in the layout's order), but the cylinder an agent is about to touch is
+    then always in the same input columns, where a fixed order puts it anywhere
+    among K (False: the paper's order)."""
     device: Literal["cpu", "cuda", "auto"] = "cpu"
     """Torch device."""
     torch_threads: int = 1
@@ -232,6 +259,12 @@ class MaddpgConfig(MethodConfig):
         self._require("action_l2_leader", self.action_l2_leader >= 0, "[0, inf)")
         self._require("action_smoothness", self.action_smoothness >= 0, "[0, inf)")
         self._require("obs_zoom", self.obs_zoom >= 0, "[0, inf)")
+        self._require("demo_episodes", self.demo_episodes >= 0, "[0, inf)")
+        self._require("demo_fraction", 0 < self.demo_fraction < 1, "(0, 1)")
+        self._require("demo_bc", self.demo_bc >= 0, "[0, inf)")
+        self._require("demo_pretrain_updates", self.demo_pretrain_updates >= 0, "[0, inf)")
+        self._require("demo_pretrain_updates", not self.demo_pretrain_updates or self.demo_episodes > 0,
+                      "0 without demo_episodes")
         self._require("torch_threads", self.torch_threads >= 0, "[0, inf)")
 
 
@@ -310,6 +343,9 @@ class Maddpg:
         self.buffer = MultiAgentReplayBuffer(cfg.buffer_size, n, self.obs_dim,
                                              np.random.default_rng([self.seed, 2]),
                                              n_step=cfg.n_step, gamma=cfg.gamma)
+        # the planner's demonstrations (demo_episodes): collected when learning starts
+        self.demo_buffer: MultiAgentReplayBuffer | None = None
+        self._demo_rng = np.random.default_rng([self.seed, 5])
         self.logger = logger or configure(None, ["stdout"] if verbose else [])
         # the actor-loss perturbation's own stream (actor_smoothing), in the checkpoint
         self._torch_gen = torch.Generator(device=self.device).manual_seed(self.seed + 3)
@@ -331,13 +367,20 @@ class Maddpg:
     # acting
     # ------------------------------------------------------------------------------
     def pad(self, obs: Obs) -> np.ndarray:
-        """Batched Sim observations → ``(E, N, d)`` float32, leader zero-padded,
-        then the magnet flags when ``obs_flags`` is on, then the zoomed targets
-        when ``obs_zoom`` is (leader: the goal, zero-padded; aux: the slots)."""
+        """Batched Sim observations → ``(E, N, d)`` float32, leader zero-padded (the
+        cylinders sorted by distance with ``obs_sort_obstacles``), then the magnet
+        flags when ``obs_flags`` is on, then the zoomed targets when ``obs_zoom`` is
+        (leader: the goal, zero-padded; aux: the slots)."""
         lead, aux = obs
         out = np.zeros((lead.shape[0], self.n_agents, self.obs_dim), dtype=np.float32)
         out[:, 0, : lead.shape[1]] = lead
         out[:, 1:, : aux.shape[2]] = aux
+        k = self._layout.n_obstacles
+        if self.cfg.obs_sort_obstacles and k > 1:
+            cols = self._layout.obstacles  # the same columns in the leader's and the aux's observation
+            vec = out[:, :, cols].reshape(*out.shape[:2], k, 2)
+            order = np.argsort((vec * vec).sum(-1), axis=-1, kind="stable")
+            out[:, :, cols] = np.take_along_axis(vec, order[..., None], axis=2).reshape(*out.shape[:2], 2 * k)
         if self.n_flags:
             out[:, :, self.raw_dim : self.raw_dim + self.n_flags] = self.magnet_flags(lead, aux)
         if self.n_zoom:
@@ -439,6 +482,11 @@ class Maddpg:
         obs = self._obs
         warm = min(cfg.learning_starts, self.buffer.capacity)  # updates wait for this many transitions
         start_steps, t0, last_print = self.num_timesteps, time.perf_counter(), 0.0
+        if cfg.demo_episodes and self.demo_buffer is None:
+            self.collect_demonstrations()
+            if self.n_updates == 0:
+                for _ in range(cfg.demo_pretrain_updates):
+                    self.train_step(demo_only=True)
         while self.num_timesteps < total_timesteps:
             elapsed = time.perf_counter() - t0
             if max_seconds is not None and elapsed >= max_seconds:
@@ -477,10 +525,55 @@ class Maddpg:
                 self._print_progress(total_timesteps, start_steps, now, max_seconds)
         return self
 
-    def train_step(self) -> dict[str, float]:
-        """One gradient update of every critic and actor (eqs. 3-5)."""
+    def collect_demonstrations(self) -> None:
+        """Fill :attr:`demo_buffer` with ``demo_episodes`` episodes of the scripted
+        planner on training layouts of their own seeded stream (the same episodes
+        for the same seed: a resumed run rebuilds them)."""
+        from rruav_bench.algos.planner import Planner
+
+        cfg, t0 = self.cfg, time.perf_counter()
+        envs = min(cfg.num_envs, cfg.demo_episodes)
+        steps = -(-cfg.demo_episodes // envs) * self.sim_cfg.max_steps
+        buf = MultiAgentReplayBuffer(envs * steps, self.n_agents, self.obs_dim, self._demo_rng,
+                                     n_step=cfg.n_step, gamma=cfg.gamma)
+        sim = Sim(self.sim_cfg, task=self.task, num_envs=envs,
+                  seed=int(np.random.default_rng([self.seed, 4]).integers(0, 2**31)))
+        planner = Planner(self.sim_cfg, sim.spec.n_obstacles)
+        raw, _ = sim.reset()
+        obs, done_eps, success = self.pad(raw), 0, []
+        for _ in range(steps):
+            actions = np.clip(planner.predict(raw), -1.0, 1.0)
+            raw, rewards, terminated, truncated, info = sim.step(actions)
+            next_obs = self.pad(raw)
+            real_next = next_obs.copy()
+            if len(info["done_envs"]):
+                real_next[info["done_envs"]] = self.pad(info["final_obs"])
+                done_eps += len(info["done_envs"])
+                success.extend(info["metrics"]["success"].tolist())
+            buf.add(obs, actions, rewards, real_next, terminated, terminated | truncated)
+            obs = next_obs
+        self.demo_buffer = buf
+        if self.verbose:
+            print(f"demonstrations: {done_eps} planner episodes ({buf.size:,d} transitions, success "
+                  f"{np.mean(success):.2f}) in {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+
+    def _sample(self, demo_only: bool = False) -> tuple[tuple[torch.Tensor, ...], int]:
+        """A minibatch and how many of its last rows are demonstrations."""
+        cfg = self.cfg
+        if self.demo_buffer is None:
+            return self.buffer.sample(cfg.batch_size, self.device), 0
+        n_demo = cfg.batch_size if demo_only else max(1, round(cfg.demo_fraction * cfg.batch_size))
+        demo = self.demo_buffer.sample(n_demo, self.device)
+        if n_demo == cfg.batch_size:
+            return demo, n_demo
+        own = self.buffer.sample(cfg.batch_size - n_demo, self.device)
+        return tuple(torch.cat(pair) for pair in zip(own, demo, strict=True)), n_demo
+
+    def train_step(self, demo_only: bool = False) -> dict[str, float]:
+        """One gradient update of every critic and actor (eqs. 3-5); ``demo_only``:
+        on a minibatch of demonstrations alone."""
         cfg, n = self.cfg, self.n_agents
-        obs, act, rew, next_obs, term, discount = self.buffer.sample(cfg.batch_size, self.device)
+        (obs, act, rew, next_obs, term, discount), n_demo = self._sample(demo_only)
         obs_a, next_a = obs.transpose(0, 1), next_obs.transpose(0, 1)  # (N, B, d)
 
         # ALGO LOGIC: critic targets y_i = r_i + γ (1 − done) Q'_i(x', μ'(o')); with
@@ -506,8 +599,13 @@ class Maddpg:
             eps = torch.randn(mu.shape, generator=self._torch_gen, device=self.device)
             mu_q = mu + cfg.actor_smoothing * eps
         self.critic.requires_grad_(False)
-        actor_q = -self._q(self.critic, obs, act, mu_q).mean(dim=(1, 2))  # (N,)
+        q_mu = self._q(self.critic, obs, act, mu_q)  # (N, B, 1)
+        actor_q = -q_mu.mean(dim=(1, 2))  # (N,)
         actor_loss = actor_q.sum()
+        if cfg.demo_bc and n_demo:  # clone the demonstrated actions (where the critic prefers them)
+            actor_loss = actor_loss + cfg.demo_bc * self.demo_clone_loss(
+                mu[:, -n_demo:], act[-n_demo:].transpose(0, 1), q.detach()[:, -n_demo:, 0],
+                q_mu.detach()[:, -n_demo:, 0])
         if cfg.action_l2:
             actor_loss = actor_loss + cfg.action_l2 * mu.pow(2).sum(-1).mean(-1).sum()
         if cfg.action_l2_aux:
@@ -545,6 +643,18 @@ class Maddpg:
             self.logger.record("train/n_updates", self.n_updates)
             self.logger.dump(self.num_timesteps)
         return stats
+
+    def demo_clone_loss(self, mu: torch.Tensor, demo: torch.Tensor, q_demo: torch.Tensor,
+                        q_mu: torch.Tensor) -> torch.Tensor:
+        """``demo_bc``'s term from the actors' commands ``mu (N, B_d, 2)`` on
+        demonstration samples, the demonstrated ones ``demo (N, B_d, 2)`` and each
+        critic's value of both, ``q_demo``, ``q_mu (N, B_d)``: per agent the batch
+        mean of ``|μ_i − a_i|²``, counted only where ``q_demo > q_mu`` with
+        ``demo_q_filter``, summed over the agents."""
+        clone = (mu - demo).pow(2).sum(-1)
+        if self.cfg.demo_q_filter:
+            clone = clone * (q_demo > q_mu)
+        return clone.mean(-1).sum()
 
     def docked_penalty(self, mu: torch.Tensor, obs_a: torch.Tensor) -> torch.Tensor:
         """``action_l2_docked``'s term from the actors' commands ``(N, B, 2)`` and
@@ -609,14 +719,20 @@ class Maddpg:
         done = self.num_timesteps - start
         fps = done / max(elapsed, 1e-9)
         eta = (total - self.num_timesteps) / max(fps, 1e-9)
-        if max_seconds is not None:
-            eta = min(eta, max_seconds - elapsed)
-        msg = f"{self.num_timesteps:>10,d}/{total:,d} steps  {fps:8,.0f} steps/s  ETA {eta / 60:5.1f} min"
+        if max_seconds is not None and max_seconds - elapsed < eta:  # the clock ends training first
+            msg = (f"{elapsed / 60:6.1f}/{max_seconds / 60:.1f} min  {self.num_timesteps:>10,d} steps  "
+                   f"{self.n_updates:>8,d} updates  {fps:6,.0f} steps/s")
+        else:
+            msg = f"{self.num_timesteps:>10,d}/{total:,d} steps  {fps:8,.0f} steps/s  ETA {eta / 60:5.1f} min"
         if recent:
             ret = np.mean([r["return"] for r in recent])
             reach = np.mean([r["reached"] for r in recent])
             form = np.mean([r["formation_ratio_tail"] for r in recent])
             msg += f"  return {ret:7.2f}  reached {reach:4.2f}  assembled(tail) {form:4.2f}"
+            if self.sim.spec.n_obstacles:
+                succ = np.mean([r["success"] for r in recent])
+                contact = np.mean([r["obstacle_collisions"] > 0 for r in recent])
+                msg += f"  success {succ:4.2f}  contact {contact:4.2f}"
         print(msg, file=sys.stderr, flush=True)
 
     # ------------------------------------------------------------------------------
@@ -709,6 +825,7 @@ class Maddpg:
             "buffer_rng": self.buffer.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
             "smoothing_rng": self._torch_gen.get_state(),
+            "demo_rng": self._demo_rng.bit_generator.state,
             "sim": sim_state["meta"],
         }
         arrays = dict(sim_state["arrays"])
@@ -738,6 +855,8 @@ class Maddpg:
             torch.set_rng_state(state["torch_rng"])
             if "smoothing_rng" in state:  # absent in checkpoints before actor_smoothing
                 model._torch_gen.set_state(state["smoothing_rng"])
+            if "demo_rng" in state:  # the demonstrations themselves are rebuilt by the next learn()
+                model._demo_rng.bit_generator.state = state["demo_rng"]
             arrays = read_npz(path / "env.npz")
             model._obs = arrays.pop("learner.obs", None)
             model.sim.load_state_dict({"arrays": arrays, "meta": state["sim"]})

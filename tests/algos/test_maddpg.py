@@ -3,6 +3,7 @@ load round-trip; bad configurations and foreign checkpoints are refused."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -73,7 +74,9 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
      dict(lr_final_fraction=0.1), dict(action_smoothness=0.02),
      dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state"),
      dict(obs_zoom=0.1), dict(obs_zoom=0.1, obs_flags=True, critic_input="state"),
-     dict(noise_per_env="linear"), dict(actor_average_tau=0.01)],
+     dict(noise_per_env="linear"), dict(actor_average_tau=0.01),
+     dict(demo_episodes=2, demo_bc=1.0, demo_pretrain_updates=3), dict(demo_episodes=2, demo_q_filter=False),
+     dict(obs_sort_obstacles=True)],
 )
 def test_variants_train(variant):
     cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), **variant, "learning_starts": 64})
@@ -103,6 +106,8 @@ def test_vanilla_maddpg_is_the_same_learner_on_the_switch_off_env():
         ({"docked_target": "aux"}, r"MaddpgConfig\.docked_target: 'aux' is not allowed"),
         ({"n_step": 0}, r"MaddpgConfig\.n_step: 0 is out of range; allowed: \[1, inf\)"),
         ({"actor_average_tau": 2}, r"MaddpgConfig\.actor_average_tau: 2 is out of range; allowed: \[0, 1\]"),
+        ({"demo_fraction": 1.0}, r"MaddpgConfig\.demo_fraction: 1\.0 is out of range; allowed: \(0, 1\)"),
+        ({"demo_pretrain_updates": 5}, r"MaddpgConfig\.demo_pretrain_updates: 5 .*0 without demo_episodes"),
     ],
 )
 def test_bad_config(bad, match):
@@ -268,7 +273,7 @@ def test_zoomed_targets_follow_the_raw_observation_and_the_flags(flags):
 
 
 @pytest.mark.parametrize("extra", [{"actor_smoothing": 0.2}, {"n_step": 3, "action_smoothness": 0.02},
-                                   {"actor_average_tau": 0.01}])
+                                   {"actor_average_tau": 0.01}, {"demo_episodes": 2, "demo_bc": 1.0}])
 def test_a_checkpoint_resumes_the_actor_smoothing_stream(tmp_path, extra):
     """``actor_smoothing`` draws from the learner's own torch generator, and n-step
     returns read the buffer's step stamps; the checkpoint carries both: a resumed
@@ -362,3 +367,75 @@ def test_predict_acts_with_the_polyak_average_of_the_actors(tmp_path):
     plain = Maddpg(SMALL, sim, "open", seed=2)
     assert plain.actor_average is None and "actor_average" not in plain._networks()
     assert plain.acting_actor is plain.actor and m.acting_actor is m.actor_average
+
+
+DEMO_SIM = task_config("open", max_steps=20)
+
+
+def test_demonstrations_are_the_planners_episodes():
+    from rruav_bench.algos.planner import Planner
+    from rruav_bench.sim import Sim
+
+    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "num_envs": 4, "demo_episodes": 6, "demo_bc": 1.0})
+    m = Maddpg(cfg, DEMO_SIM, "open", seed=2)
+    m.collect_demonstrations()
+    buf = m.demo_buffer
+    assert buf.size == 2 * 20 * 4  # 6 episodes on 4 envs: two rounds of 20 steps
+    # the same planner on the same layout stream gives the same first actions
+    sim = Sim(DEMO_SIM, task="open", num_envs=4, seed=int(np.random.default_rng([2, 4]).integers(0, 2**31)))
+    first = np.clip(Planner(DEMO_SIM, 0).predict(sim.reset()[0]), -1, 1)
+    assert buf.actions[:4] == pytest.approx(first.astype(np.float32))
+    again = Maddpg(cfg, DEMO_SIM, "open", seed=2)
+    again.collect_demonstrations()
+    assert np.array_equal(again.demo_buffer.obs[: buf.size], buf.obs[: buf.size])
+    assert np.array_equal(again.demo_buffer.rewards[: buf.size], buf.rewards[: buf.size])
+
+
+def test_the_clone_term_by_hand():
+    m = Maddpg(MaddpgConfig.from_dict({**SMALL.to_dict(), "demo_episodes": 1}), SIM, "open", seed=0)
+    mu = torch.tensor([[[0.0, 0.0], [1.0, 0.0]], [[0.5, 0.5], [0.0, 0.0]]])  # (N=2, B=2, 2)
+    demo = torch.tensor([[[1.0, 0.0], [1.0, 1.0]], [[0.5, 0.0], [0.0, -1.0]]])
+    q_demo = torch.tensor([[1.0, 0.0], [2.0, 2.0]])
+    q_mu = torch.tensor([[0.0, 1.0], [1.0, 3.0]])
+    # squared errors: agent 0 (1, 1), agent 1 (0.25, 1); the filter keeps (yes, no), (yes, no)
+    assert float(m.demo_clone_loss(mu, demo, q_demo, q_mu)) == pytest.approx(1 / 2 + 0.25 / 2)
+    no_filter = MaddpgConfig.from_dict({**SMALL.to_dict(), "demo_episodes": 1, "demo_q_filter": False})
+    unfiltered = Maddpg(no_filter, SIM, "open", seed=0)
+    assert float(unfiltered.demo_clone_loss(mu, demo, q_demo, q_mu)) == pytest.approx(1.0 + 0.625)
+
+
+def test_pretraining_on_demonstrations_clones_the_planner():
+    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "num_envs": 4, "demo_episodes": 4, "demo_bc": 10.0,
+                                  "demo_q_filter": False, "demo_pretrain_updates": 150,
+                                  "learning_starts": 64})
+    m = Maddpg(cfg, DEMO_SIM, "open", seed=0)
+    m.collect_demonstrations()
+    buf = m.demo_buffer
+    x = torch.from_numpy(buf.obs[: buf.size]).transpose(0, 1)
+    target = torch.from_numpy(buf.actions[: buf.size]).transpose(0, 1)
+    with torch.no_grad():
+        before = float((m.actor(x) - target).pow(2).sum(-1).mean())
+    m.demo_buffer = None
+    m.learn(4)  # collects again (the same episodes), pre-trains, then one step
+    assert m.n_updates == 150
+    with torch.no_grad():
+        after = float((m.actor(x) - target).pow(2).sum(-1).mean())
+    assert after < 0.5 * before
+
+
+def test_sorted_obstacles_are_each_agents_nearest_first():
+    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "num_envs": 3, "obs_sort_obstacles": True})
+    m = Maddpg(cfg, task_config("gate"), "gate", seed=0)
+    plain = Maddpg(dataclasses.replace(cfg, obs_sort_obstacles=False), task_config("gate"), "gate", seed=0)
+    raw = m.sim.reset(seed=5)[0]
+    x, y = m.pad(raw), plain.pad(raw)
+    cols = m.sim.obs_layout.obstacles
+    vec, ref = x[:, :, cols].reshape(3, 5, 12, 2), y[:, :, cols].reshape(3, 5, 12, 2)
+    dist = np.linalg.norm(vec, axis=-1)
+    assert (np.diff(dist, axis=-1) >= 0).all()  # nearest first
+    for e in range(3):
+        for i in range(5):  # the same vectors, reordered
+            assert sorted(map(tuple, vec[e, i])) == sorted(map(tuple, ref[e, i]))
+    rest = np.ones(x.shape[-1], dtype=bool)
+    rest[cols] = False
+    assert np.array_equal(x[..., rest], y[..., rest])
