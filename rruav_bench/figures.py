@@ -251,24 +251,33 @@ def _episode_cfg(root: Path, key: RunKey) -> tuple[dict[str, np.ndarray], SimCon
 
 
 def _fig6_one(root: Path, key: RunKey, path: Path, dpi: int) -> Path:
+    traj, cfg = _episode_cfg(root, key)
+    return fig6_figure(traj, cfg, path, f"{key.method} on {key.task}", f"seed {key.seed}", dpi)
+
+
+def fig6_figure(traj: dict[str, np.ndarray], cfg: SimConfig, path: str | Path, what: str, run: str,
+                dpi: int = DEFAULT_DPI, episode: int = 0) -> Path:
+    """Fig. 6 of one recorded episode (``trajectories.npz``'s arrays, ``episode`` of
+    them): the four panels of :func:`fig6_events`; ``what`` and ``run`` name the
+    method, task and run in the title."""
     from rruav_bench.envs.render import draw_scene
 
-    traj, cfg = _episode_cfg(root, key)
-    if len(traj["length"]) == 0:
-        raise ValueError(f"{key.path(root)}: trajectories.npz holds no episode")
-    length = int(traj["length"][0])
-    found = detect_events(traj["slot_of"][0], length)
-    steps = fig6_events(traj["slot_of"][0], length)
+    if len(traj["length"]) <= episode:
+        raise ValueError(f"trajectories hold {len(traj['length'])} episode(s), not episode {episode}")
+    length = int(traj["length"][episode])
+    found = detect_events(traj["slot_of"][episode], length)
+    steps = fig6_events(traj["slot_of"][episode], length)
     fig, axes = new_figure((12.0, 3.4), 1, 4)
     for ax, name, letter in zip(axes[0], FIG6_EVENTS, "abcd", strict=True):
         t = steps[name]
         note = (FIG6_LABELS[name] if found[name] is not None
                 else f"no {FIG6_LABELS[name]} (paper's t={FIG6_FALLBACK[name]})")
-        draw_scene(ax, traj["pos"][0, t], traj["slot_of"][0, t], traj["obstacles"][0], traj["goal"][0],
-                   cfg, trails=traj["pos"][0, : t + 1], title=f"({letter}) t={t}, {note}")
-    fig.suptitle(f"Fig. 6: {key.method} on {key.task}, held-out layout {int(traj['layout_seed'][0])} "
-                 f"(seed {key.seed}); leader's path in red", fontsize=10)
-    return save_png(fig, path, dpi)
+        draw_scene(ax, traj["pos"][episode, t], traj["slot_of"][episode, t], traj["obstacles"][episode],
+                   traj["goal"][episode], cfg, trails=traj["pos"][episode, : t + 1],
+                   title=f"({letter}) t={t}, {note}")
+    fig.suptitle(f"Fig. 6: {what}, held-out layout {int(traj['layout_seed'][episode])} ({run}); "
+                 "leader's path in red", fontsize=10)
+    return save_png(fig, Path(path), dpi)
 
 
 def fig6_trajectories(root: str | Path, profile: str, out_dir: str | Path,
