@@ -24,6 +24,7 @@ def test_the_default_grid_has_every_cell_the_issue_asks_for():
     assert groups["terms"] == ["no_dr", "no_pr", "no_or_aux", "no_or_leader"]
     assert len(groups["lambda"]) == 9 and "lambda1_0.03-lambda3_2.0" in groups["lambda"]
     assert groups["k"] == ["k_0.0", "k_0.5", "k_0.8", "k_0.9", "k_0.97"]
+    assert groups["levers"] == ["levers_on", "revert_geodesic", "revert_team_goal", "revert_contact_penalty"]
 
 
 def test_cells_override_the_one_learner_and_env():
@@ -41,7 +42,10 @@ def test_cells_override_the_one_learner_and_env():
     # the same configuration is run once: the grid's default points are the corrected model
     assert aliases == {"rule_cosine": "revert_switch_distance", "lambda1_0.1-lambda3_0.7": "corrected",
                        "k_0.9": "corrected"}
-    assert len(runs) == (30 - 3) * 2 and all(rc.n_timesteps == 60_000 for rc in runs)
+    assert by_cell["revert_geodesic"].sim_config.goal_distance == "euclidean"
+    assert by_cell["revert_team_goal"].sim_config.aux_goal_weight == 0.0
+    assert by_cell["levers_on"].sim_config.contact_penalty == 0.3
+    assert len(runs) == (34 - 3) * 2 and all(rc.n_timesteps == 60_000 for rc in runs)
 
 
 def write(tmp_path, doc) -> str:

@@ -61,3 +61,8 @@ groups:
       sim: {lambda2: 0.4}
   k:                     # the similarity threshold of the switch
     - grid: {k: [0.0, 0.5, 0.8, 0.9, 0.97]}
+  levers:                # the learning work's model levers (docs/model.md 29-31): all on, and each reverted
+    - {name: levers_on, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3}}
+    - {name: revert_geodesic, sim: {aux_goal_weight: 1.0, contact_penalty: 0.3}}
+    - {name: revert_team_goal, sim: {goal_distance: geodesic, contact_penalty: 0.3}}
+    - {name: revert_contact_penalty, sim: {goal_distance: geodesic, aux_goal_weight: 1.0}}
