@@ -61,9 +61,10 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
+import yaml
 
 EPISODE_STEPS = 250
 """Episode length of every environment measured here."""
@@ -110,10 +111,13 @@ def pool_size(steps: int, floats_per_step: int) -> int:
 class SimRunner:
     """``rruav_bench.sim.Sim`` with ``(E, N, 2)`` float64 actions in [-1, 1]."""
 
-    def __init__(self, num_envs: int, steps: int, seed: int = 0) -> None:
-        from rruav_bench.sim import Sim
+    #: ``SimConfig`` overrides of the task's model (``--sim``: the learning levers)
+    overrides: ClassVar[dict[str, Any]] = {}
 
-        self.sim = Sim(task=SIM_TASK, num_envs=num_envs, seed=seed)
+    def __init__(self, num_envs: int, steps: int, seed: int = 0) -> None:
+        from rruav_bench.sim import Sim, task_config
+
+        self.sim = Sim(task_config(SIM_TASK, **self.overrides), task=SIM_TASK, num_envs=num_envs, seed=seed)
         n = self.sim.cfg.n_modules
         rng = np.random.default_rng(seed)
         size = pool_size(steps, num_envs * n * 2)
@@ -533,7 +537,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--seconds", type=float, help="time box per measurement (s)")
     p.add_argument("--max-windows", type=int, help="timed windows per measurement, at most")
     p.add_argument("--torch-threads", type=int, help="torch.set_num_threads (default: cores)")
+    p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="SimConfig overrides of the Sim rows (the learning levers: goal_distance=geodesic)")
     args = p.parse_args(argv)
+    args.sim = {k: yaml.safe_load(v) for k, _, v in (item.partition("=") for item in args.sim)}
     if args.min_steps is None:
         args.min_steps = EPISODE_STEPS if args.quick else 2 * EPISODE_STEPS
     if args.seconds is None:
@@ -556,6 +563,7 @@ def set_torch_threads(requested: int | None) -> int | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
+    SimRunner.overrides = args.sim
     torch_threads = set_torch_threads(args.torch_threads)
     plan = Plan(args.min_steps, args.seconds, args.max_windows)
     load_before = load_line("before")
@@ -568,6 +576,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{plan.seconds:g} s time box, fastest of <= {plan.max_windows} windows reported)",
         "",
         *machine(torch_threads, args.torch_threads is not None),
+        f"- Sim model: task {SIM_TASK!r} default" + (
+            "" if not args.sim else " with " + ", ".join(f"{k}={v}" for k, v in args.sim.items())),
         f"- {load_before}; {load_line('at the end')}",
     ]
     lines = report(results, args.envs, header)

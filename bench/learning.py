@@ -79,11 +79,20 @@ def scores(ev: pd.DataFrame) -> dict[str, float]:
     return out
 
 
+def json_ready(value):
+    """``value`` with every NaN float replaced by ``None`` (strict JSON)."""
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(v) for v in value]
+    return None if isinstance(value, float) and value != value else value
+
+
 def verdicts(result: dict[str, float], targets: dict[str, tuple[float, str]]) -> list[tuple[str, bool, str]]:
     """``(metric, met, line)`` per target; the line gives the value, the target and the margin."""
     out = []
     for key, (target, op) in targets.items():
-        value = result[key]
+        value = float("nan") if result[key] is None else result[key]
         met = bool(value >= target) if op == ">=" else bool(value <= target)  # NaN: missed
         margin = value - target if op == ">=" else target - value
         word = "met" if met else "MISSED"
@@ -223,6 +232,7 @@ def main() -> int:
     }
     if averages.nets or model.actor_average is not None:
         result["averages"] = averages.evaluate(sim_cfg, args.task, args.episodes)
+    result = json_ready(result)
     print(json.dumps(result, indent=1))
     ok = True
     for _, met, line in verdicts(result, TARGETS[args.task]):
