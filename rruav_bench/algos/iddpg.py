@@ -24,7 +24,7 @@ import json
 import pickle
 import zipfile
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import torch
@@ -53,6 +53,8 @@ BUFFER_FILE = "buffer.npz"
 
 @dataclasses.dataclass(frozen=True)
 class IddpgConfig(MethodConfig):
+    absent_means: ClassVar[dict[str, Any]] = {"demo_episodes": 0}  # added after results/quick was written
+
     """Hyper-parameters of :class:`Iddpg` (SB3 ``DDPG`` arguments unless stated).
 
     Counts in timesteps are SB3's: one VecEnv step of E envs with N agents is
@@ -81,6 +83,13 @@ class IddpgConfig(MethodConfig):
     """Gradient steps per round; -1: one per timestep collected (E * N * train_freq)."""
     noise_sigma: float = 0.1
     """Std of the Gaussian exploration noise added to each action component (0: none)."""
+    demo_episodes: int = 0
+    """Episodes of the scripted planner (DESIGN §5, on the same model) collected on
+    training layouts of their own stream into SB3's replay buffer before the first
+    step: the demonstrations ``MaddpgConfig.demo_episodes`` gives DMADDPG (the
+    same episodes for the same seed), every (env, agent) pair a slot as in
+    training. SB3's DDPG loss is unchanged (no behaviour-cloning term), and its
+    ring buffer overwrites them after ``buffer_size`` timesteps. 0: off."""
     # --- environment and run -----------------------------------------------------------------
     num_envs: int = 16
     """E, environments stepped together; the VecEnv has E * N slots."""
@@ -105,6 +114,7 @@ class IddpgConfig(MethodConfig):
         req("gradient_steps", self.gradient_steps >= 1 or self.gradient_steps == -1, ">= 1 or -1")
         req("noise_sigma", self.noise_sigma >= 0, ">= 0")
         req("num_envs", self.num_envs >= 1, ">= 1")
+        req("demo_episodes", self.demo_episodes >= 0, ">= 0")
         req("seed", self.seed >= 0, ">= 0")
 
 
@@ -157,11 +167,46 @@ class Iddpg:
         Returns:
             ``self``.
         """
+        if self.cfg.demo_episodes and self.model.num_timesteps == 0:  # a resumed run has them in its buffer
+            self.add_demonstrations()
         guard = NonFiniteGuard(self.slots.n_agents, self.sim_cfg.n_modules)
         given = callback if isinstance(callback, list) else [] if callback is None else [callback]
         self.model.learn(total_timesteps, callback=[guard, *given], progress_bar=progress_bar,
                          reset_num_timesteps=reset_num_timesteps)
         return self
+
+    def add_demonstrations(self) -> int:
+        """Put ``demo_episodes`` planner episodes into SB3's replay buffer (the
+        layouts of :meth:`Maddpg.collect_demonstrations
+        <rruav_bench.algos.maddpg.Maddpg.collect_demonstrations>` for the same seed,
+        on ``num_envs`` envs); returns the transitions added (slots x steps)."""
+        from rruav_bench.algos.planner import Planner
+        from rruav_bench.sim import Sim
+
+        e, n = self.cfg.num_envs, self.n_agents
+        sim = Sim(self.sim_cfg, task=self.task, num_envs=e,
+                  seed=int(np.random.default_rng([self.cfg.seed, 4]).integers(0, 2**31)))
+        planner = Planner(self.sim_cfg, sim.spec.n_obstacles)
+        raw, _ = sim.reset()
+        buf, done_eps, added = self.model.replay_buffer, 0, 0
+        while done_eps < self.cfg.demo_episodes:
+            actions = np.clip(planner.predict(raw), -1.0, 1.0)
+            nxt, rew, term, trunc, info = sim.step(actions)
+            rows, next_rows = self.slots.rows(raw), self.slots.rows(nxt)
+            infos: list[dict[str, Any]] = [{} for _ in range(e * n)]
+            if len(info["done_envs"]):
+                final = self.slots.rows(info["final_obs"]).reshape(-1, n, next_rows.shape[1])
+                next_rows = next_rows.reshape(e, n, -1)
+                next_rows[info["done_envs"]] = final
+                next_rows = next_rows.reshape(e * n, -1)
+                for env in info["done_envs"]:
+                    for m in range(n):
+                        infos[env * n + m]["TimeLimit.truncated"] = bool(trunc[env] and not term[env])
+                done_eps += len(info["done_envs"])
+            buf.add(rows, next_rows, actions.reshape(e * n, 2).astype(np.float32), rew.reshape(-1),
+                    np.repeat(term | trunc, n).astype(np.float32), infos)
+            raw, added = nxt, added + e * n
+        return added
 
     @property
     def num_timesteps(self) -> int:

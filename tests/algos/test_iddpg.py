@@ -309,3 +309,22 @@ def test_config_checked_when_built_directly():
     assert IddpgConfig.from_dict(IddpgConfig().to_dict()) == IddpgConfig()
     with pytest.raises(ValueError, match=r"Iddpg\.task: unknown task"):
         Iddpg(IddpgConfig(), task_config("open"), "maze")
+
+
+def test_demonstrations_go_into_sb3s_replay_buffer():
+    from rruav_bench.algos.planner import Planner
+
+    cfg = task_config("open", max_steps=10)
+    model = Iddpg(IddpgConfig.from_dict({**TINY, "demo_episodes": 2}), cfg, "open")
+    assert model.add_demonstrations() == 10 * 2 * 5  # 10 steps of 2 envs x 5 agents
+    buf = model.model.replay_buffer
+    # the layouts and the planner's first commands of Maddpg's demonstrations for seed 0
+    sim = Sim(cfg, "open", 2, seed=int(np.random.default_rng([0, 4]).integers(0, 2**31)))
+    raw = sim.reset()[0]
+    first = np.clip(Planner(cfg, 0).predict(raw), -1, 1).reshape(10, 2)
+    np.testing.assert_allclose(buf.actions[0], first.astype(np.float32))
+    np.testing.assert_array_equal(buf.observations[0], model.slots.rows(raw))
+    assert buf.dones[9].all() and not buf.dones[:9].any()  # the episode ends at step 10
+    assert buf.timeouts[9].all()  # a truncation, bootstrapped
+    fresh = Iddpg(IddpgConfig.from_dict({**TINY, "demo_episodes": 2}), cfg, "open").learn(40)
+    assert fresh.model.replay_buffer.pos == 10 + 40 // 10  # demonstrations, then its own 4 steps
