@@ -100,6 +100,12 @@ class SimConfig:
     hard_obstacles: bool = True
     """Cylinders stop a move at first contact (correction 5); the arena edge is
     hard in both models (docs/model.md)."""
+    contact_slide: bool = False
+    """With hard obstacles, a move a cylinder or the arena edge cuts short goes on
+    along the contact (the cut part's component into it removed, once), as the
+    contact forces of physics engines and VMAS let a body slide; the module still
+    counts as touching at that step. ``False``: the move stops at the first
+    contact (docs/model.md 13, the default and the literal model's choice)."""
     contact_tol: float = field(default=1e-6, metadata=_rng(0.0, 1e-2))
     """Distance within which modules count as touching an obstacle."""
 

@@ -70,6 +70,7 @@ class KernelParams(NamedTuple):
     aux_step: float
     leader_step: float
     hard: bool
+    slide: bool
     contact_tol: float
     switch_on: bool
     cosine: bool
@@ -110,6 +111,7 @@ def kernel_params(cfg: SimConfig) -> KernelParams:
         aux_step=float(cfg.aux_step),
         leader_step=float(cfg.leader_step),
         hard=bool(cfg.hard_obstacles),
+        slide=bool(cfg.contact_slide) and bool(cfg.hard_obstacles),
         contact_tol=float(cfg.contact_tol),
         switch_on=bool(cfg.leader_switch),
         cosine=cfg.switch_rule == "cosine",
@@ -171,9 +173,8 @@ def _similar(ax, ay, bx, by, cosine, dist_thr, cos_thr, hover_eps):
 
 
 @nb.njit(**_JIT)
-def _move_fraction(px, py, dx, dy, obstacles, p):
-    """Largest t in [0, 1] such that p + t·d keeps the module inside the arena
-    and (hard obstacles) no closer than r_o + r_u to any obstacle centre."""
+def _arena_fraction(px, py, dx, dy, p):
+    """Largest t in [0, 1] such that p + t·d keeps the module inside the arena."""
     t = 1.0
     if dx > 0.0:
         t = min(t, (p.arena_hi - px) / dx)
@@ -183,8 +184,40 @@ def _move_fraction(px, py, dx, dy, obstacles, p):
         t = min(t, (p.arena_hi - py) / dy)
     elif dy < 0.0:
         t = min(t, (p.arena_lo - py) / dy)
-    if t < 0.0:
-        t = 0.0
+    return t if t > 0.0 else 0.0
+
+
+@nb.njit(**_JIT)
+def _tangent(qx, qy, rx, ry, obstacles, p):
+    """``contact_slide``: the displacement ``r`` of a module at ``q`` without its
+    components into every cylinder it touches and into the arena edge it is on."""
+    rc = p.r_o + p.r_u + p.contact_tol
+    for k in range(obstacles.shape[0]):
+        nx = qx - obstacles[k, 0]
+        ny = qy - obstacles[k, 1]
+        d2 = nx * nx + ny * ny
+        if d2 > rc * rc or d2 == 0.0:
+            continue
+        d = math.sqrt(d2)
+        nx /= d
+        ny /= d
+        dot = rx * nx + ry * ny
+        if dot < 0.0:
+            rx -= dot * nx
+            ry -= dot * ny
+    eps = p.contact_tol
+    if (qx >= p.arena_hi - eps and rx > 0.0) or (qx <= p.arena_lo + eps and rx < 0.0):
+        rx = 0.0
+    if (qy >= p.arena_hi - eps and ry > 0.0) or (qy <= p.arena_lo + eps and ry < 0.0):
+        ry = 0.0
+    return rx, ry
+
+
+@nb.njit(**_JIT)
+def _move_fraction(px, py, dx, dy, obstacles, p):
+    """Largest t in [0, 1] such that p + t·d keeps the module inside the arena
+    and (hard obstacles) no closer than r_o + r_u to any obstacle centre."""
+    t = _arena_fraction(px, py, dx, dy, p)
     if not p.hard:
         return t
     rr = (p.r_o + p.r_u) ** 2
@@ -478,9 +511,12 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
         old[m, 0] = pos[m, 0]
         old[m, 1] = pos[m, 1]
     t = _move_fraction(pos[0, 0], pos[0, 1], dx, dy, obstacles, p)
+    cut = p.slide and t < _arena_fraction(pos[0, 0], pos[0, 1], dx, dy, p)  # a cylinder cut it short
     for i in range(n_aux):
         if slot_of[i] >= 0:
             ti = _move_fraction(pos[i + 1, 0], pos[i + 1, 1], dx, dy, obstacles, p)
+            if p.slide:
+                cut = cut or ti < _arena_fraction(pos[i + 1, 0], pos[i + 1, 1], dx, dy, p)
             if ti < t:
                 t = ti
     pos[0, 0] += t * dx
@@ -490,12 +526,40 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
         if f >= 0:
             pos[i + 1, 0] = pos[0, 0] + offsets[f, 0]
             pos[i + 1, 1] = pos[0, 1] + offsets[f, 1]
-        else:
+    touched = False  # contact_slide: a move a cylinder cut short touched it, wherever the slide ends
+    if p.slide and t < 1.0:
+        touched = cut
+        rx, ry = (1.0 - t) * dx, (1.0 - t) * dy
+        rx, ry = _tangent(pos[0, 0], pos[0, 1], rx, ry, obstacles, p)
+        for i in range(n_aux):
+            if slot_of[i] >= 0:
+                rx, ry = _tangent(pos[i + 1, 0], pos[i + 1, 1], rx, ry, obstacles, p)
+        t2 = _move_fraction(pos[0, 0], pos[0, 1], rx, ry, obstacles, p)
+        for i in range(n_aux):
+            if slot_of[i] >= 0:
+                t2 = min(t2, _move_fraction(pos[i + 1, 0], pos[i + 1, 1], rx, ry, obstacles, p))
+        pos[0, 0] += t2 * rx
+        pos[0, 1] += t2 * ry
+        for i in range(n_aux):
+            f = slot_of[i]
+            if f >= 0:
+                pos[i + 1, 0] = pos[0, 0] + offsets[f, 0]
+                pos[i + 1, 1] = pos[0, 1] + offsets[f, 1]
+    for i in range(n_aux):
+        if slot_of[i] < 0:
             ax = p.aux_step * cmd[i + 1, 0]
             ay = p.aux_step * cmd[i + 1, 1]
             ti = _move_fraction(pos[i + 1, 0], pos[i + 1, 1], ax, ay, obstacles, p)
+            if p.slide and ti < 1.0:
+                touched = touched or ti < _arena_fraction(pos[i + 1, 0], pos[i + 1, 1], ax, ay, p)
             pos[i + 1, 0] += ti * ax
             pos[i + 1, 1] += ti * ay
+            if p.slide and ti < 1.0:
+                rx, ry = (1.0 - ti) * ax, (1.0 - ti) * ay
+                rx, ry = _tangent(pos[i + 1, 0], pos[i + 1, 1], rx, ry, obstacles, p)
+                t2 = _move_fraction(pos[i + 1, 0], pos[i + 1, 1], rx, ry, obstacles, p)
+                pos[i + 1, 0] += t2 * rx
+                pos[i + 1, 1] += t2 * ry
     for m in range(n):
         vel[m, 0] = (pos[m, 0] - old[m, 0]) / p.aux_step
         vel[m, 1] = (pos[m, 1] - old[m, 1]) / p.aux_step
@@ -544,7 +608,7 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
                 if _dist(pos[i + 1, 0], pos[i + 1, 1], sx, sy) <= p.dock_tol:
                     clear = False
             armed[i] = clear
-    return released, docked, spread, cnt
+    return released, docked, spread, cnt, touched
 
 
 #: below this many environments the step runs on one thread: starting the
@@ -563,7 +627,7 @@ def _step_one(
     n = pos.shape[1]
     n_aux = n - 1
     tail_mask = np.uint64(0xFFFFFFFFFFFFFFFF) >> np.uint64(64 - min(p.tail_window, 64))
-    released, docked, spread, members = _step_env(
+    released, docked, spread, members, touched = _step_env(
         pos[e], vel[e], slot_of[e], armed[e], obstacles[e], goal[e], actions[e], noise[e], offsets,
         cmd[e], old[e], p,
     )
@@ -575,6 +639,7 @@ def _step_one(
     )
     combine_env(dr, gd, or_mod[e], pr[e], slot_of[e], p, rew[e])
     hit_obstacle, hit_module = contacts_env(pos[e], slot_of[e], obstacles[e], p)
+    hit_obstacle = hit_obstacle or touched
     obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
 
     # episode statistics

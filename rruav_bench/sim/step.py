@@ -14,6 +14,7 @@ import numpy as np
 from . import kernels
 from .config import SimConfig
 from .observations import ObsLayout
+from .rewards import extra_terms, goal_fields, reward_extras
 from .state import State
 
 
@@ -78,6 +79,9 @@ def step(
         np.zeros(e, dtype=np.uint64), np.zeros((e, n, 2)), np.zeros((e, n, 2)),
         np.zeros((e, n)), np.zeros((e, n - 1)), np.zeros((e, n - 1, n - 1)), lead, aux, rew, flags,
     )
+    if extra_terms(cfg):  # the levers the kernel does not pay (goal_distance, aux_goal_weight, ...)
+        fields = None if cfg.goal_distance == "euclidean" else goal_fields(new.obstacles, new.goal, cfg)
+        rew += reward_extras(new.pos, new.slot_of, new.obstacles, new.goal, cfg, fields)[0].astype(np.float32)
     events = StepEvents(
         rewards=rew,
         obs=(lead, aux),

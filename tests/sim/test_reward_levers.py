@@ -108,3 +108,13 @@ def test_a_resumed_simulator_rebuilds_its_fields():
     b.load_state_dict(a.state_dict())
     acts = np.random.default_rng(1).uniform(-1, 1, (2, 5, 2))
     assert a.step(acts)[1] == pytest.approx(b.step(acts)[1])
+
+
+def test_the_pure_step_pays_the_levers_too():
+    from rruav_bench.sim import step
+
+    st = make_state([(-0.5, 0.0), (0.5, 0.6), (0.5, 0.7), (0.5, 0.8), (0.5, 0.9)], obstacles=[(0.0, 0.0)],
+                    goal=(0.5, 0.0))
+    cfg = SimConfig(goal_distance="geodesic", aux_goal_weight=2.0, contact_penalty=0.1)
+    new, ev = step(st, np.zeros((1, 5, 2)), cfg)
+    assert ev.rewards == pytest.approx(rewards(new, cfg), abs=1e-6)

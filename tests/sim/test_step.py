@@ -269,3 +269,44 @@ def test_step_does_not_modify_its_input(cfg):
     step(st, actions((1, 0), (0.8, 0), STILL, STILL, STILL), cfg)
     np.testing.assert_array_equal(st.pos, before.pos)
     np.testing.assert_array_equal(st.slot_of, before.slot_of)
+
+
+# --- contact_slide ---------------------------------------------------------------------------
+def test_a_slide_keeps_the_tangential_part_of_a_blocked_move():
+    slide = SimConfig(contact_slide=True)
+    # aux_0 touches the cylinder at (0.1, 0) from the left and commands (1, 1)/√2:
+    # the inward part is removed, the tangential part (0, 0.02/√2) goes on
+    st = make_state([(0.5, 0.5), (0.0, 0.0), *FAR, (0.5, -0.5)], obstacles=[(0.1, 0.0)])
+    a = actions(STILL, (1, 1), STILL, STILL, STILL)
+    stuck, ev = step(st, a, SimConfig())
+    np.testing.assert_allclose(pos_of(stuck, 1), (0.0, 0.0), atol=1e-12)  # docs/model.md 13
+    moved, ev = step(st, a, slide)
+    np.testing.assert_allclose(pos_of(moved, 1), (0.0, 0.02 / math.sqrt(2)), atol=1e-12)
+    assert ev.obstacle_contact[0]  # it touched the cylinder during the step
+    assert np.linalg.norm(pos_of(moved, 1) - (0.1, 0.0)) >= 0.1 - 1e-12
+    # straight into the cylinder there is no tangential part: it stays
+    head_on, _ = step(st, actions(STILL, (1, 0), STILL, STILL, STILL), slide)
+    np.testing.assert_allclose(pos_of(head_on, 1), (0.0, 0.0), atol=1e-12)
+
+
+def test_a_slide_follows_the_arena_edge_and_moves_a_combination_as_a_whole():
+    slide = SimConfig(contact_slide=True)
+    st = make_state([(0.5, 0.5), (0.94, -0.5), *FAR, (0.5, -0.3)])
+    new, ev = step(st, actions(STILL, (1, 1), STILL, STILL, STILL), slide)
+    # to x = 0.95 after 0.01 of x-travel (half the move), then the rest of y along the edge
+    np.testing.assert_allclose(pos_of(new, 1), (0.95, -0.5 + 0.02 / math.sqrt(2)), atol=1e-12)
+    assert not ev.obstacle_contact[0]  # the edge is not an obstacle
+    full = [(0, 0), (0.1, 0), (0, 0.1), (-0.1, 0), (0, -0.1)]
+    plus = make_state(full, obstacles=[(0.2, 0.0)], slot_of=[E, N, W, S])  # the E member touches it
+    new, ev = step(plus, actions(*[(1, 1)] * 5), slide)
+    np.testing.assert_allclose(new.pos[0] - new.pos[0, 0], np.array(full), atol=1e-15)
+    np.testing.assert_allclose(pos_of(new, 0), (0.0, 0.014 / math.sqrt(2)), atol=1e-12)
+    assert ev.obstacle_contact[0] and (new.slot_of[0] >= 0).all()
+
+
+def test_without_a_cut_a_slide_changes_nothing(cfg):
+    slide = SimConfig(contact_slide=True)
+    rng = np.random.default_rng(0)
+    st = make_state([(0, 0), (0.5, 0.1), (-0.4, 0.3), *FAR], obstacles=[(0.8, 0.8)])
+    a = rng.uniform(-1, 1, (1, 5, 2))
+    np.testing.assert_array_equal(step(st, a, cfg)[0].pos, step(st, a, slide)[0].pos)
