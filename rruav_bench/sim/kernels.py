@@ -243,6 +243,37 @@ def _move_fraction(px, py, dx, dy, obstacles, p):
 
 
 @nb.njit(**_JIT)
+def _move_combination(pos, slot_of, dx, dy, obstacles, offsets, p):
+    """Move the leader and its docked members rigidly by the largest fraction of
+    ``d`` that every member can take (:func:`_move_fraction`); returns it."""
+    t = _move_fraction(pos[0, 0], pos[0, 1], dx, dy, obstacles, p)
+    for i in range(slot_of.shape[0]):
+        if slot_of[i] >= 0:
+            ti = _move_fraction(pos[i + 1, 0], pos[i + 1, 1], dx, dy, obstacles, p)
+            if ti < t:
+                t = ti
+    pos[0, 0] += t * dx
+    pos[0, 1] += t * dy
+    for i in range(slot_of.shape[0]):
+        f = slot_of[i]
+        if f >= 0:
+            pos[i + 1, 0] = pos[0, 0] + offsets[f, 0]
+            pos[i + 1, 1] = pos[0, 1] + offsets[f, 1]
+    return t
+
+
+@nb.njit(**_JIT)
+def _cut_by_cylinder(pos, slot_of, dx, dy, obstacles, p):
+    """Whether a cylinder (not the arena edge) cuts the combination's move ``d`` short."""
+    for m in range(pos.shape[0]):
+        if m == 0 or slot_of[m - 1] >= 0:
+            if _move_fraction(pos[m, 0], pos[m, 1], dx, dy, obstacles, p) < _arena_fraction(
+                    pos[m, 0], pos[m, 1], dx, dy, p):
+                return True
+    return False
+
+
+@nb.njit(**_JIT)
 def _slot_valid(sx, sy, obstacles, p):
     """A slot can take a module: inside the arena and (hard obstacles) clear of
     contact with every cylinder, so that a docking snap never creates a contact."""
@@ -510,41 +541,17 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
     for m in range(n):
         old[m, 0] = pos[m, 0]
         old[m, 1] = pos[m, 1]
-    t = _move_fraction(pos[0, 0], pos[0, 1], dx, dy, obstacles, p)
-    cut = p.slide and t < _arena_fraction(pos[0, 0], pos[0, 1], dx, dy, p)  # a cylinder cut it short
-    for i in range(n_aux):
-        if slot_of[i] >= 0:
-            ti = _move_fraction(pos[i + 1, 0], pos[i + 1, 1], dx, dy, obstacles, p)
-            if p.slide:
-                cut = cut or ti < _arena_fraction(pos[i + 1, 0], pos[i + 1, 1], dx, dy, p)
-            if ti < t:
-                t = ti
-    pos[0, 0] += t * dx
-    pos[0, 1] += t * dy
-    for i in range(n_aux):
-        f = slot_of[i]
-        if f >= 0:
-            pos[i + 1, 0] = pos[0, 0] + offsets[f, 0]
-            pos[i + 1, 1] = pos[0, 1] + offsets[f, 1]
     touched = False  # contact_slide: a move a cylinder cut short touched it, wherever the slide ends
+    if p.slide:
+        touched = _cut_by_cylinder(pos, slot_of, dx, dy, obstacles, p)
+    t = _move_combination(pos, slot_of, dx, dy, obstacles, offsets, p)
     if p.slide and t < 1.0:
-        touched = cut
         rx, ry = (1.0 - t) * dx, (1.0 - t) * dy
         rx, ry = _tangent(pos[0, 0], pos[0, 1], rx, ry, obstacles, p)
         for i in range(n_aux):
             if slot_of[i] >= 0:
                 rx, ry = _tangent(pos[i + 1, 0], pos[i + 1, 1], rx, ry, obstacles, p)
-        t2 = _move_fraction(pos[0, 0], pos[0, 1], rx, ry, obstacles, p)
-        for i in range(n_aux):
-            if slot_of[i] >= 0:
-                t2 = min(t2, _move_fraction(pos[i + 1, 0], pos[i + 1, 1], rx, ry, obstacles, p))
-        pos[0, 0] += t2 * rx
-        pos[0, 1] += t2 * ry
-        for i in range(n_aux):
-            f = slot_of[i]
-            if f >= 0:
-                pos[i + 1, 0] = pos[0, 0] + offsets[f, 0]
-                pos[i + 1, 1] = pos[0, 1] + offsets[f, 1]
+        _move_combination(pos, slot_of, rx, ry, obstacles, offsets, p)
     for i in range(n_aux):
         if slot_of[i] < 0:
             ax = p.aux_step * cmd[i + 1, 0]
