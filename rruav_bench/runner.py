@@ -155,11 +155,13 @@ def check_folder(run_dir: Path, cfg: dict[str, Any]) -> bool:
 
 
 def _upgraded(old: dict[str, Any]) -> dict[str, Any]:
-    """A configuration written before a method field existed, with the value its
-    absence stands for (``MethodConfig.absent_means``), so it compares equal to
-    the same run described by this version."""
+    """A configuration written before a method or model field existed, with the
+    value its absence stands for (``MethodConfig.absent_means``,
+    ``SimConfig.absent_means``), so it compares equal to the same run described by
+    this version."""
     from rruav_bench.algos.registry import METHODS
 
+    old = {**old, "sim_config": SimConfig.upgrade(old["sim_config"])} if "sim_config" in old else old
     spec = METHODS.get(old.get("method")) if isinstance(old.get("method"), str) else None
     if spec is None or not isinstance(old.get("method_config"), dict):
         return old

@@ -92,3 +92,28 @@ def test_a_config_written_before_a_method_field_existed_still_reads_and_matches(
     (run_dir / "config.json").write_text(json.dumps(cfg))
     with pytest.raises(ValueError, match="missing key"):
         read_run_config(run_dir / "config.json")
+
+
+def test_a_config_written_before_a_model_field_existed_still_reads_and_matches(original, tmp_path):
+    """``SimConfig.absent_means``: the committed ``results/quick`` were written
+    before the learning levers existed; such a ``config.json`` reads as the same
+    model (the levers off) and its folder counts as finished."""
+    import shutil
+
+    from rruav_bench.runconfig import read_run_config
+    from rruav_bench.runner import check_folder
+    from rruav_bench.sim import SimConfig
+
+    run_dir = tmp_path / "old"
+    shutil.copytree(KEY.path(original), run_dir)
+    cfg = json.loads((run_dir / "config.json").read_text())
+    for name in SimConfig.absent_means:
+        del cfg["sim_config"][name]
+    (run_dir / "config.json").write_text(json.dumps(cfg))
+    rc, _ = read_run_config(run_dir / "config.json")
+    assert {k: getattr(rc.sim_config, k) for k in SimConfig.absent_means} == SimConfig.absent_means
+    assert check_folder(run_dir, rc.to_dict()) is True
+    del cfg["sim_config"]["k"]  # a field that is not in absent_means is still required
+    (run_dir / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match="missing key"):
+        read_run_config(run_dir / "config.json")

@@ -13,7 +13,7 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 from .formation import FORMATIONS, slot_count
 
@@ -31,6 +31,13 @@ def _choice(*values: str):
 @dataclass(frozen=True)
 class SimConfig:
     """The R-UAV model. Lengths are in arena units (the arena is ``[-1, 1]^2``)."""
+
+    #: fields added after configurations were first written (the committed results),
+    #: each with the value a configuration without it stands for (the model before the
+    #: field existed), so that older ``config.json`` files still read and still match
+    absent_means: ClassVar[dict[str, Any]] = {
+        "goal_distance": "euclidean", "aux_goal_weight": 0.0, "contact_penalty": 0.0,
+        "contact_slide": False}
 
     # --- vehicle -------------------------------------------------------------
     n_modules: int = field(default=5, metadata=_rng(2, None))
@@ -208,6 +215,14 @@ class SimConfig:
         )
         literal.update(overrides)
         return cls.from_dict(literal)
+
+    @classmethod
+    def upgrade(cls, data: Any) -> Any:
+        """``data`` with the fields of :attr:`absent_means` it lacks filled in
+        (anything that is not a mapping is returned as is, for the checks to name)."""
+        if not isinstance(data, Mapping):
+            return data
+        return {**{k: v for k, v in cls.absent_means.items() if k not in data}, **data}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SimConfig:
