@@ -88,6 +88,8 @@ class KernelParams(NamedTuple):
     tail_window: int
     arena_lo: float
     arena_hi: float
+    aux_goal_weight: float
+    contact_penalty: float
 
 
 def kernel_params(cfg: SimConfig) -> KernelParams:
@@ -129,6 +131,8 @@ def kernel_params(cfg: SimConfig) -> KernelParams:
         tail_window=int(cfg.tail_window),
         arena_lo=-1.0 + float(cfg.module_radius),
         arena_hi=1.0 - float(cfg.module_radius),
+        aux_goal_weight=float(cfg.aux_goal_weight),
+        contact_penalty=float(cfg.contact_penalty),
     )
 
 
@@ -385,6 +389,37 @@ def rewards_batch(pos, slot_of, obstacles, goal, offsets, perms, p, rew, dr, goa
 # ----------------------------------------------------------------------------------
 # observations (DESIGN §3)
 # ----------------------------------------------------------------------------------
+@nb.njit(**_JIT)
+def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, p, out):
+    """The reward levers the step does not pay (``SimConfig.goal_distance``,
+    ``aux_goal_weight``, ``contact_penalty``) into ``out (E, N)``, given the leader's
+    goal distance ``used (E,)`` as measured when ``geodesic`` (else the Euclidean
+    one is computed here and written to ``used``)."""
+    n = pos.shape[1]
+    rc2 = (p.r_o + p.r_u + p.contact_tol) ** 2
+    for e in range(pos.shape[0]):
+        euclid = _dist(pos[e, 0, 0], pos[e, 0, 1], goal[e, 0], goal[e, 1])
+        if not geodesic:
+            used[e] = euclid
+        out[e, 0] = p.lam1 * p.w_goal * (euclid - used[e])
+        for m in range(1, n):
+            out[e, m] = -p.lam1 * p.aux_goal_weight * used[e]
+        if p.contact_penalty <= 0.0:
+            continue
+        for m in range(n):
+            touch = False
+            for k in range(obstacles.shape[1]):
+                dx = pos[e, m, 0] - obstacles[e, k, 0]
+                dy = pos[e, m, 1] - obstacles[e, k, 1]
+                if dx * dx + dy * dy <= rc2:
+                    touch = True
+                    break
+            if touch:
+                out[e, m] -= p.contact_penalty
+                if m > 0 and p.leader_pays and slot_of[e, m - 1] >= 0:
+                    out[e, 0] -= p.contact_penalty
+
+
 @nb.njit(**_JIT)
 def obs_env(pos, vel, obstacles, goal, offsets, lead_out, aux_out):
     """Leader observation ``(2+4N+2K+2,)`` and aux observations

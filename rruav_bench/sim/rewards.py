@@ -69,23 +69,20 @@ def extra_terms(cfg: SimConfig) -> bool:
 
 
 def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, goal: np.ndarray,
-                  cfg: SimConfig, fields: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+                  cfg: SimConfig, fields: np.ndarray | None,
+                  params: kernels.KernelParams | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(extra (E, N), goal_dist (E,))``: what ``goal_distance``, ``aux_goal_weight``
     and ``contact_penalty`` add to the kernel's rewards (which pay the Euclidean
     goal distance and neither term), and the leader's goal distance as
     ``goal_distance`` measures it (``fields`` from :func:`goal_fields` for
-    ``geodesic``)."""
-    euclid = np.linalg.norm(pos[:, 0] - goal, axis=1)
-    used = leader_goal_distance(pos[:, 0], goal, obstacles, cfg, fields)
-    out = np.zeros((len(pos), cfg.n_modules))
-    out[:, 0] = cfg.lambda1 * cfg.w_goal * (euclid - used)
-    out[:, 1:] = -cfg.lambda1 * cfg.aux_goal_weight * used[:, None]
-    if cfg.contact_penalty > 0 and obstacles.shape[1]:
-        gap = np.linalg.norm(pos[:, :, None, :] - obstacles[:, None, :, :], axis=-1)
-        touch = (gap <= cfg.obstacle_radius + cfg.module_radius + cfg.contact_tol).any(axis=-1)  # (E, N)
-        out -= cfg.contact_penalty * touch
-        if cfg.leader_pays_combination:  # the leader pays for its docked members too (correction 4)
-            out[:, 0] -= cfg.contact_penalty * (touch[:, 1:] & (slot_of >= 0)).sum(axis=1)
+    ``geodesic``; ``params``: ``kernel_params(cfg)`` when the caller has it). One
+    fused kernel, :func:`~rruav_bench.sim.kernels.extras_batch`."""
+    geodesic = cfg.goal_distance == "geodesic"
+    used = leader_goal_distance(pos[:, 0], goal, obstacles, cfg, fields) if geodesic else np.empty(len(pos))
+    out = np.empty((len(pos), cfg.n_modules))
+    kernels.extras_batch(np.ascontiguousarray(pos, dtype=np.float64), np.ascontiguousarray(slot_of),
+                         np.ascontiguousarray(obstacles, dtype=np.float64), np.ascontiguousarray(goal),
+                         used, geodesic, kernels.kernel_params(cfg) if params is None else params, out)
     return out, used
 
 

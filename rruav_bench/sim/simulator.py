@@ -210,7 +210,8 @@ class Sim:
         )
         if self._extra_terms:  # goal_distance, aux_goal_weight, contact_penalty: not in the kernel
             paid = rew.copy()
-            extra, _ = reward_extras(st.pos, st.slot_of, st.obstacles, st.goal, self.cfg, self._fields)
+            extra, _ = reward_extras(st.pos, st.slot_of, st.obstacles, st.goal, self.cfg, self._fields,
+                                     self._params)
             rew += extra.astype(np.float32)
             self._ret += rew.astype(np.float64) - paid  # returns add up the float32 rewards paid
         terminated = self._flags[:, kernels.FLAG_TERMINATED].astype(bool)
