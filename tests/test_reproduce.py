@@ -36,7 +36,8 @@ def test_smoke_profile_writes_every_file_and_figure(smoke):
         folder = key.path(root / "results")
         assert RUN_FILES <= {p.name for p in folder.iterdir()}, key
         ev = pd.read_csv(folder / "eval.csv")
-        assert len(ev) == suite.eval_episodes and list(ev.columns) == ["layout_seed", *metric_names(5)]
+        assert len(ev) == suite.eval_episodes
+        assert list(ev.columns) == ["layout_seed", *metric_names(5), "split_rejoin"]
         assert json.loads((folder / "run.json").read_text())["finished"] is True
     summary = pd.read_csv(root / "results" / "smoke" / "summary.csv")
     assert set(summary["method"]) == set(suite.methods) and set(summary["task"]) == set(suite.tasks)

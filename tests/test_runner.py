@@ -35,7 +35,7 @@ def test_a_run_writes_its_folder(tmp_path):
     assert set(cfg["provenance"]) >= {"rruav_bench", "git_commit", "torch"}
     ev = pd.read_csv(folder / "eval.csv")
     assert ev["layout_seed"].tolist() == cfg["eval"]["layout_seeds"]
-    assert list(ev.columns) == ["layout_seed", *metric_names(5)]
+    assert list(ev.columns) == ["layout_seed", *metric_names(5), "split_rejoin"]
     progress = read_progress(folder)
     assert list(progress.columns) == ["episode", "timesteps", *metric_names(5)]
     # 3000 transitions of 8 envs x 250 steps: 8 episodes finished
