@@ -68,52 +68,31 @@ def test_train_from_a_bad_config_names_the_field(original, tmp_path, capsys, edi
     assert not (tmp_path / "r").exists()
 
 
-def test_a_config_written_before_a_method_field_existed_still_reads_and_matches(original, tmp_path):
-    """``MethodConfig.absent_means``: a ``config.json`` without the fields added
-    since (e.g. the committed ``results/quick``) reads as the same run, and its
-    folder counts as finished with this version's configuration of it."""
+@pytest.mark.parametrize(("section", "required"), [("method_config", "tau"), ("sim_config", "k")])
+def test_a_config_written_before_a_field_existed_still_reads_and_matches(original, tmp_path, section,
+                                                                         required):
+    """``MethodConfig.absent_means`` and ``SimConfig.absent_means``: a ``config.json``
+    without the method or model fields added since (e.g. the committed
+    ``results/quick``, written before the learning levers) reads as the same run,
+    and its folder counts as finished with this version's configuration of it."""
     import shutil
 
     from rruav_bench.algos.maddpg import MaddpgConfig
     from rruav_bench.runconfig import read_run_config
     from rruav_bench.runner import check_folder
-
-    run_dir = tmp_path / "old"
-    shutil.copytree(KEY.path(original), run_dir)
-    cfg = json.loads((run_dir / "config.json").read_text())
-    for name in MaddpgConfig.absent_means:
-        del cfg["method_config"][name]
-    (run_dir / "config.json").write_text(json.dumps(cfg))
-    rc, _ = read_run_config(run_dir / "config.json")
-    assert {k: getattr(rc.method_config, k) for k in MaddpgConfig.absent_means} == MaddpgConfig.absent_means
-    assert check_folder(run_dir, rc.to_dict()) is True
-    # a field that is not in absent_means is still required
-    del cfg["method_config"]["tau"]
-    (run_dir / "config.json").write_text(json.dumps(cfg))
-    with pytest.raises(ValueError, match="missing key"):
-        read_run_config(run_dir / "config.json")
-
-
-def test_a_config_written_before_a_model_field_existed_still_reads_and_matches(original, tmp_path):
-    """``SimConfig.absent_means``: the committed ``results/quick`` were written
-    before the learning levers existed; such a ``config.json`` reads as the same
-    model (the levers off) and its folder counts as finished."""
-    import shutil
-
-    from rruav_bench.runconfig import read_run_config
-    from rruav_bench.runner import check_folder
     from rruav_bench.sim import SimConfig
 
+    absent = {"method_config": MaddpgConfig, "sim_config": SimConfig}[section].absent_means
     run_dir = tmp_path / "old"
     shutil.copytree(KEY.path(original), run_dir)
     cfg = json.loads((run_dir / "config.json").read_text())
-    for name in SimConfig.absent_means:
-        del cfg["sim_config"][name]
+    for name in absent:
+        del cfg[section][name]
     (run_dir / "config.json").write_text(json.dumps(cfg))
     rc, _ = read_run_config(run_dir / "config.json")
-    assert {k: getattr(rc.sim_config, k) for k in SimConfig.absent_means} == SimConfig.absent_means
+    assert {k: getattr(getattr(rc, section), k) for k in absent} == absent
     assert check_folder(run_dir, rc.to_dict()) is True
-    del cfg["sim_config"]["k"]  # a field that is not in absent_means is still required
+    del cfg[section][required]  # a field that is not in absent_means is still required
     (run_dir / "config.json").write_text(json.dumps(cfg))
     with pytest.raises(ValueError, match="missing key"):
         read_run_config(run_dir / "config.json")

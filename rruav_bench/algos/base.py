@@ -17,6 +17,8 @@ from typing import Any, ClassVar, Protocol, TypeVar
 
 import numpy as np
 
+from rruav_bench.sim.config import fill_absent
+
 Obs = tuple[np.ndarray, np.ndarray]
 C = TypeVar("C", bound="MethodConfig")
 
@@ -54,10 +56,8 @@ class MethodConfig:
     @classmethod
     def upgrade(cls, data: Any) -> Any:
         """``data`` with the fields of :attr:`absent_means` it lacks filled in
-        (anything that is not a mapping is returned as is, for the checks to name)."""
-        if not isinstance(data, Mapping):
-            return data
-        return {**{k: v for k, v in cls.absent_means.items() if k not in data}, **data}
+        (:func:`~rruav_bench.sim.config.fill_absent`)."""
+        return fill_absent(data, cls.absent_means)
 
     @classmethod
     def from_dict(cls: type[C], data: Mapping[str, Any], where: str = "") -> C:

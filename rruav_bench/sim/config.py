@@ -219,10 +219,8 @@ class SimConfig:
     @classmethod
     def upgrade(cls, data: Any) -> Any:
         """``data`` with the fields of :attr:`absent_means` it lacks filled in
-        (anything that is not a mapping is returned as is, for the checks to name)."""
-        if not isinstance(data, Mapping):
-            return data
-        return {**{k: v for k, v in cls.absent_means.items() if k not in data}, **data}
+        (:func:`fill_absent`)."""
+        return fill_absent(data, cls.absent_means)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SimConfig:
@@ -247,6 +245,15 @@ class SimConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready dict of every field."""
         return dataclasses.asdict(self)
+
+
+def fill_absent(data: Any, absent_means: Mapping[str, Any]) -> Any:
+    """A configuration mapping with the fields added since it was written filled in
+    with the values their absence stands for (``absent_means``); anything that is not
+    a mapping is returned as is, for the checks to name."""
+    if not isinstance(data, Mapping):
+        return data
+    return {**{k: v for k, v in absent_means.items() if k not in data}, **data}
 
 
 def _check_field(f: dataclasses.Field, value: Any) -> None:
