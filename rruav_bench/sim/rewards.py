@@ -56,8 +56,7 @@ def _compute(state: State, cfg: SimConfig) -> tuple[np.ndarray, RewardTerms]:
         kernels.kernel_params(cfg), rew, dr, goal_dist, or_mod, pr, np.empty((e, n - 1, n - 1)),
     )
     if extra_terms(cfg):
-        fields = None if cfg.goal_distance == "euclidean" else goal_fields(state.obstacles, state.goal, cfg)
-        extra, goal_dist = reward_extras(state.pos, state.slot_of, state.obstacles, state.goal, cfg, fields)
+        extra, goal_dist = reward_extras(state.pos, state.slot_of, state.obstacles, state.goal, cfg)
         rew += extra
     return rew, RewardTerms(dr=dr, pr=pr, or_=or_mod, goal_dist=goal_dist)
 
@@ -69,16 +68,18 @@ def extra_terms(cfg: SimConfig) -> bool:
 
 
 def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, goal: np.ndarray,
-                  cfg: SimConfig, fields: np.ndarray | None,
+                  cfg: SimConfig, fields: np.ndarray | None = None,
                   params: kernels.KernelParams | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(extra (E, N), goal_dist (E,))``: what ``goal_distance``, ``aux_goal_weight``
     and ``contact_penalty`` add to the kernel's rewards (which pay the Euclidean
     goal distance and neither term), and the leader's goal distance as
-    ``goal_distance`` measures it (``fields`` from :func:`goal_fields` for
-    ``geodesic``; ``params``: ``kernel_params(cfg)`` when the caller has it). One
-    fused kernel, :func:`~rruav_bench.sim.kernels.extras_batch`."""
+    ``goal_distance`` measures it (``fields``: the layouts' :func:`goal_fields` for
+    ``geodesic``, built here when not given; ``params``: ``kernel_params(cfg)`` when
+    the caller has it). One fused kernel, :func:`~rruav_bench.sim.kernels.extras_batch`."""
     geodesic = cfg.goal_distance == "geodesic"
-    used = leader_goal_distance(pos[:, 0], goal, obstacles, cfg, fields) if geodesic else np.empty(len(pos))
+    if geodesic and fields is None:
+        fields = goal_fields(obstacles, goal, cfg)
+    used = geodesic_goal_distance(pos[:, 0], goal, obstacles, cfg, fields) if geodesic else np.empty(len(pos))
     out = np.empty((len(pos), cfg.n_modules))
     kernels.extras_batch(np.ascontiguousarray(pos, dtype=np.float64), np.ascontiguousarray(slot_of),
                          np.ascontiguousarray(obstacles, dtype=np.float64), np.ascontiguousarray(goal),
@@ -93,12 +94,10 @@ def goal_fields(obstacles: np.ndarray, goal: np.ndarray, cfg: SimConfig) -> np.n
     return np.stack([geodesic.goal_field(o, g, contact, lim) for o, g in zip(obstacles, goal, strict=True)])
 
 
-def leader_goal_distance(lead: np.ndarray, goal: np.ndarray, obstacles: np.ndarray, cfg: SimConfig,
-                         fields: np.ndarray | None) -> np.ndarray:
-    """``(E,)`` the leader's goal distance as ``cfg.goal_distance`` measures it
-    (``fields`` from :func:`goal_fields` for ``geodesic``)."""
-    if cfg.goal_distance == "euclidean":
-        return np.linalg.norm(lead - goal, axis=1)
+def geodesic_goal_distance(lead: np.ndarray, goal: np.ndarray, obstacles: np.ndarray, cfg: SimConfig,
+                           fields: np.ndarray) -> np.ndarray:
+    """``(E,)`` the leader's goal distance along one module's path, from the layouts'
+    :func:`goal_fields`."""
     n, h = geodesic.grid_cells()
     out = np.empty(len(lead))
     return geodesic.field_distances(fields, np.ascontiguousarray(lead), np.ascontiguousarray(goal),

@@ -14,7 +14,7 @@ import numpy as np
 from . import kernels
 from .config import SimConfig
 from .observations import ObsLayout
-from .rewards import extra_terms, goal_fields, reward_extras
+from .rewards import extra_terms, reward_extras
 from .state import State
 
 
@@ -80,8 +80,7 @@ def step(
         np.zeros((e, n)), np.zeros((e, n - 1)), np.zeros((e, n - 1, n - 1)), lead, aux, rew, flags,
     )
     if extra_terms(cfg):  # the levers the kernel does not pay (goal_distance, aux_goal_weight, ...)
-        fields = None if cfg.goal_distance == "euclidean" else goal_fields(new.obstacles, new.goal, cfg)
-        rew += reward_extras(new.pos, new.slot_of, new.obstacles, new.goal, cfg, fields)[0].astype(np.float32)
+        rew += reward_extras(new.pos, new.slot_of, new.obstacles, new.goal, cfg)[0].astype(np.float32)
     events = StepEvents(
         rewards=rew,
         obs=(lead, aux),
