@@ -76,7 +76,8 @@ class MaddpgConfig(MethodConfig):
         "lr_final_fraction": 1.0, "docked_target": "zero",
         "action_smoothness": 0.0, "obs_zoom": 0.0, "noise_per_env": "same",
         "actor_average_tau": 0.0, "demo_episodes": 0, "demo_fraction": 0.25, "demo_bc": 0.0,
-        "demo_q_filter": True, "demo_pretrain_updates": 0, "obs_sort_obstacles": False}
+        "demo_q_filter": True, "demo_pretrain_updates": 0, "obs_sort_obstacles": False,
+        "release_explore": 0.0, "release_explore_radius": 0.3}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -135,6 +136,18 @@ class MaddpgConfig(MethodConfig):
     2018). The evaluated policy is deterministic, and where noise kicks a module
     out of a rest point beside a slot, the deterministic one stays there and no
     transition shows it (measured no better, docs/learning.md, attempt 39)."""
+    release_explore: float = 0.0
+    """Probability per training step that a docked aux with a cylinder within
+    ``release_explore_radius`` sends a uniformly random unit command instead of its
+    actor's (the buffer stores that command). A docked aux stays docked while its
+    command is within the release threshold (1.3) of the leader's, so Gaussian
+    noise of σ 0.1 never splits the vehicle and no transition shows what a split
+    at the wall is worth; a random direction is more than 1.3 from a full-speed
+    leader command 55 % of the time (ε-greedy exploration of the release;
+    docs/learning.md; 0: off, the paper)."""
+    release_explore_radius: float = 0.3
+    """Centre distance to the nearest cylinder within which ``release_explore``
+    acts (arena units; the wall, not open flight, is where a split pays)."""
     max_grad_norm: float = 10.0
     """Per-agent gradient-norm clip of actors and critics."""
     actor_smoothing: float = 0.0
@@ -265,6 +278,8 @@ class MaddpgConfig(MethodConfig):
         self._require("demo_pretrain_updates", self.demo_pretrain_updates >= 0, "[0, inf)")
         self._require("demo_pretrain_updates", not self.demo_pretrain_updates or self.demo_episodes > 0,
                       "0 without demo_episodes")
+        self._require("release_explore", 0 <= self.release_explore <= 1, "[0, 1]")
+        self._require("release_explore_radius", self.release_explore_radius > 0, "(0, inf)")
         self._require("torch_threads", self.torch_threads >= 0, "[0, inf)")
 
 
@@ -498,6 +513,8 @@ class Maddpg:
             else:
                 sigma = self._noise_sigma(progress) * self._env_noise
                 actions = self._act(obs) + self.rng.normal(0.0, 1.0, (sim.num_envs, n, 2)) * sigma
+                if cfg.release_explore:
+                    self._explore_release(obs, actions)
             next_raw, rewards, terminated, truncated, info = sim.step(actions)
             next_obs = self.pad(next_raw)
             self._check_finite(next_obs, "observation", agent_axis=1)
@@ -524,6 +541,23 @@ class Maddpg:
                 last_print = now
                 self._print_progress(total_timesteps, start_steps, now, max_seconds)
         return self
+
+    def _explore_release(self, obs: np.ndarray, actions: np.ndarray) -> None:
+        """``release_explore``: replace, in place, the commands of docked aux near a
+        cylinder by uniformly random unit commands, each with that probability."""
+        aux = obs[:, 1:]
+        slots = aux[..., self._slot_cols].reshape(*aux.shape[:2], self.n_agents - 1, 2)
+        docked = np.linalg.norm(slots, axis=-1).min(axis=-1) < DOCKED_EPS
+        k = self._layout.n_obstacles
+        if k:
+            cyl = aux[..., self._layout.obstacles].reshape(*aux.shape[:2], k, 2)
+            near = np.linalg.norm(cyl, axis=-1).min(axis=-1) < self.cfg.release_explore_radius
+        else:
+            near = np.zeros_like(docked)
+        draw = self.rng.random(docked.shape) < self.cfg.release_explore
+        angle = self.rng.uniform(0.0, 2.0 * np.pi, docked.shape)
+        pick = docked & near & draw
+        actions[:, 1:][pick] = np.stack([np.cos(angle), np.sin(angle)], axis=-1)[pick]
 
     def collect_demonstrations(self) -> None:
         """Fill :attr:`demo_buffer` with ``demo_episodes`` episodes of the scripted

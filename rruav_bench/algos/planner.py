@@ -213,7 +213,7 @@ class Planner:
             raise ValueError(f"Planner.n_obstacles: expected an integer >= 0, got {n_obstacles!r}")
         self.cfg = cfg
         self.config = PlannerConfig.from_dict(options)
-        self.layout = ObsLayout(cfg.n_modules, int(n_obstacles))
+        self.layout = ObsLayout.of(cfg, n_obstacles)
         self.model = _Model.of(cfg)
         self._episodes: list[_Episode] = []
         self._t = np.zeros(0, dtype=np.int64)

@@ -179,14 +179,18 @@ def _observation_spaces(sim: Sim) -> list[spaces.Box]:
     # velocities: an aux's lies in [-1, 1]; switch off, the disturbance is unbounded
     vmax = 1.0 if cfg.leader_switch else np.inf
 
-    def box(dim: int) -> spaces.Box:
-        high = np.full(dim, reach, dtype=np.float32)
+    def box(leader: bool) -> spaces.Box:
+        high = np.full(lay.leader_dim if leader else lay.aux_dim, reach, dtype=np.float32)
         high[lay.own_vel] = vmax
         for j in range(cfg.n_modules):
             high[lay.module_vel(j)] = vmax
-        return spaces.Box(-high, high, dtype=np.float32)
+        low = -high
+        if lay.path:  # observe_path: a path length (unbounded detours) and a unit direction
+            cols = lay.path_cols(leader)
+            low[cols], high[cols] = (0.0, -1.0, -1.0), (np.inf, 1.0, 1.0)
+        return spaces.Box(low, high, dtype=np.float32)
 
-    return [box(lay.leader_dim)] + [box(lay.aux_dim) for _ in range(cfg.n_modules - 1)]
+    return [box(True)] + [box(False) for _ in range(cfg.n_modules - 1)]
 
 
 def parallel_env(task: str = "paper", render_mode: str | None = None, **overrides: Any) -> RruavNavEnv:

@@ -37,7 +37,7 @@ class SimConfig:
     #: field existed), so that older ``config.json`` files still read and still match
     absent_means: ClassVar[dict[str, Any]] = {
         "goal_distance": "euclidean", "aux_goal_weight": 0.0, "contact_penalty": 0.0,
-        "contact_slide": False}
+        "contact_slide": False, "observe_path": False}
 
     # --- vehicle -------------------------------------------------------------
     n_modules: int = field(default=5, metadata=_rng(2, None))
@@ -140,6 +140,16 @@ class SimConfig:
     magnet_hold: float = field(default=1.0, metadata=_rng(0.0, None, lo_open=True))
     """Switch off: a member whose command differs from the combination's mean
     command by more than this breaks away."""
+
+    # --- observations (DESIGN §3) ---------------------------------------------
+    observe_path: bool = False
+    """Every agent's observation ends with three more numbers: its module's path
+    length to the goal along one module's shortest obstacle-free path and the unit
+    direction of that path's first leg (the goal field of ``goal_distance``
+    ``"geodesic"``, :func:`~rruav_bench.sim.geodesic.path_features`). The
+    simulator knows the arena, the observation alone does not: which gap leads on
+    is what a learner on ``gate`` could not find (docs/learning.md). ``False``:
+    the paper's observation (DESIGN §3)."""
 
     # --- episode -------------------------------------------------------------
     goal_tolerance: float = field(default=0.05, metadata=_rng(0.0, 2.0, lo_open=True))

@@ -211,30 +211,72 @@ def _segment_clear(p, q, obstacles, contact):
 
 
 @nb.njit(cache=True)
+def _lookup(field, p, goal, obstacles, contact, n, h):
+    """One point's path length from one env's field (the module docstring's lookup)."""
+    if _segment_clear(p, goal, obstacles, contact):
+        return math.hypot(p[0] - goal[0], p[1] - goal[1])
+    fx, fy = (p[0] + 1.0) / h - 0.5, (p[1] + 1.0) / h - 0.5
+    i0, j0 = int(np.floor(fx)), int(np.floor(fy))
+    best = np.inf
+    for r in range(1, 4):  # the four cells around p; wider where they are all blocked
+        for j in range(j0 + 1 - r, j0 + 1 + r):
+            for i in range(i0 + 1 - r, i0 + 1 + r):
+                if i < 0 or i >= n or j < 0 or j >= n:
+                    continue
+                d = field[j * n + i]
+                if not np.isfinite(d):
+                    continue
+                cx, cy = -1.0 + (i + 0.5) * h, -1.0 + (j + 0.5) * h
+                d += math.hypot(p[0] - cx, p[1] - cy)
+                if d < best:
+                    best = d
+        if np.isfinite(best):
+            break
+    return best if np.isfinite(best) else math.hypot(p[0] - goal[0], p[1] - goal[1])
+
+
+@nb.njit(cache=True)
 def field_distances(fields, pos, goal, obstacles, contact, n, h, out):
     """Path lengths ``out (E,)`` of points ``pos (E, 2)`` to ``goal (E, 2)`` from each
     env's field ``fields (E, n·n)`` (the module docstring's lookup)."""
     for e in range(len(pos)):
-        p = pos[e]
-        if _segment_clear(p, goal[e], obstacles[e], contact):
-            out[e] = math.hypot(p[0] - goal[e, 0], p[1] - goal[e, 1])
-            continue
-        fx, fy = (p[0] + 1.0) / h - 0.5, (p[1] + 1.0) / h - 0.5
-        i0, j0 = int(np.floor(fx)), int(np.floor(fy))
-        best = np.inf
-        for r in range(1, 4):  # the four cells around p; wider where they are all blocked
-            for j in range(j0 + 1 - r, j0 + 1 + r):
-                for i in range(i0 + 1 - r, i0 + 1 + r):
-                    if i < 0 or i >= n or j < 0 or j >= n:
-                        continue
-                    d = fields[e, j * n + i]
-                    if not np.isfinite(d):
-                        continue
-                    cx, cy = -1.0 + (i + 0.5) * h, -1.0 + (j + 0.5) * h
-                    d += math.hypot(p[0] - cx, p[1] - cy)
-                    if d < best:
-                        best = d
-            if np.isfinite(best):
-                break
-        out[e] = best if np.isfinite(best) else math.hypot(p[0] - goal[e, 0], p[1] - goal[e, 1])
+        out[e] = _lookup(fields[e], pos[e], goal[e], obstacles[e], contact, n, h)
+    return out
+
+
+#: half the step of :func:`path_features`' central differences (half a cell)
+PATH_DIFF = 0.5 * GEODESIC_RESOLUTION
+
+
+@nb.njit(cache=True)
+def path_features(fields, pos, goal, obstacles, contact, n, h, out):
+    """``out (E, M, 3)``: for every module ``pos (E, M, 2)`` its path length to the
+    goal and the unit direction of the path's first leg (``observe_path``,
+    docs/model.md): straight at the goal where the segment is clear, else the
+    descent of the field (central differences of the lookup, :data:`PATH_DIFF`
+    each side); ``(0, 0)`` on the goal itself or on a flat field."""
+    q = np.empty(2)
+    for e in range(pos.shape[0]):
+        field, g, obs = fields[e], goal[e], obstacles[e]
+        for m in range(pos.shape[1]):
+            p = pos[e, m]
+            out[e, m, 0] = _lookup(field, p, g, obs, contact, n, h)
+            if _segment_clear(p, g, obs, contact):
+                dx, dy = g[0] - p[0], g[1] - p[1]
+            else:
+                d = PATH_DIFF
+                q[0], q[1] = p[0] + d, p[1]
+                fxp = _lookup(field, q, g, obs, contact, n, h)
+                q[0] = p[0] - d
+                fxm = _lookup(field, q, g, obs, contact, n, h)
+                q[0], q[1] = p[0], p[1] + d
+                fyp = _lookup(field, q, g, obs, contact, n, h)
+                q[1] = p[1] - d
+                fym = _lookup(field, q, g, obs, contact, n, h)
+                dx, dy = fxm - fxp, fym - fyp
+            norm = math.hypot(dx, dy)
+            if norm > 1e-12:
+                out[e, m, 1], out[e, m, 2] = dx / norm, dy / norm
+            else:
+                out[e, m, 1], out[e, m, 2] = 0.0, 0.0
     return out

@@ -32,7 +32,7 @@ class HomingPolicy:
 
     def __init__(self, cfg: SimConfig, n_obstacles: int, near_gain: float = 0.4) -> None:
         self.cfg = cfg
-        self.layout = ObsLayout(cfg.n_modules, n_obstacles)
+        self.layout = ObsLayout.of(cfg, n_obstacles)
         self._perms = model_arrays(cfg)[1]
         self.near_gain = near_gain
 

@@ -16,7 +16,7 @@ from . import kernels, layouts
 from .config import SimConfig
 from .geodesic import grid_cells
 from .metrics import agent_names, episode_metrics
-from .observations import ObsLayout
+from .observations import ObsLayout, write_path
 from .rewards import extra_terms, goal_fields, reward_extras
 from .state import State
 
@@ -77,7 +77,7 @@ class Sim:
         self.num_envs = int(num_envs)
         self.autoreset = bool(autoreset)
         self.agents = agent_names(self.cfg.n_modules)
-        self.obs_layout = ObsLayout(self.cfg.n_modules, self.spec.n_obstacles)
+        self.obs_layout = ObsLayout.of(self.cfg, self.spec.n_obstacles)
         self._params = kernels.kernel_params(self.cfg)
         self._offsets, self._perms = kernels.model_arrays(self.cfg)
         self._eval_seeds = layout_seeds
@@ -100,9 +100,10 @@ class Sim:
         self._zero_noise = np.zeros((e, 2))
         self._needs_reset = np.ones(e, dtype=bool)
         self._extra_terms = extra_terms(self.cfg)
-        # the goal fields of goal_distance="geodesic", one per env (derived from the layout)
+        # the goal fields of goal_distance="geodesic" and observe_path, one per env
+        # (derived from the layout)
         self._fields = None
-        if self.cfg.goal_distance == "geodesic":
+        if self.cfg.goal_distance == "geodesic" or self.cfg.observe_path:
             self._fields = np.zeros((e, grid_cells()[0] ** 2), dtype=np.float32)
         self._field_cache: dict[int, np.ndarray] = {}
         self._seed(seed)
@@ -182,7 +183,14 @@ class Sim:
         obs = self._empty_obs()
         st = self.state
         kernels.obs_batch(st.pos, st.vel, st.obstacles, st.goal, self._offsets, *obs)
+        self._write_path(obs)
         return obs, {"layout_seed": self.layout_seed.copy()}
+
+    def _write_path(self, obs: Obs, rows: np.ndarray | None = None) -> None:
+        """The path columns of ``obs`` (``observe_path``; all envs or ``rows``)."""
+        if self.obs_layout.path:
+            st = self.state
+            write_path(*obs, st.pos, st.obstacles, st.goal, self.cfg, self.obs_layout, self._fields, rows)
 
     def step(
         self, actions: np.ndarray
@@ -208,6 +216,7 @@ class Sim:
             self._offsets, self._perms, self._params, self._acc, self._ret, self._tail,
             self._cmd, self._old, self._or, self._pr, self._dmat, obs[0], obs[1], rew, self._flags,
         )
+        self._write_path(obs)
         if self._extra_terms:  # goal_distance, aux_goal_weight, contact_penalty: not in the kernel
             paid = rew.copy()
             extra, _ = reward_extras(st.pos, st.slot_of, st.obstacles, st.goal, self.cfg, self._fields,
@@ -232,6 +241,7 @@ class Sim:
             if self.autoreset:
                 self._reset_rows(done)
                 kernels.obs_rows(done, st.pos, st.vel, st.obstacles, st.goal, self._offsets, *obs)
+                self._write_path(obs, done)
             else:
                 self._needs_reset[done] = True
         return obs, rew, terminated, truncated, info

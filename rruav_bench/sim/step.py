@@ -13,7 +13,7 @@ import numpy as np
 
 from . import kernels
 from .config import SimConfig
-from .observations import ObsLayout
+from .observations import ObsLayout, write_path
 from .rewards import extra_terms, reward_extras
 from .state import State
 
@@ -65,7 +65,7 @@ def step(
     noise = np.zeros((e, 2)) if noise is None else np.ascontiguousarray(noise, dtype=np.float64)
     new = state.copy()
     offsets, perms = kernels.model_arrays(cfg)
-    layout = ObsLayout(n, state.n_obstacles)
+    layout = ObsLayout.of(cfg, state.n_obstacles)
     lead = np.empty((e, layout.leader_dim), dtype=np.float32)
     aux = np.empty((e, n - 1, layout.aux_dim), dtype=np.float32)
     rew = np.empty((e, n), dtype=np.float32)
@@ -79,6 +79,8 @@ def step(
         np.zeros(e, dtype=np.uint64), np.zeros((e, n, 2)), np.zeros((e, n, 2)),
         np.zeros((e, n)), np.zeros((e, n - 1)), np.zeros((e, n - 1, n - 1)), lead, aux, rew, flags,
     )
+    if layout.path:
+        write_path(lead, aux, new.pos, new.obstacles, new.goal, cfg, layout)
     if extra_terms(cfg):  # the levers the kernel does not pay (goal_distance, aux_goal_weight, ...)
         rew += reward_extras(new.pos, new.slot_of, new.obstacles, new.goal, cfg)[0].astype(np.float32)
     events = StepEvents(

@@ -439,3 +439,39 @@ def test_sorted_obstacles_are_each_agents_nearest_first():
     rest = np.ones(x.shape[-1], dtype=bool)
     rest[cols] = False
     assert np.array_equal(x[..., rest], y[..., rest])
+
+
+def test_release_exploration_replaces_the_commands_of_docked_aux_near_a_cylinder():
+    from rruav_bench.sim import Sim
+    from rruav_bench.sim.heuristic import HomingPolicy
+
+    cfg = task_config("gate")
+    mcfg = MaddpgConfig(hidden=(8,), num_envs=2, buffer_size=100, release_explore=1.0, release_explore_radius=0.4)
+    model = Maddpg(mcfg, cfg, "gate")
+    sim = Sim(cfg, "gate", num_envs=16, seed=2)
+    policy = HomingPolicy(cfg, sim.spec.n_obstacles)
+    obs, _ = sim.reset()
+    seen = agree = 0
+    for _ in range(60):
+        obs, *_ = sim.step(policy.act(obs))
+        st = sim.state
+        gap = np.linalg.norm(st.pos[:, 1:, None] - st.obstacles[:, None], axis=-1).min(-1)
+        # docked as the learner reads it off the observation: the simulator's magnet state
+        # but for an aux at rest exactly on a free slot (released against the wall)
+        docked = model.docked(torch.from_numpy(model.pad(obs))[:, 1:]).numpy()
+        agree += (docked == (st.slot_of >= 0)).mean() / 60
+        want = docked & (gap < 0.4)
+        actions = np.full((16, 5, 2), 0.25)
+        model._explore_release(model.pad(obs), actions)
+        changed = (actions[:, 1:] != 0.25).any(-1)
+        clear = np.abs(gap - 0.4) > 1e-5  # the observation is float32
+        assert clear.mean() > 0.9
+        np.testing.assert_array_equal(changed[clear], want[clear])
+        assert np.linalg.norm(actions[:, 1:][want], axis=-1) == pytest.approx(1.0)
+        assert (actions[:, 0] == 0.25).all()
+        seen += want.sum()
+    assert seen > 20 and agree > 0.95
+    quiet = Maddpg(dataclasses.replace(mcfg, release_explore=0.0), cfg, "gate")
+    actions = np.full((16, 5, 2), 0.25)
+    quiet._explore_release(quiet.pad(obs), actions)  # probability 0: nothing changes
+    assert (actions == 0.25).all()

@@ -23,6 +23,20 @@ def test_parallel_api(task):
         parallel_api_test(env, num_cycles=200)
 
 
+def test_parallel_api_with_the_path_observation():
+    env = rruav_nav_v0.parallel_env(task="gate", max_steps=60, observe_path=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        parallel_api_test(env, num_cycles=100)
+    assert env.observation_space("leader").shape[0] == env.unwrapped.sim.obs_layout.leader_dim
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(1)
+    while env.agents:  # the 60 steps of the episode
+        for a in env.agents:
+            assert env.observation_space(a).contains(obs[a]), a
+        obs, *_ = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+
+
 def rollout(env, seed: int, steps: int, action_seed: int = 7):
     """Positions, observations and rewards of ``steps`` steps under seeded actions."""
     obs, _ = env.reset(seed=seed)
