@@ -446,7 +446,8 @@ def test_release_exploration_replaces_the_commands_of_docked_aux_near_a_cylinder
     from rruav_bench.sim.heuristic import HomingPolicy
 
     cfg = task_config("gate")
-    mcfg = MaddpgConfig(hidden=(8,), num_envs=2, buffer_size=100, release_explore=1.0, release_explore_radius=0.4)
+    mcfg = MaddpgConfig(hidden=(8,), num_envs=2, buffer_size=100, release_explore=1.0,
+                        release_explore_radius=0.4)
     model = Maddpg(mcfg, cfg, "gate")
     sim = Sim(cfg, "gate", num_envs=16, seed=2)
     policy = HomingPolicy(cfg, sim.spec.n_obstacles)

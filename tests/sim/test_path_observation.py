@@ -64,7 +64,8 @@ def test_behind_a_wall_the_first_leg_heads_for_the_gap():
     assert f[0] == pytest.approx(2 * math.hypot(0.5, 0.52), rel=0.03)
     # at the gap's far mouth the goal is in sight: straight at it
     inside = features((0.05, 0.52), (0.5, 0.0), WALL)
-    assert inside == pytest.approx(np.array([1.0, 0.45, -0.52]) * [math.hypot(0.45, 0.52), *[1 / math.hypot(0.45, 0.52)] * 2])
+    length = math.hypot(0.45, 0.52)
+    assert inside == pytest.approx([length, 0.45 / length, -0.52 / length])
 
 
 def test_the_columns_of_every_agent():
