@@ -37,7 +37,7 @@ class SimConfig:
     #: field existed), so that older ``config.json`` files still read and still match
     absent_means: ClassVar[dict[str, Any]] = {
         "goal_distance": "euclidean", "aux_goal_weight": 0.0, "contact_penalty": 0.0,
-        "contact_slide": False, "observe_path": False}
+        "contact_slide": False, "observe_path": False, "slot_distance": "euclidean"}
 
     # --- vehicle -------------------------------------------------------------
     n_modules: int = field(default=5, metadata=_rng(2, None))
@@ -84,6 +84,14 @@ class SimConfig:
     module (a per-layout grid field, :mod:`~rruav_bench.sim.geodesic`): a wall
     across the straight line is then no trap (docs/model.md). The ``reached``
     test stays Euclidean."""
+    slot_distance: str = field(default="euclidean", metadata=_choice("euclidean", "path_bound"))
+    """How dr measures an aux's distance to a slot: ``euclidean`` (the paper) or
+    ``path_bound``, the larger of the straight distance and the difference of the
+    aux's and the slot's path lengths to the goal (the goal field of
+    ``goal_distance`` ``"geodesic"``): both are lower bounds of the aux's
+    obstacle-free path to the slot, and the second sees a wall between an aux and
+    a slot that lies ahead of it on the way to the goal, where the straight
+    distance pulls the aux into the wall (docs/model.md)."""
     contact_penalty: float = field(default=0.0, metadata=_rng(0.0, None))
     """Every module touching a cylinder (centre distance within ``contact_tol`` of
     ``r_o + r_u``) costs its agent this much per step, and the leader as much for

@@ -295,6 +295,39 @@ def _slot_valid(sx, sy, obstacles, p):
 # rewards (DESIGN §2)
 # ----------------------------------------------------------------------------------
 @nb.njit(**_JIT)
+def dr_of(dmat, perms, assignment):
+    """dr from the aux-to-slot distances ``dmat[i, f]``: the minimum over the
+    one-to-one assignments ``perms`` (``assignment``), else the literal
+    Σ_slots min_aux."""
+    n_aux = dmat.shape[0]
+    if assignment:
+        best = np.inf
+        for q in range(perms.shape[0]):
+            s = 0.0
+            for i in range(n_aux):
+                s += dmat[i, perms[q, i]]
+            if s < best:
+                best = s
+        return best
+    dr = 0.0
+    for f in range(n_aux):
+        m = np.inf
+        for i in range(n_aux):
+            if dmat[i, f] < m:
+                m = dmat[i, f]
+        dr += m
+    return dr
+
+
+@nb.njit(**_JIT)
+def dr_batch(dmat, perms, assignment, out):
+    """:func:`dr_of` of every env's ``dmat (E, N-1, N-1)`` into ``out (E,)``."""
+    for e in range(dmat.shape[0]):
+        out[e] = dr_of(dmat[e], perms, assignment)
+    return out
+
+
+@nb.njit(**_JIT)
 def terms_env(pos, slot_of, obstacles, goal, offsets, perms, p, or_out, pr_out, dmat):
     """Raw reward terms of one env.
 
@@ -318,23 +351,7 @@ def terms_env(pos, slot_of, obstacles, goal, offsets, perms, p, or_out, pr_out, 
     for i in range(n_aux):
         for f in range(n_aux):
             dmat[i, f] = _dist(pos[i + 1, 0], pos[i + 1, 1], lx + offsets[f, 0], ly + offsets[f, 1])
-    if p.dr_assignment:  # minimum over one-to-one assignments
-        best = np.inf
-        for q in range(perms.shape[0]):
-            s = 0.0
-            for i in range(n_aux):
-                s += dmat[i, perms[q, i]]
-            if s < best:
-                best = s
-        dr = best
-    else:  # the literal Σ_slots min_aux
-        dr = 0.0
-        for f in range(n_aux):
-            m = np.inf
-            for i in range(n_aux):
-                if dmat[i, f] < m:
-                    m = dmat[i, f]
-            dr += m
+    dr = dr_of(dmat, perms, p.dr_assignment)
     # pr: pseudo-collision
     r_pc = 2.0 * p.r_u + p.sigma
     r_near = 4.0 * p.r_u + p.sigma

@@ -21,7 +21,8 @@ class RewardTerms:
     """Unweighted reward terms of E environments.
 
     Attributes:
-        dr: ``(E,)`` RPA term, the same for every aux.
+        dr: ``(E,)`` RPA term, the same for every aux (its distances as
+            ``slot_distance`` measures them).
         pr: ``(E, N-1)`` pseudo-collision term of each aux.
         or_: ``(E, N)`` each module's own obstacle term, leader first (the
             leader's reward adds its docked aux's terms when
@@ -56,15 +57,24 @@ def _compute(state: State, cfg: SimConfig) -> tuple[np.ndarray, RewardTerms]:
         kernels.kernel_params(cfg), rew, dr, goal_dist, or_mod, pr, np.empty((e, n - 1, n - 1)),
     )
     if extra_terms(cfg):
-        extra, goal_dist = reward_extras(state.pos, state.slot_of, state.obstacles, state.goal, cfg)
+        fields = goal_fields(state.obstacles, state.goal, cfg) if uses_fields(cfg) else None
+        extra, goal_dist = reward_extras(state.pos, state.slot_of, state.obstacles, state.goal, cfg, fields)
         rew += extra
+        if cfg.slot_distance == "path_bound":
+            dr = slot_path_dr(state.pos, state.obstacles, state.goal, cfg, fields)
     return rew, RewardTerms(dr=dr, pr=pr, or_=or_mod, goal_dist=goal_dist)
 
 
 def extra_terms(cfg: SimConfig) -> bool:
     """Whether ``goal_distance``, ``aux_goal_weight`` or ``contact_penalty`` change
     the kernel's rewards (:func:`reward_extras`)."""
-    return cfg.goal_distance != "euclidean" or cfg.aux_goal_weight > 0 or cfg.contact_penalty > 0
+    return (cfg.goal_distance != "euclidean" or cfg.aux_goal_weight > 0 or cfg.contact_penalty > 0
+            or cfg.slot_distance != "euclidean")
+
+
+def uses_fields(cfg: SimConfig) -> bool:
+    """Whether the model needs each layout's goal field (:func:`goal_fields`)."""
+    return cfg.goal_distance == "geodesic" or cfg.observe_path or cfg.slot_distance != "euclidean"
 
 
 def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, goal: np.ndarray,
@@ -77,14 +87,38 @@ def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, g
     ``geodesic``, built here when not given; ``params``: ``kernel_params(cfg)`` when
     the caller has it). One fused kernel, :func:`~rruav_bench.sim.kernels.extras_batch`."""
     geodesic = cfg.goal_distance == "geodesic"
-    if geodesic and fields is None:
+    if uses_fields(cfg) and fields is None:
         fields = goal_fields(obstacles, goal, cfg)
     used = geodesic_goal_distance(pos[:, 0], goal, obstacles, cfg, fields) if geodesic else np.empty(len(pos))
     out = np.empty((len(pos), cfg.n_modules))
     kernels.extras_batch(np.ascontiguousarray(pos, dtype=np.float64), np.ascontiguousarray(slot_of),
                          np.ascontiguousarray(obstacles, dtype=np.float64), np.ascontiguousarray(goal),
                          used, geodesic, kernels.kernel_params(cfg) if params is None else params, out)
+    if cfg.slot_distance == "path_bound":
+        out[:, 1:] -= (cfg.lambda1 * cfg.w_dr * (slot_path_dr(pos, obstacles, goal, cfg, fields)
+                                                 - euclidean_dr(pos, cfg)))[:, None]
     return out, used
+
+
+def slot_path_dr(pos: np.ndarray, obstacles: np.ndarray, goal: np.ndarray, cfg: SimConfig,
+                 fields: np.ndarray) -> np.ndarray:
+    """``(E,)`` dr with ``slot_distance`` ``"path_bound"`` (the layouts' goal ``fields``)."""
+    offsets, perms = kernels.model_arrays(cfg)
+    n, h = geodesic.grid_cells()
+    dmat = geodesic.slot_path_distances(fields, np.ascontiguousarray(pos, dtype=np.float64),
+                                        np.ascontiguousarray(goal, dtype=np.float64),
+                                        np.ascontiguousarray(obstacles, dtype=np.float64), offsets,
+                                        cfg.obstacle_radius + cfg.module_radius, n, h,
+                                        np.empty((len(pos), cfg.n_aux, cfg.n_aux)))
+    return kernels.dr_batch(dmat, perms, cfg.dr_mode == "assignment", np.empty(len(pos)))
+
+
+def euclidean_dr(pos: np.ndarray, cfg: SimConfig) -> np.ndarray:
+    """``(E,)`` the paper's dr (straight aux-to-slot distances), as the kernel pays it."""
+    offsets, perms = kernels.model_arrays(cfg)
+    slots = pos[:, :1] + offsets[None]  # (E, N-1, 2)
+    dmat = np.linalg.norm(pos[:, 1:, None, :] - slots[:, None, :, :], axis=-1)
+    return kernels.dr_batch(dmat, perms, cfg.dr_mode == "assignment", np.empty(len(pos)))
 
 
 def goal_fields(obstacles: np.ndarray, goal: np.ndarray, cfg: SimConfig) -> np.ndarray:

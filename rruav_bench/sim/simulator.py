@@ -17,7 +17,7 @@ from .config import SimConfig
 from .geodesic import grid_cells
 from .metrics import agent_names, episode_metrics
 from .observations import ObsLayout, write_path
-from .rewards import extra_terms, goal_fields, reward_extras
+from .rewards import extra_terms, goal_fields, reward_extras, uses_fields
 from .state import State
 
 Obs = tuple[np.ndarray, np.ndarray]
@@ -100,10 +100,10 @@ class Sim:
         self._zero_noise = np.zeros((e, 2))
         self._needs_reset = np.ones(e, dtype=bool)
         self._extra_terms = extra_terms(self.cfg)
-        # the goal fields of goal_distance="geodesic" and observe_path, one per env
+        # the goal fields of goal_distance="geodesic", observe_path and slot_distance, one per env
         # (derived from the layout)
         self._fields = None
-        if self.cfg.goal_distance == "geodesic" or self.cfg.observe_path:
+        if uses_fields(self.cfg):
             self._fields = np.zeros((e, grid_cells()[0] ** 2), dtype=np.float32)
         self._field_cache: dict[int, np.ndarray] = {}
         self._seed(seed)

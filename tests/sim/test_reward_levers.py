@@ -89,9 +89,11 @@ def test_the_contact_penalty_by_hand():
     assert SimConfig.paper_literal().contact_penalty == 0.0
 
 
-@pytest.mark.parametrize("task", ["gate", "open"])
-def test_the_simulator_pays_what_the_pure_rewards_say(task):
-    cfg = task_config(task, goal_distance="geodesic", aux_goal_weight=0.5, contact_penalty=0.2)
+@pytest.mark.parametrize("task, slots",
+                         [("gate", "euclidean"), ("gate", "path_bound"), ("open", "path_bound")])
+def test_the_simulator_pays_what_the_pure_rewards_say(task, slots):
+    cfg = task_config(task, goal_distance="geodesic", aux_goal_weight=0.5, contact_penalty=0.2,
+                      slot_distance=slots)
     sim = Sim(cfg, task=task, num_envs=3, seed=4)
     sim.reset()
     rng = np.random.default_rng(0)
@@ -118,3 +120,27 @@ def test_the_pure_step_pays_the_levers_too():
     cfg = SimConfig(goal_distance="geodesic", aux_goal_weight=2.0, contact_penalty=0.1)
     new, ev = step(st, np.zeros((1, 5, 2)), cfg)
     assert ev.rewards == pytest.approx(rewards(new, cfg), abs=1e-6)
+
+
+def test_the_path_bound_slot_distance_sees_the_wall():
+    # N = 2: the leader past a wall at x = 0 (a gap at y = 0.52), its slot E at
+    # (0.3, 0), the aux behind the wall at (-0.2, 0): straight 0.5 to the slot,
+    # but its path runs through the gap, about 1.25 against the slot's 0.2
+    wall = [(0.0, y) for y in np.arange(-0.96, 0.97, 0.08) if abs(y - 0.5) > 0.1]
+    st = make_state([(0.2, 0.0), (-0.2, 0.0)], obstacles=wall, goal=(0.5, 0.0))
+    cfg = SimConfig(n_modules=2, formation="line", slot_distance="path_bound")
+    plain = SimConfig(n_modules=2, formation="line")
+    aux_path = distance((-0.2, 0.0), (0.5, 0.0), wall)
+    via_gap = math.hypot(0.2, 0.52) + math.hypot(0.5, 0.52)
+    assert via_gap * 0.99 <= aux_path <= via_gap * 1.03
+    dr = reward_terms(st, cfg).dr[0]
+    assert reward_terms(st, plain).dr[0] == pytest.approx(0.5)
+    assert dr == pytest.approx(aux_path - 0.2, abs=1e-9)  # the slot sees the goal: 0.2
+    # the aux pays λ1 · dr; the leader's reward does not change
+    got, base = rewards(st, cfg)[0], rewards(st, plain)[0]
+    assert got[1] - base[1] == pytest.approx(-0.1 * (dr - 0.5), abs=1e-6)
+    assert got[0] == base[0]
+    # in the open both bounds agree with the straight distance where the aux is
+    # beside its slot: the paper's dr
+    open_state = make_state([(0.2, 0.0), (0.2, 0.3)], obstacles=[(-0.8, -0.8)], goal=(0.5, 0.0))
+    assert reward_terms(open_state, cfg).dr == pytest.approx(reward_terms(open_state, plain).dr)
