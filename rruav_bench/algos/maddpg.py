@@ -62,6 +62,7 @@ from rruav_bench import __version__
 from rruav_bench.algos.base import MethodConfig, NonFiniteError, Obs
 from rruav_bench.algos.buffers import MultiAgentReplayBuffer
 from rruav_bench.algos.networks import BatchedMLP
+from rruav_bench.algos.shield import shield_actions
 from rruav_bench.io import atomic_write, atomic_write_text, read_npz
 from rruav_bench.sim import Sim, SimConfig, slot_offsets
 
@@ -77,7 +78,7 @@ class MaddpgConfig(MethodConfig):
         "action_smoothness": 0.0, "obs_zoom": 0.0, "noise_per_env": "same",
         "actor_average_tau": 0.0, "demo_episodes": 0, "demo_fraction": 0.25, "demo_bc": 0.0,
         "demo_q_filter": True, "demo_pretrain_updates": 0, "obs_sort_obstacles": False,
-        "release_explore": 0.0, "release_explore_radius": 0.3}
+        "release_explore": 0.0, "release_explore_radius": 0.3, "shield_margin": None}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -148,6 +149,14 @@ class MaddpgConfig(MethodConfig):
     release_explore_radius: float = 0.3
     """Centre distance to the nearest cylinder within which ``release_explore``
     acts (arena units; the wall, not open flight, is where a split pays)."""
+    shield_margin: float | None = None
+    """Filter the actors' commands through the cylinder shield
+    (:mod:`~rruav_bench.algos.shield`) with this margin beyond contact, in training
+    and in ``predict``: the part of a move toward a cylinder it would come within
+    ``r_o + r_u + margin`` of is cut (shielded RL, Alshiekh et al. 2018; the safety
+    layer of Dalal et al. 2018). The buffer keeps what the actors produced; to the
+    learner the shield is part of the environment. A different method from the
+    paper's, named as such where reported (``None``: off, the paper)."""
     max_grad_norm: float = 10.0
     """Per-agent gradient-norm clip of actors and critics."""
     actor_smoothing: float = 0.0
@@ -279,6 +288,8 @@ class MaddpgConfig(MethodConfig):
         self._require("demo_pretrain_updates", not self.demo_pretrain_updates or self.demo_episodes > 0,
                       "0 without demo_episodes")
         self._require("release_explore", 0 <= self.release_explore <= 1, "[0, 1]")
+        self._require("shield_margin", self.shield_margin is None or self.shield_margin >= 0,
+                      "None or [0, inf)")
         self._require("release_explore_radius", self.release_explore_radius > 0, "(0, inf)")
         self._require("torch_threads", self.torch_threads >= 0, "[0, inf)")
 
@@ -455,7 +466,18 @@ class Maddpg:
         act = self._act(self.pad(obs), self.acting_actor)
         if not deterministic:
             act = act + self.rng.normal(0.0, self.cfg.noise_sigma, act.shape)
-        return act
+        return self._shield(obs, act)
+
+    def _unpad(self, padded: np.ndarray) -> Obs:
+        """The Sim observations inside padded ones (the cylinders in the learner's order)."""
+        lay = self._layout
+        return padded[:, 0, : lay.leader_dim], padded[:, 1:, : lay.aux_dim]
+
+    def _shield(self, obs: Obs, actions: np.ndarray) -> np.ndarray:
+        """``actions`` through the cylinder shield when ``shield_margin`` is set."""
+        if self.cfg.shield_margin is None:
+            return actions
+        return shield_actions(obs, actions, self.sim_cfg, self._layout, self.cfg.shield_margin)
 
     def _progress(self, total: int, elapsed: float, max_seconds: float | None) -> float:
         """Fraction of training done: of the transitions, or of the time budget."""
@@ -515,7 +537,7 @@ class Maddpg:
                 actions = self._act(obs) + self.rng.normal(0.0, 1.0, (sim.num_envs, n, 2)) * sigma
                 if cfg.release_explore:
                     self._explore_release(obs, actions)
-            next_raw, rewards, terminated, truncated, info = sim.step(actions)
+            next_raw, rewards, terminated, truncated, info = sim.step(self._shield(self._unpad(obs), actions))
             next_obs = self.pad(next_raw)
             self._check_finite(next_obs, "observation", agent_axis=1)
             self._check_finite(rewards, "reward", agent_axis=1)

@@ -1,0 +1,102 @@
+"""A cylinder shield: commands filtered so that no module flies into a cylinder.
+
+Shielded reinforcement learning (Alshiekh et al. 2018) and the safety layer of
+Dalal et al. (2018) put a filter between a learned policy and the plant that
+removes the part of an action that would violate a known constraint. Here the
+constraint is DESIGN §6's success condition, no module touching a cylinder, and
+the filter reads it off the observations (:class:`~rruav_bench.sim.ObsLayout`)
+with the model's speeds: a *method* lever (``MaddpgConfig.shield_margin``), not a
+change of the model; the env, its metrics and the other methods are untouched.
+
+For every module that flies on its own command (the leader with every member
+docked to it, and each free aux), the displacement the command asks for is cut,
+cylinder by cylinder and member by member, of its component toward any cylinder
+it would bring within ``r_o + r_u + margin`` of (three passes, so that a cut for
+one cylinder that runs into another is cut again; a move still heading into one
+after that, a module wedged between two, is dropped), and the command is what moves
+by the rest. A docked aux's command is left as it is while the switch obeys it (it
+only decides whether the aux stays docked, and a docked aux moves with the
+leader's shielded command); one that the switch will release is filtered as a
+free aux's.
+With the switch off (vanilla MADDPG) a combination moves with the mean of its
+members' commands, which the shield does not compute: only the leader's and the
+free aux's commands are filtered there too, a weaker guarantee.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..sim.config import SimConfig
+from ..sim.formation import slot_offsets
+from ..sim.observations import ObsLayout
+
+#: an aux whose observation puts it this close to a slot is docked (the snap is exact)
+DOCKED_EPS = 1e-5
+#: passes over the cylinders (a cut along one may run into the next)
+PASSES = 3
+#: where the leader's frame puts a module that is not a member (out of every reach)
+FAR = 1e3
+
+
+def _cut(move: np.ndarray, rel: np.ndarray, reach: float) -> np.ndarray:
+    """``move (B, 2)`` of modules at ``rel (B, M, K, 2)`` (module minus cylinder, for M
+    members and K cylinders) with every component toward a cylinder it would come
+    within ``reach`` of removed."""
+    move = move.copy()
+    for _ in range(PASSES):
+        for m in range(rel.shape[1]):
+            for k in range(rel.shape[2]):
+                r = rel[:, m, k]
+                dist = np.linalg.norm(r, axis=-1)
+                n = r / np.maximum(dist, 1e-12)[:, None]
+                inward = (move * n).sum(-1)
+                after = np.linalg.norm(r + move, axis=-1)
+                hit = (after < reach) & (inward < 0.0)
+                move[hit] -= inward[hit, None] * n[hit]
+    # what the passes left inward (a module wedged between cylinders) stops
+    after = np.linalg.norm(rel + move[:, None, None], axis=-1)
+    inward = (move[:, None, None] * rel).sum(-1)
+    move[((after < reach) & (inward < -1e-12)).any(axis=(1, 2))] = 0.0
+    return move
+
+
+def shield_actions(obs: tuple[np.ndarray, np.ndarray], actions: np.ndarray, cfg: SimConfig,
+                   layout: ObsLayout, margin: float) -> np.ndarray:
+    """``actions (E, N, 2)`` filtered by the shield (module docstring), a new array."""
+    lead, aux = (np.asarray(o, dtype=np.float64) for o in obs)
+    e, n = actions.shape[:2]
+    k = layout.n_obstacles
+    out = np.array(actions, dtype=np.float64)
+    norm = np.linalg.norm(out, axis=-1, keepdims=True)
+    out = out / np.maximum(norm, 1.0)  # the model clips a command's norm to 1
+    if k == 0:
+        return out
+    reach = cfg.obstacle_radius + cfg.module_radius + margin
+    offsets = slot_offsets(cfg.formation, cfg.module_radius)
+    # the leader's frame: module j at -(A_lead - A_j), cylinder k at -(A_lead - B_k)
+    mods = -lead[:, np.r_[tuple(layout.module_rel(j) for j in range(n))]].reshape(e, n, 2)
+    cyl = -lead[:, layout.obstacles].reshape(e, k, 2)
+    docked = np.linalg.norm(mods[:, 1:, None] - offsets[None, None], axis=-1).min(-1) < DOCKED_EPS
+    members = np.concatenate([np.ones((e, 1), dtype=bool), docked], axis=1)  # (E, N)
+    rel = mods[:, :, None] - cyl[:, None]  # (E, N, K, 2)
+    rel = np.where(members[:, :, None, None], rel, FAR)  # non-members never hit
+    step = cfg.leader_step
+    out[:, 0] = _cut(out[:, 0] * step, rel, reach) / step
+    # each free aux in its own frame: cylinder k at -(A_i - B_k); and each docked aux
+    # whose command the switch will not obey (released, it flies on its own)
+    own = aux[..., layout.obstacles].reshape(e, n - 1, 1, k, 2)
+    free = ~docked
+    if cfg.leader_switch:
+        free |= docked & (np.linalg.norm(out[:, 1:] - out[:, :1], axis=-1) > _release_distance(cfg))
+    if free.any():
+        moves = out[:, 1:][free] * cfg.aux_step
+        out[:, 1:][free] = _cut(moves, own[free], reach) / cfg.aux_step
+    return out
+
+
+def _release_distance(cfg: SimConfig) -> float:
+    """The command distance from the leader's beyond which a docked aux is released."""
+    if cfg.switch_rule == "distance":
+        return cfg.release_distance
+    return float(np.sqrt(2.0 * (1.0 - cfg.release_cosine)))  # unit commands: the cosine as a distance

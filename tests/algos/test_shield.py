@@ -1,0 +1,91 @@
+"""The cylinder shield (``MaddpgConfig.shield_margin``): moves cut by hand, and a
+controller that ignores the cylinders no longer touches them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rruav_bench.algos.shield import shield_actions
+from rruav_bench.sim import ObsLayout, Sim, SimConfig, observations, task_config
+from rruav_bench.sim.heuristic import HomingPolicy
+from tests.conftest import make_state
+
+CFG = SimConfig(n_modules=2, formation="line")
+LAY = ObsLayout.of(CFG, 1)
+
+
+def shielded(pos, cylinder, actions, margin=0.0, slot_of=None):
+    st = make_state(pos, obstacles=[cylinder], goal=(0.9, 0.9), slot_of=slot_of)
+    return shield_actions(observations(st, CFG), np.asarray([actions], float), CFG, LAY, margin)[0]
+
+
+def test_a_free_aux_keeps_the_tangential_part_of_a_move_into_a_cylinder():
+    # the aux 0.105 from the cylinder's centre (contact at 0.1), commanding straight
+    # at it and sideways: the inward part is cut, the sideways part stays
+    got = shielded([(-0.5, -0.5), (0.0, 0.0)], (0.105, 0.0), [(0.0, 0.0), (0.8, 0.5)])
+    assert got[1] == pytest.approx([0.0, 0.5])
+    assert got[0] == pytest.approx([0.0, 0.0])
+    start = [(-0.5, -0.5), (0.0, 0.0)]
+    # moving away or passing wide: untouched
+    assert shielded(start, (0.105, 0.0), [(0, 0), (-1.0, 0.0)])[1] == pytest.approx([-1, 0])
+    assert shielded(start, (0.105, 0.5), [(0, 0), (1.0, 0.0)])[1] == pytest.approx([1, 0])
+    # a command longer than 1 is clipped as the model clips it
+    assert shielded(start, (0.9, 0.9), [(0, 0), (3.0, 4.0)])[1] == pytest.approx([0.6, 0.8])
+
+
+def test_the_leader_is_shielded_for_its_docked_members():
+    # aux docked east of the leader at (0.1, 0), the cylinder 0.105 east of the aux:
+    # the leader's eastward command would press the aux into it
+    pos = [(0.0, 0.0), (0.1, 0.0)]
+    docked = shielded(pos, (0.205, 0.0), [(1.0, 0.0), (1.0, 0.0)], slot_of=[0])
+    assert docked[0] == pytest.approx([0.0, 0.0])
+    assert docked[1] == pytest.approx([1.0, 0.0])  # a docked aux's own command is left alone
+    free = shielded([(0.0, 0.0), (0.1, 0.3)], (0.205, 0.0), [(1.0, 0.0), (0.0, 0.0)])
+    assert free[0] == pytest.approx([1.0, 0.0])  # alone, the leader is far from it
+
+
+def test_a_margin_keeps_the_modules_off_the_cylinders():
+    # within the margin of contact already, a move along the contact circle's tangent
+    # that dips inward is cut to keep the distance
+    got = shielded([(-0.5, -0.5), (0.0, 0.0)], (0.11, 0.0), [(0, 0), (0.3, 0.9)], margin=0.02)
+    assert got[1] == pytest.approx([0.0, 0.9])
+
+
+@pytest.mark.parametrize("task", ["gate", "paper"])
+def test_a_controller_blind_to_cylinders_stops_touching_them(task):
+    cfg = task_config(task)
+    lay = ObsLayout.of(cfg, Sim(cfg, task=task).spec.n_obstacles)
+    counts = []
+    for margin in (None, 0.005):
+        sim = Sim(cfg, task=task, num_envs=16, seed=3)
+        policy = HomingPolicy(cfg, lay.n_obstacles)
+        obs, _ = sim.reset()
+        touched = 0
+        for _ in range(150):
+            act = policy.act(obs)
+            if margin is not None:
+                act = shield_actions(obs, act, cfg, lay, margin)
+            obs, *_, info = sim.step(act)
+            touched += info["obstacle_contact"].sum()
+        counts.append(touched)
+    assert counts[0] > 100  # homing flies through the cylinders' places
+    assert counts[1] == 0
+
+
+def test_a_shielded_learner_explores_without_contact_and_keeps_its_own_actions():
+    from rruav_bench.algos.maddpg import Maddpg, MaddpgConfig
+
+    cfg = task_config("gate", max_steps=100)
+    mcfg = MaddpgConfig(hidden=(8,), num_envs=4, buffer_size=1000, learning_starts=10**6,
+                        shield_margin=0.005)
+    model = Maddpg(mcfg, cfg, "gate", seed=1)
+    model.learn(4 * 200)  # uniform random commands throughout: two episodes per env
+    assert len(model.episodes) == 8
+    assert all(row["obstacle_collisions"] == 0 for row in model.episodes)
+    stored = model.buffer.actions[: model.buffer.size]
+    assert (np.linalg.norm(stored, axis=-1) > 1.0).mean() > 0.1  # the uniform draws, not what was flown
+    # predict acts through the shield
+    obs = model.sim.reset(seed=2)[0]
+    raw = model._act(model.pad(obs), model.acting_actor)
+    assert model.predict(obs) == pytest.approx(shield_actions(obs, raw, cfg, model.sim.obs_layout, 0.005))
