@@ -34,11 +34,13 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import VecEnv
 
 from rruav_bench.io import atomic_write, atomic_write_text, read_npz
-from rruav_bench.sim import TASKS, SimConfig
+from rruav_bench.sim import TASKS, ObsLayout, SimConfig
+from rruav_bench.sim.layouts import task_spec
 from rruav_bench.sim.metrics import agent_names
 
 from .base import MethodConfig, NonFiniteError, Obs
 from .sb3_adapters import SimVecEnv, agent_slots, supersuit_vec_env
+from .shield import shield_actions
 
 __all__ = ["CHECKPOINT_FORMAT", "Iddpg", "IddpgConfig"]
 
@@ -53,7 +55,8 @@ BUFFER_FILE = "buffer.npz"
 
 @dataclasses.dataclass(frozen=True)
 class IddpgConfig(MethodConfig):
-    absent_means: ClassVar[dict[str, Any]] = {"demo_episodes": 0}  # added after results/quick was written
+    absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
+        "demo_episodes": 0, "shield_margin": None}
 
     """Hyper-parameters of :class:`Iddpg` (SB3 ``DDPG`` arguments unless stated).
 
@@ -90,6 +93,11 @@ class IddpgConfig(MethodConfig):
     same episodes for the same seed), every (env, agent) pair a slot as in
     training. SB3's DDPG loss is unchanged (no behaviour-cloning term), and its
     ring buffer overwrites them after ``buffer_size`` timesteps. 0: off."""
+    shield_margin: float | None = None
+    """The cylinder shield ``MaddpgConfig.shield_margin`` gives DMADDPG
+    (:mod:`~rruav_bench.algos.shield`), between the actions and the env in training
+    (the ``direct`` route) and in ``predict``; the buffer keeps the actors' own
+    actions. ``None``: off."""
     # --- environment and run -----------------------------------------------------------------
     num_envs: int = 16
     """E, environments stepped together; the VecEnv has E * N slots."""
@@ -116,6 +124,9 @@ class IddpgConfig(MethodConfig):
         req("num_envs", self.num_envs >= 1, ">= 1")
         req("demo_episodes", self.demo_episodes >= 0, ">= 0")
         req("seed", self.seed >= 0, ">= 0")
+        req("shield_margin", self.shield_margin is None or self.shield_margin >= 0, "None or >= 0")
+        req("route", self.shield_margin is None or self.route == "direct",
+            "'direct' with shield_margin (the SuperSuit chain has no shield)")
 
 
 class Iddpg:
@@ -226,7 +237,11 @@ class Iddpg:
         """
         rows = self.slots.rows(obs)
         actions, _ = self.model.predict(rows, deterministic=deterministic)
-        return actions.reshape(obs[0].shape[0], self.n_agents, 2)
+        actions = actions.reshape(obs[0].shape[0], self.n_agents, 2)
+        if self.cfg.shield_margin is None:
+            return actions
+        lay = ObsLayout.of(self.sim_cfg, task_spec(self.task).n_obstacles)
+        return shield_actions(obs, actions, self.sim_cfg, lay, self.cfg.shield_margin).astype(np.float32)
 
     # --- checkpoints -------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
@@ -449,7 +464,7 @@ def _check_inputs(cfg: IddpgConfig, sim_cfg: SimConfig, task: str) -> None:
 
 def _make_env(cfg: IddpgConfig, sim_cfg: SimConfig, task: str) -> VecEnv:
     if cfg.route == "direct":
-        return SimVecEnv(sim_cfg, task, cfg.num_envs)
+        return SimVecEnv(sim_cfg, task, cfg.num_envs, cfg.shield_margin)
     return supersuit_vec_env(sim_cfg, task, cfg.num_envs)
 
 

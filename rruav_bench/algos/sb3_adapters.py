@@ -29,6 +29,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices
 
+from rruav_bench.algos.shield import shield_actions
 from rruav_bench.sim import Sim, SimConfig
 
 Obs = tuple[np.ndarray, np.ndarray]
@@ -120,10 +121,15 @@ class SimVecEnv(VecEnv):
         sim_cfg: The model.
         task: A task of :data:`rruav_bench.sim.TASKS`.
         num_envs: E; the VecEnv has ``E * N`` slots.
+        shield_margin: the cylinder shield (:mod:`~rruav_bench.algos.shield`) between
+            the actions and the Sim with this margin; ``None``: none.
     """
 
-    def __init__(self, sim_cfg: SimConfig, task: str, num_envs: int) -> None:
+    def __init__(self, sim_cfg: SimConfig, task: str, num_envs: int,
+                 shield_margin: float | None = None) -> None:
         self.sim = Sim(sim_cfg, task=task, num_envs=num_envs, seed=0, autoreset=True)
+        self.shield_margin = shield_margin
+        self._raw: tuple[np.ndarray, np.ndarray] | None = None  # the Sim observations the actions answer
         self.slots = agent_slots(sim_cfg, task)
         self.n_agents = self.slots.n_agents
         self.render_mode = None
@@ -138,6 +144,7 @@ class SimVecEnv(VecEnv):
         if seed is None and not self._was_reset:
             seed = int(np.random.SeedSequence().generate_state(1)[0])
         obs, info = self.sim.reset(seed=seed)
+        self._raw = obs
         self._was_reset = True
         self._reset_seeds()
         self._stats = _EpisodeStats(self.num_envs)
@@ -148,7 +155,12 @@ class SimVecEnv(VecEnv):
         self._actions = np.asarray(actions).reshape(self.sim.num_envs, self.n_agents, 2)
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
-        obs, rew, term, trunc, info = self.sim.step(self._actions)
+        actions = self._actions
+        if self.shield_margin is not None and self._raw is not None:
+            sim = self.sim
+            actions = shield_actions(self._raw, actions, sim.cfg, sim.obs_layout, self.shield_margin)
+        obs, rew, term, trunc, info = self.sim.step(actions)
+        self._raw = obs
         rewards = rew.reshape(-1)
         dones = np.repeat(term | trunc, self.n_agents)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]

@@ -89,3 +89,18 @@ def test_a_shielded_learner_explores_without_contact_and_keeps_its_own_actions()
     obs = model.sim.reset(seed=2)[0]
     raw = model._act(model.pad(obs), model.acting_actor)
     assert model.predict(obs) == pytest.approx(shield_actions(obs, raw, cfg, model.sim.obs_layout, 0.005))
+
+
+def test_iddpg_gets_the_same_shield():
+    from rruav_bench.algos.iddpg import Iddpg, IddpgConfig
+
+    cfg = task_config("gate", max_steps=50)
+    model = Iddpg(IddpgConfig(net_arch=(8,), num_envs=2, learning_starts=200, batch_size=32,
+                              shield_margin=0.005), cfg, "gate")
+    model.learn(2 * 5 * 60)
+    obs = model.env.sim.reset(seed=4)[0]
+    rows = model.slots.rows(obs)
+    raw = model.model.predict(rows, deterministic=True)[0].reshape(2, 5, 2)
+    assert model.predict(obs) == pytest.approx(shield_actions(obs, raw, cfg, model.env.sim.obs_layout, 0.005))
+    with pytest.raises(ValueError, match="route"):
+        IddpgConfig(route="supersuit", shield_margin=0.005)
