@@ -32,3 +32,18 @@ def cfg() -> SimConfig:
 @pytest.fixture
 def literal() -> SimConfig:
     return SimConfig.paper_literal()
+
+
+def planner_actions(cfg: SimConfig, task: str, steps: int, **sim_kwargs) -> np.ndarray:
+    """``(steps, E, N, 2)``: the scripted planner's commands on a fresh :class:`Sim`."""
+    from rruav_bench.algos.planner import Planner
+    from rruav_bench.sim import Sim
+
+    sim = Sim(cfg, task=task, **sim_kwargs)
+    planner = Planner(cfg, sim.spec.n_obstacles)
+    obs, _ = sim.reset()
+    acts = []
+    for _ in range(steps):
+        acts.append(planner.predict(obs))
+        obs, *_ = sim.step(acts[-1])
+    return np.stack(acts)

@@ -19,6 +19,7 @@ import pytest
 
 from rruav_bench.algos.planner import Planner, PlannerConfig, assign_slots, parse_observations
 from rruav_bench.sim import ObsLayout, Sim, State, heldout_seeds, observations, slot_offsets, task_config
+from tests.conftest import planner_actions
 
 # held-out layouts per behaviour test and the success the test asks for (full sets: 1.00)
 N_GATE, N_PAPER, N_OPEN, N_OTHER = 16, 16, 8, 6
@@ -179,17 +180,8 @@ def test_docked_aux_send_the_leaders_command_and_the_first_command_heads_home():
 # determinism and episode bookkeeping
 # ---------------------------------------------------------------------------------
 def test_same_observations_give_the_same_actions():
-    runs = []
-    for _ in range(2):
-        cfg = task_config("gate")
-        sim = Sim(cfg, task="gate", num_envs=3, layout_seeds=heldout_seeds("gate", 3))
-        planner = Planner(cfg, 12)
-        obs, _ = sim.reset()
-        acts = []
-        for _ in range(90):
-            acts.append(planner.predict(obs))
-            obs, *_ = sim.step(acts[-1])
-        runs.append(np.array(acts))
+    seeds = heldout_seeds("gate", 3)
+    runs = [planner_actions(task_config("gate"), "gate", 90, num_envs=3, layout_seeds=seeds) for _ in "ab"]
     np.testing.assert_array_equal(runs[0], runs[1])
     cfg = task_config("gate")
     first = Sim(cfg, task="gate", num_envs=3, layout_seeds=heldout_seeds("gate", 3)).reset()[0]

@@ -9,11 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from rruav_bench.algos.planner import Planner
 from rruav_bench.sim import Sim, SimConfig, observations, step, task_config
 from rruav_bench.sim.geodesic import goal_field, grid_cells, path_features
 from rruav_bench.sim.observations import ObsLayout
-from tests.conftest import make_state
+from tests.conftest import make_state, planner_actions
 
 CONTACT, LIM = 0.1, 0.95  # r_o + r_u, 1 - r_u
 # cylinders every 0.08 along x = 0 (no module passes between two) but a gap between
@@ -105,15 +104,6 @@ def test_the_simulator_writes_what_the_pure_functions_say():
 
 def test_the_planner_reads_past_the_path_columns():
     # the planner reads its slices: the same layouts give the same commands
-    runs = []
-    for observe in (False, True):
-        cfg = task_config("gate", observe_path=observe)
-        sim = Sim(cfg, task="gate", num_envs=2, seed=3)
-        planner = Planner(cfg, sim.spec.n_obstacles)
-        obs, _ = sim.reset()
-        acts = []
-        for _ in range(40):
-            acts.append(planner.predict(obs))
-            obs, *_ = sim.step(acts[-1])
-        runs.append(np.stack(acts))
+    runs = [planner_actions(task_config("gate", observe_path=observe), "gate", 40, num_envs=2, seed=3)
+            for observe in (False, True)]
     assert runs[0] == pytest.approx(runs[1])
