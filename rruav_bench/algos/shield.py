@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..sim import kernels
 from ..sim.config import SimConfig
 from ..sim.formation import slot_offsets
 from ..sim.observations import ObsLayout
@@ -87,16 +88,13 @@ def shield_actions(obs: tuple[np.ndarray, np.ndarray], actions: np.ndarray, cfg:
     # whose command the switch will not obey (released, it flies on its own)
     own = aux[..., layout.obstacles].reshape(e, n - 1, 1, k, 2)
     free = ~docked
-    if cfg.leader_switch:
-        free |= docked & (np.linalg.norm(out[:, 1:] - out[:, :1], axis=-1) > _release_distance(cfg))
+    if cfg.leader_switch and docked.any():  # the simulator's own switch test decides
+        lead = np.broadcast_to(out[:, :1], out[:, 1:].shape)[docked]
+        kept = kernels.stays_docked(np.ascontiguousarray(out[:, 1:][docked]), np.ascontiguousarray(lead),
+                                    kernels.kernel_params(cfg), np.empty(int(docked.sum()), dtype=np.bool_))
+        free[docked] = ~kept
     if free.any():
         moves = out[:, 1:][free] * cfg.aux_step
         out[:, 1:][free] = _cut(moves, own[free], reach) / cfg.aux_step
     return out
 
-
-def _release_distance(cfg: SimConfig) -> float:
-    """The command distance from the leader's beyond which a docked aux is released."""
-    if cfg.switch_rule == "distance":
-        return cfg.release_distance
-    return float(np.sqrt(2.0 * (1.0 - cfg.release_cosine)))  # unit commands: the cosine as a distance

@@ -177,6 +177,17 @@ def _similar(ax, ay, bx, by, cosine, dist_thr, cos_thr, hover_eps):
 
 
 @nb.njit(**_JIT)
+def stays_docked(cmd, lead, p, out):
+    """The switch's stay-docked test (:func:`_similar` with the release thresholds) of
+    docked aux commands ``cmd (M, 2)`` against their leaders' ``lead (M, 2)``, both
+    norm-clipped, into ``out (M,)`` bool."""
+    for m in range(cmd.shape[0]):
+        out[m] = _similar(cmd[m, 0], cmd[m, 1], lead[m, 0], lead[m, 1], p.cosine, p.release_dist,
+                          p.release_cos, p.hover_eps)
+    return out
+
+
+@nb.njit(**_JIT)
 def _arena_fraction(px, py, dx, dy, p):
     """Largest t in [0, 1] such that p + t·d keeps the module inside the arena."""
     t = 1.0

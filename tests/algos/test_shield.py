@@ -45,6 +45,19 @@ def test_the_leader_is_shielded_for_its_docked_members():
     assert free[0] == pytest.approx([1.0, 0.0])  # alone, the leader is far from it
 
 
+@pytest.mark.parametrize("rule", ["distance", "cosine"])
+def test_a_docked_aux_the_switch_releases_is_shielded_as_a_free_one(rule):
+    # aux docked east of the leader, a cylinder 0.105 north of the aux: the leader
+    # flies west, the aux commands north (released under either rule), into it
+    cfg = SimConfig(n_modules=2, formation="line", switch_rule=rule)
+    st = make_state([(0.0, 0.0), (0.1, 0.0)], obstacles=[(0.1, 0.105)], goal=(0.9, 0.9), slot_of=[0])
+    got = shield_actions(observations(st, cfg), np.array([[(-1.0, 0.0), (0.0, 1.0)]]), cfg, LAY, 0.0)[0]
+    assert got[1] == pytest.approx([0.0, 0.0])
+    # commanding with the leader it stays docked: its own command is left alone
+    kept = shield_actions(observations(st, cfg), np.array([[(-1.0, 0.0), (-0.9, 0.4)]]), cfg, LAY, 0.0)[0]
+    assert kept[1] == pytest.approx([-0.9, 0.4])
+
+
 def test_a_margin_keeps_the_modules_off_the_cylinders():
     # within the margin of contact already, a move along the contact circle's tangent
     # that dips inward is cut to keep the distance
