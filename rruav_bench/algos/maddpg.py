@@ -429,8 +429,14 @@ class Maddpg:
         to_mod = aux[:, :, mods].reshape(*aux.shape[:2], n, 2)
         gap = np.linalg.norm(to_slot[:, :, :, None, :] - to_mod[:, :, None, :, :], axis=-1)
         flags[:, 1:, : n - 1] = (gap < OCCUPIED_EPS).any(axis=-1)
-        flags[:, 1:, n - 1] = np.linalg.norm(to_slot, axis=-1).min(axis=-1) < DOCKED_EPS
+        flags[:, 1:, n - 1] = self._self_docked(aux)
         return flags
+
+    def _self_docked(self, aux: np.ndarray) -> np.ndarray:
+        """``(E, N-1)`` bool: each aux docked, read off its observation (exactly on a
+        slot: docking snaps it there); :meth:`docked` in torch."""
+        to_slot = aux[..., self._slot_cols].reshape(*aux.shape[:2], self.n_agents - 1, 2)
+        return np.linalg.norm(to_slot, axis=-1).min(axis=-1) < DOCKED_EPS
 
     @property
     def acting_actor(self) -> BatchedMLP:
@@ -568,8 +574,7 @@ class Maddpg:
         """``release_explore``: replace, in place, the commands of docked aux near a
         cylinder by uniformly random unit commands, each with that probability."""
         aux = obs[:, 1:]
-        slots = aux[..., self._slot_cols].reshape(*aux.shape[:2], self.n_agents - 1, 2)
-        docked = np.linalg.norm(slots, axis=-1).min(axis=-1) < DOCKED_EPS
+        docked = self._self_docked(aux)
         k = self._layout.n_obstacles
         if k:
             cyl = aux[..., self._layout.obstacles].reshape(*aux.shape[:2], k, 2)
