@@ -149,6 +149,7 @@ class Iddpg:
         _check_inputs(cfg, sim_cfg, task)
         self.cfg, self.sim_cfg, self.task = cfg, sim_cfg, task
         self.slots = agent_slots(sim_cfg, task)
+        self._layout = ObsLayout.of(sim_cfg, task_spec(task).n_obstacles)  # what the shield reads
         self.env = _make_env(cfg, sim_cfg, task)
         self.model = DDPG(
             "MlpPolicy", self.env, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
@@ -240,8 +241,8 @@ class Iddpg:
         actions = actions.reshape(obs[0].shape[0], self.n_agents, 2)
         if self.cfg.shield_margin is None:
             return actions
-        lay = ObsLayout.of(self.sim_cfg, task_spec(self.task).n_obstacles)
-        return shield_actions(obs, actions, self.sim_cfg, lay, self.cfg.shield_margin).astype(np.float32)
+        shielded = shield_actions(obs, actions, self.sim_cfg, self._layout, self.cfg.shield_margin)
+        return shielded.astype(np.float32)
 
     # --- checkpoints -------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:

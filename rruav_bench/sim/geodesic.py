@@ -283,13 +283,14 @@ def path_features(fields, pos, goal, obstacles, contact, n, h, out):
 
 
 @nb.njit(cache=True)
-def slot_path_distances(fields, pos, goal, obstacles, offsets, contact, n, h, out):
+def slot_path_distances(fields, pos, goal, obstacles, offsets, contact, n, h, out, straight_out):
     """``out (E, N-1, N-1)``: aux i's distance to slot f (``slot_distance``
     ``"path_bound"``, docs/model.md): the larger of the straight distance and the
     difference of the two points' path lengths to the goal, both lower bounds of
     the path between them; where the slot lies ahead on the aux's path to the goal
-    (behind a wall) the second is the larger. ``pos (E, N, 2)`` leader first, the
-    slots at leader + ``offsets (N-1, 2)``."""
+    (behind a wall) the second is the larger. ``straight_out`` gets the straight
+    distances (the paper's). ``pos (E, N, 2)`` leader first, the slots at leader +
+    ``offsets (N-1, 2)``."""
     q = np.empty(2)
     na = pos.shape[1] - 1
     slot_len = np.empty(na)
@@ -303,5 +304,6 @@ def slot_path_distances(fields, pos, goal, obstacles, offsets, contact, n, h, ou
             for f in range(na):
                 straight = math.hypot(pos[e, i + 1, 0] - pos[e, 0, 0] - offsets[f, 0],
                                       pos[e, i + 1, 1] - pos[e, 0, 1] - offsets[f, 1])
+                straight_out[e, i, f] = straight
                 out[e, i, f] = max(straight, abs(own - slot_len[f]))
     return out

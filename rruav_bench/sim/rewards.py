@@ -61,7 +61,7 @@ def _compute(state: State, cfg: SimConfig) -> tuple[np.ndarray, RewardTerms]:
         extra, goal_dist = reward_extras(state.pos, state.slot_of, state.obstacles, state.goal, cfg, fields)
         rew += extra
         if cfg.slot_distance == "path_bound":
-            dr = slot_path_dr(state.pos, state.obstacles, state.goal, cfg, fields)
+            dr = slot_path_dr(state.pos, state.obstacles, state.goal, cfg, fields)[0]
     return rew, RewardTerms(dr=dr, pr=pr, or_=or_mod, goal_dist=goal_dist)
 
 
@@ -95,30 +95,27 @@ def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, g
                          np.ascontiguousarray(obstacles, dtype=np.float64), np.ascontiguousarray(goal),
                          used, geodesic, kernels.kernel_params(cfg) if params is None else params, out)
     if cfg.slot_distance == "path_bound":
-        out[:, 1:] -= (cfg.lambda1 * cfg.w_dr * (slot_path_dr(pos, obstacles, goal, cfg, fields)
-                                                 - euclidean_dr(pos, cfg)))[:, None]
+        path_dr, straight_dr = slot_path_dr(pos, obstacles, goal, cfg, fields)
+        out[:, 1:] -= (cfg.lambda1 * cfg.w_dr * (path_dr - straight_dr))[:, None]
     return out, used
 
 
 def slot_path_dr(pos: np.ndarray, obstacles: np.ndarray, goal: np.ndarray, cfg: SimConfig,
-                 fields: np.ndarray) -> np.ndarray:
-    """``(E,)`` dr with ``slot_distance`` ``"path_bound"`` (the layouts' goal ``fields``)."""
+                 fields: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(path (E,), straight (E,))``: dr with ``slot_distance`` ``"path_bound"`` (the
+    layouts' goal ``fields``) and the paper's dr from the same pass, as the kernel
+    pays it."""
     offsets, perms = kernels.model_arrays(cfg)
     n, h = geodesic.grid_cells()
-    dmat = geodesic.slot_path_distances(fields, np.ascontiguousarray(pos, dtype=np.float64),
-                                        np.ascontiguousarray(goal, dtype=np.float64),
-                                        np.ascontiguousarray(obstacles, dtype=np.float64), offsets,
-                                        cfg.obstacle_radius + cfg.module_radius, n, h,
-                                        np.empty((len(pos), cfg.n_aux, cfg.n_aux)))
-    return kernels.dr_batch(dmat, perms, cfg.dr_mode == "assignment", np.empty(len(pos)))
-
-
-def euclidean_dr(pos: np.ndarray, cfg: SimConfig) -> np.ndarray:
-    """``(E,)`` the paper's dr (straight aux-to-slot distances), as the kernel pays it."""
-    offsets, perms = kernels.model_arrays(cfg)
-    slots = pos[:, :1] + offsets[None]  # (E, N-1, 2)
-    dmat = np.linalg.norm(pos[:, 1:, None, :] - slots[:, None, :, :], axis=-1)
-    return kernels.dr_batch(dmat, perms, cfg.dr_mode == "assignment", np.empty(len(pos)))
+    e, na = len(pos), cfg.n_aux
+    dmat, straight = np.empty((e, na, na)), np.empty((e, na, na))
+    geodesic.slot_path_distances(fields, np.ascontiguousarray(pos, dtype=np.float64),
+                                 np.ascontiguousarray(goal, dtype=np.float64),
+                                 np.ascontiguousarray(obstacles, dtype=np.float64), offsets,
+                                 cfg.obstacle_radius + cfg.module_radius, n, h, dmat, straight)
+    assignment = cfg.dr_mode == "assignment"
+    return (kernels.dr_batch(dmat, perms, assignment, np.empty(e)),
+            kernels.dr_batch(straight, perms, assignment, np.empty(e)))
 
 
 def goal_fields(obstacles: np.ndarray, goal: np.ndarray, cfg: SimConfig) -> np.ndarray:

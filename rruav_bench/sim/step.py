@@ -14,7 +14,7 @@ import numpy as np
 from . import kernels
 from .config import SimConfig
 from .observations import ObsLayout, write_path
-from .rewards import extra_terms, reward_extras
+from .rewards import extra_terms, goal_fields, reward_extras, uses_fields
 from .state import State
 
 
@@ -79,10 +79,11 @@ def step(
         np.zeros(e, dtype=np.uint64), np.zeros((e, n, 2)), np.zeros((e, n, 2)),
         np.zeros((e, n)), np.zeros((e, n - 1)), np.zeros((e, n - 1, n - 1)), lead, aux, rew, flags,
     )
+    fields = goal_fields(new.obstacles, new.goal, cfg) if uses_fields(cfg) else None  # built once
     if layout.path:
-        write_path(lead, aux, new.pos, new.obstacles, new.goal, cfg, layout)
+        write_path(lead, aux, new.pos, new.obstacles, new.goal, cfg, layout, fields)
     if extra_terms(cfg):  # the levers the kernel does not pay (goal_distance, aux_goal_weight, ...)
-        rew += reward_extras(new.pos, new.slot_of, new.obstacles, new.goal, cfg)[0].astype(np.float32)
+        rew += reward_extras(new.pos, new.slot_of, new.obstacles, new.goal, cfg, fields)[0].astype(np.float32)
     events = StepEvents(
         rewards=rew,
         obs=(lead, aux),
