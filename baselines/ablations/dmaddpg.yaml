@@ -61,11 +61,12 @@ groups:
       sim: {lambda2: 0.4}
   k:                     # the similarity threshold of the switch
     - grid: {k: [0.0, 0.5, 0.8, 0.9, 0.97]}
-  levers:                # the learning work's model levers (docs/model.md 29-34): all on, and each reverted
-    - {name: levers_on, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound}}
-    - {name: revert_geodesic, sim: {aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound}}
-    - {name: revert_team_goal, sim: {goal_distance: geodesic, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound}}
-    - {name: revert_contact_penalty, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_slide: true, observe_path: true, slot_distance: path_bound}}
-    - {name: revert_contact_slide, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, observe_path: true, slot_distance: path_bound}}
-    - {name: revert_observe_path, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, slot_distance: path_bound}}
-    - {name: revert_slot_distance, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true}}
+  levers:                # the learning work's model levers (docs/model.md 29-35): all on, and each reverted
+    - {name: levers_on, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0}}
+    - {name: revert_geodesic, sim: {aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0}}
+    - {name: revert_team_goal, sim: {goal_distance: geodesic, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0}}
+    - {name: revert_contact_penalty, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0}}
+    - {name: revert_contact_slide, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0}}
+    - {name: revert_observe_path, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, slot_distance: path_bound, leader_dr_weight: 1.0}}
+    - {name: revert_slot_distance, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, leader_dr_weight: 1.0}}
+    - {name: revert_leader_dr, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound}}

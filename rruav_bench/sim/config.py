@@ -37,7 +37,8 @@ class SimConfig:
     #: field existed), so that older ``config.json`` files still read and still match
     absent_means: ClassVar[dict[str, Any]] = {
         "goal_distance": "euclidean", "aux_goal_weight": 0.0, "contact_penalty": 0.0,
-        "contact_slide": False, "observe_path": False, "slot_distance": "euclidean"}
+        "contact_slide": False, "observe_path": False, "slot_distance": "euclidean",
+        "leader_dr_weight": 0.0}
 
     # --- vehicle -------------------------------------------------------------
     n_modules: int = field(default=5, metadata=_rng(2, None))
@@ -104,6 +105,12 @@ class SimConfig:
     (as ``goal_distance`` measures it): the team's progress in each aux's reward,
     so that leaving the combination to let the leader through pays. 0: the
     paper's aux reward (dr, pr, or only)."""
+    leader_dr_weight: float = field(default=0.0, metadata=_rng(0.0, None))
+    """The leader also pays ``λ1 · leader_dr_weight`` times dr (as ``slot_distance``
+    measures it): the team's assembly in the leader's reward, as ``aux_goal_weight``
+    puts the team's progress in the aux's, so that gathering the combination before
+    flying on pays the leader too (the paper's leader reward has the goal distance
+    and the obstacle terms only). 0: the paper's leader reward."""
 
     # --- kinematics ----------------------------------------------------------
     max_steps: int = field(default=250, metadata=_rng(1, None))

@@ -93,7 +93,7 @@ def test_the_contact_penalty_by_hand():
                          [("gate", "euclidean"), ("gate", "path_bound"), ("open", "path_bound")])
 def test_the_simulator_pays_what_the_pure_rewards_say(task, slots):
     cfg = task_config(task, goal_distance="geodesic", aux_goal_weight=0.5, contact_penalty=0.2,
-                      slot_distance=slots)
+                      slot_distance=slots, leader_dr_weight=0.7)
     sim = Sim(cfg, task=task, num_envs=3, seed=4)
     sim.reset()
     rng = np.random.default_rng(0)
@@ -117,7 +117,7 @@ def test_the_pure_step_pays_the_levers_too():
 
     st = make_state([(-0.5, 0.0), (0.5, 0.6), (0.5, 0.7), (0.5, 0.8), (0.5, 0.9)], obstacles=[(0.0, 0.0)],
                     goal=(0.5, 0.0))
-    cfg = SimConfig(goal_distance="geodesic", aux_goal_weight=2.0, contact_penalty=0.1)
+    cfg = SimConfig(goal_distance="geodesic", aux_goal_weight=2.0, contact_penalty=0.1, leader_dr_weight=1.0)
     new, ev = step(st, np.zeros((1, 5, 2)), cfg)
     assert ev.rewards == pytest.approx(rewards(new, cfg), abs=1e-6)
 
@@ -144,3 +144,23 @@ def test_the_path_bound_slot_distance_sees_the_wall():
     # beside its slot: the paper's dr
     open_state = make_state([(0.2, 0.0), (0.2, 0.3)], obstacles=[(-0.8, -0.8)], goal=(0.5, 0.0))
     assert reward_terms(open_state, cfg).dr == pytest.approx(reward_terms(open_state, plain).dr)
+    # with leader_dr_weight the leader pays λ1 · w times the same path-bound dr
+    team = cfg.replace(leader_dr_weight=2.0)
+    assert rewards(st, team)[0][0] - got[0] == pytest.approx(-0.1 * 2.0 * dr, abs=1e-6)
+
+
+def test_the_leader_pays_the_teams_assembly_by_hand():
+    # "+" of r_u 0.05: slots at 0.1 east, north, west, south of the leader at the
+    # origin. aux_0 docked in E; aux_1 0.3 above N; aux_2 0.2 left of W; aux_3 in S
+    # but 0.1 lower: the assignment dr is 0 + 0.3 + 0.2 + 0.1 = 0.6
+    st = make_state([(0.0, 0.0), (0.1, 0.0), (0.0, 0.4), (-0.3, 0.0), (0.0, -0.2)],
+                    obstacles=[(0.8, 0.8)], goal=(0.5, -0.5), slot_of=[0, -1, -1, -1])
+    plain, team = SimConfig(), SimConfig(leader_dr_weight=1.5)
+    assert reward_terms(st, plain).dr[0] == pytest.approx(0.6)
+    delta = rewards(st, team)[0] - rewards(st, plain)[0]
+    assert delta == pytest.approx([-0.1 * 1.5 * 0.6, 0, 0, 0, 0], abs=1e-6)
+    assert SimConfig.paper_literal().leader_dr_weight == 0.0
+    assert SimConfig.from_dict({k: v for k, v in SimConfig().to_dict().items()
+                                if k != "leader_dr_weight"}) == SimConfig()
+    with pytest.raises(ValueError, match=r"SimConfig\.leader_dr_weight"):
+        SimConfig(leader_dr_weight=-1.0)
