@@ -45,3 +45,28 @@ paper:
   num_envs: 32                # ours
   route: direct               # ours: the SuperSuit route is equivalent and about 10-300x slower
   device: auto
+
+levers:           # the learning work's levers for IDDPG: the same model, demonstrations and shield (docs/learning.md)
+  n_timesteps: 4000000        # 800k joint transitions x 5 agents, as dmaddpg's levers
+  net_arch: [128, 128]
+  learning_rate: 0.001
+  gamma: 0.99
+  tau: 0.005
+  buffer_size: 1000000
+  batch_size: 512
+  learning_starts: 100000
+  train_freq: 1
+  gradient_steps: 1
+  noise_sigma: 0.1
+  num_envs: 32
+  route: direct               # the shield is refused on the SuperSuit route
+  device: cpu
+  demo_episodes: 400
+  shield_margin: 0.005
+  sim:                        # the model levers (docs/model.md 29-35), on the task's model
+    goal_distance: geodesic
+    aux_goal_weight: 1.0
+    contact_penalty: 0.3
+    contact_slide: true
+    observe_path: true
+    slot_distance: path_bound

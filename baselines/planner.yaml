@@ -5,3 +5,12 @@
 smoke: {}
 quick: {}
 paper: {}
+
+levers:           # the same planner on the levers' model (its rewards and observation columns)
+  sim:                        # the model levers (docs/model.md 29-35), on the task's model
+    goal_distance: geodesic
+    aux_goal_weight: 1.0
+    contact_penalty: 0.3
+    contact_slide: true
+    observe_path: true
+    slot_distance: path_bound

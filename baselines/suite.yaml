@@ -26,3 +26,11 @@ paper:            # the paper's schedule (hours per run on 2 cores: a GPU or a c
   eval_episodes: 100
   trajectory_episodes: 3
   checkpoint_every: 500000
+
+levers:           # the methods on the learning work's model levers (baselines/<method>.yaml[levers])
+  tasks: [gate, paper]
+  methods: [dmaddpg, maddpg, iddpg, planner]
+  seeds: [0, 1, 2]
+  eval_episodes: 100
+  trajectory_episodes: 2
+  checkpoint_every: 50000

@@ -20,7 +20,10 @@ the wall (``split_rejoin``, docs/results.md), episodes with an obstacle contact
 It trains with the task's ``BEST`` learner and model setting (:data:`BEST`,
 :data:`BEST_SIM`; docs/learning.md says what each measured), unless ``--base
 defaults`` starts from ``MaddpgConfig``'s defaults (the paper's one-step DDPG
-losses) and the task's default model; ``--set`` and ``--sim`` override either.
+losses) and the task's default model, or ``--profile NAME`` from a profile of
+``baselines/dmaddpg.yaml`` (``levers``: the learning work's final setting on
+`gate` and `paper`, with its ``sim`` block); ``--set`` and ``--sim`` override
+any of them.
 ``bench/learning_open.py`` is this bench on `open`.
 """
 
@@ -40,6 +43,7 @@ import yaml
 from stable_baselines3.common.utils import polyak_update
 
 from rruav_bench.algos.maddpg import Maddpg, MaddpgConfig
+from rruav_bench.algos.registry import load_profile, profile_sim
 from rruav_bench.evaluation import evaluate, record_episodes
 from rruav_bench.figures import fig6_figure
 from rruav_bench.io import atomic_write, atomic_write_text, read_npz
@@ -177,6 +181,10 @@ def main() -> int:
     ap.add_argument("--episodes", type=int, default=100, help="held-out evaluation layouts")
     ap.add_argument("--base", choices=("best", "defaults"), default="best",
                     help="start from the task's BEST and BEST_SIM or from the defaults (before --set, --sim)")
+    ap.add_argument("--profile", metavar="NAME",
+                    help="start from this profile of baselines/dmaddpg.yaml instead (its hyper-parameters "
+                    "and its sim block; the budget stays --minutes), e.g. levers: what `rruav-bench train "
+                    "--profile NAME` trains")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="MaddpgConfig overrides")
     ap.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE", help="SimConfig overrides")
     ap.add_argument("--out", help="write the result as JSON here")
@@ -200,10 +208,15 @@ def main() -> int:
     def kv(items):
         return {k: yaml.safe_load(v) for k, _, v in (i.partition("=") for i in items)}
 
-    best = args.base == "best"
-    base = BEST[args.task] if best else {}
-    cfg = MaddpgConfig.from_dict({"learning_starts": 20_000, **base, **kv(args.set)})
-    sim_cfg = task_config(args.task, **(BEST_SIM[args.task] if best else {}), **kv(args.sim))
+    if args.profile:
+        base = load_profile("dmaddpg", args.profile)[0].to_dict()
+        sim_base = profile_sim("dmaddpg", args.profile)
+    elif args.base == "best":
+        base, sim_base = {"learning_starts": 20_000, **BEST[args.task]}, BEST_SIM[args.task]
+    else:
+        base, sim_base = {"learning_starts": 20_000}, {}
+    cfg = MaddpgConfig.from_dict({**base, **kv(args.set)})
+    sim_cfg = task_config(args.task, **{**sim_base, **kv(args.sim)})
     train_cfg = sim_cfg if args.train_max_steps is None else sim_cfg.replace(max_steps=args.train_max_steps)
     model = Maddpg(cfg, train_cfg, args.task, seed=args.seed, verbose=1)
     selector = Selector(model, sim_cfg, args) if args.select_every else None

@@ -28,7 +28,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from rruav_bench.algos.registry import BASELINES_DIR, PROFILES, get_method, load_profile, read_yaml
+from rruav_bench.algos.registry import (
+    BASELINES_DIR,
+    PROFILES,
+    get_method,
+    load_profile,
+    profile_sim,
+    read_yaml,
+)
 from rruav_bench.io import atomic_write_text
 from rruav_bench.results import RunKey
 from rruav_bench.runconfig import RunConfig, RunSettings, check_name
@@ -190,8 +197,10 @@ def _cell_config(sweep: SweepFile, cell: Cell, task: str, profile: str, seed: in
     except ValueError as err:
         raise ValueError(f"{where}: {err}") from None
     base = SimConfig.paper_literal() if cell.base == "literal" else None
-    try:  # the cell's overrides win over the method's fixed fields (a switch-off cell of dmaddpg)
-        sim_cfg = task_config(task, base=base, **{**spec.sim_overrides, **cell.sim})
+    try:  # the cell's overrides win over the method's fixed fields (a switch-off cell of dmaddpg),
+        # which win over the method profile's sim block
+        sim_cfg = task_config(task, base=base,
+                              **{**profile_sim(sweep.method, profile), **spec.sim_overrides, **cell.sim})
     except (TypeError, ValueError) as err:
         raise ValueError(f"{where}: {err}") from None
     key = RunKey(sweep.results_profile(profile), task, cell.name, seed)

@@ -37,7 +37,15 @@ import numpy as np
 import pandas as pd
 
 from rruav_bench import __version__
-from rruav_bench.algos.registry import BASELINES_DIR, PROFILES, build, get_method, load_profile, read_yaml
+from rruav_bench.algos.registry import (
+    BASELINES_DIR,
+    PROFILES,
+    build,
+    get_method,
+    load_profile,
+    profile_sim,
+    read_yaml,
+)
 from rruav_bench.evaluation import evaluate, record_episodes
 from rruav_bench.io import atomic_write, atomic_write_csv, atomic_write_text
 from rruav_bench.results import (
@@ -102,12 +110,14 @@ def resolve(key: RunKey, suite: SuiteProfile) -> dict[str, Any]:
 
 def resolve_config(key: RunKey, suite: SuiteProfile) -> RunConfig:
     """A run of the suite as a :class:`RunConfig`: the method's profile of
-    ``baselines/<method>.yaml``, the task's ``SimConfig``, the suite's evaluation."""
+    ``baselines/<method>.yaml``, the task's ``SimConfig`` with the profile's ``sim``
+    block, the suite's evaluation."""
     spec = get_method(key.method)
     if key.task not in TASKS:
         raise ValueError(f"unknown task {key.task!r}; allowed: {', '.join(TASKS)}")
     cfg, budget = load_profile(key.method, key.profile)
-    return RunConfig(key, budget, cfg, spec.sim_config(key.task), suite.eval_spec(key.task),
+    return RunConfig(key, budget, cfg, spec.sim_config(key.task, **profile_sim(key.method, key.profile)),
+                     suite.eval_spec(key.task),
                      suite.checkpoint_every)
 
 

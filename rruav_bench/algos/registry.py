@@ -2,7 +2,8 @@
 
 The CLI, the runner and the tests iterate :data:`METHODS`; a method's
 hyper-parameters come from ``baselines/<method>.yaml`` (one block per
-profile, rl-zoo style). DMADDPG and vanilla MADDPG are one learner with two
+profile, rl-zoo style; a block's ``sim`` mapping holds the model levers the
+profile trains with). DMADDPG and vanilla MADDPG are one learner with two
 entries: the env's leader switch on or off.
 """
 
@@ -19,11 +20,13 @@ import yaml
 from rruav_bench.algos.base import MethodConfig
 from rruav_bench.sim import SimConfig, task_config
 
-PROFILES: tuple[str, ...] = ("smoke", "quick", "paper")
+PROFILES: tuple[str, ...] = ("smoke", "quick", "paper", "levers")
 #: where the hyper-parameter files live (the repository's ``baselines/``)
 BASELINES_DIR = Path(__file__).resolve().parents[2] / "baselines"
 #: the key of a profile that is not a hyper-parameter: the training budget
 BUDGET_KEY = "n_timesteps"
+#: the key of a profile that holds ``SimConfig`` overrides (the model levers it trains with)
+SIM_KEY = "sim"
 
 
 @dataclass(frozen=True)
@@ -152,10 +155,9 @@ def read_yaml(path: Path) -> Any:
         raise ValueError(f"{path}: {err}") from None
 
 
-def load_profile(method: str, profile: str, overrides: Mapping[str, Any] | None = None,
-                 baselines: Path = BASELINES_DIR) -> tuple[MethodConfig, int]:
-    """``(config, n_timesteps)`` of a method's profile, with ``overrides`` applied."""
-    spec = get_method(method)
+def _profile_values(method: str, profile: str, baselines: Path) -> tuple[dict[str, Any], Path]:
+    """The raw mapping of a method's profile and the file it is in."""
+    get_method(method)
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; allowed: {', '.join(PROFILES)}")
     path = baselines / f"{method}.yaml"
@@ -165,7 +167,16 @@ def load_profile(method: str, profile: str, overrides: Mapping[str, Any] | None 
     if not isinstance(data[profile] or {}, dict):
         raise ValueError(f"{path}[{profile}]: expected a mapping of hyper-parameters, "
                          f"got {type(data[profile]).__name__}")
-    values = dict(data[profile] or {})
+    return dict(data[profile] or {}), path
+
+
+def load_profile(method: str, profile: str, overrides: Mapping[str, Any] | None = None,
+                 baselines: Path = BASELINES_DIR) -> tuple[MethodConfig, int]:
+    """``(config, n_timesteps)`` of a method's profile, with ``overrides`` applied
+    (the profile's ``sim`` block is :func:`profile_sim`'s)."""
+    spec = get_method(method)
+    values, path = _profile_values(method, profile, baselines)
+    values.pop(SIM_KEY, None)
     values.update(overrides or {})
     budget = values.pop(BUDGET_KEY, 0)
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < 0:
@@ -175,12 +186,31 @@ def load_profile(method: str, profile: str, overrides: Mapping[str, Any] | None 
     return spec.config.from_dict(values, where=f"{path.name}[{profile}]"), budget
 
 
+def profile_sim(method: str, profile: str, baselines: Path = BASELINES_DIR) -> dict[str, Any]:
+    """The ``SimConfig`` overrides of a method's profile (its ``sim`` block; ``{}``
+    without one): applied to the task's model under the method's fixed fields
+    (``leader_switch``). A key that is not a ``SimConfig`` field, or a value out of
+    its range, is an error naming the file and the field."""
+    values, path = _profile_values(method, profile, baselines)
+    sim = values.get(SIM_KEY) or {}
+    if not isinstance(sim, dict):
+        raise ValueError(f"{path}[{profile}].{SIM_KEY}: expected a mapping of SimConfig fields, "
+                         f"got {type(sim).__name__}")
+    try:
+        SimConfig().replace(**sim)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}[{profile}].{SIM_KEY}: {err}") from None
+    return dict(sim)
+
+
 def build(method: str, task: str, profile: str, seed: int = 0,
           overrides: Mapping[str, Any] | None = None,
           sim_overrides: Mapping[str, Any] | None = None,
           sim_base: SimConfig | None = None) -> tuple[Any, SimConfig, int]:
-    """``(model, sim_cfg, n_timesteps)`` for a method on a task."""
+    """``(model, sim_cfg, n_timesteps)`` for a method on a task (the model: the
+    task's, the profile's ``sim`` block, then ``sim_overrides``)."""
     spec = get_method(method)
     cfg, budget = load_profile(method, profile, overrides)
-    sim_cfg = spec.sim_config(task, base=sim_base, **(sim_overrides or {}))
+    levers = {**profile_sim(method, profile), **(sim_overrides or {})}
+    sim_cfg = spec.sim_config(task, base=sim_base, **levers)
     return spec.factory(cfg, sim_cfg, task, seed), sim_cfg, budget

@@ -9,7 +9,7 @@ import pytest
 from rruav_bench.algos import registry
 from rruav_bench.algos.registry import METHODS, PROFILES, build, get_method, load_profile
 from rruav_bench.evaluation import evaluate
-from rruav_bench.sim import heldout_seeds
+from rruav_bench.sim import SimConfig, heldout_seeds
 
 
 def test_registry_matches_the_design_table():
@@ -59,7 +59,7 @@ def test_smoke_profile_trains_predicts_and_round_trips(method, tmp_path):
 def test_bad_names():
     with pytest.raises(ValueError, match="unknown method 'mappo'; allowed: dmaddpg, maddpg, iddpg, planner"):
         get_method("mappo")
-    with pytest.raises(ValueError, match="unknown profile 'huge'; allowed: smoke, quick, paper"):
+    with pytest.raises(ValueError, match="unknown profile 'huge'; allowed: smoke, quick, paper, levers"):
         load_profile("dmaddpg", "huge")
     with pytest.raises(ValueError, match=r"MaddpgConfig|dmaddpg\.yaml\[smoke\]: unknown key\(s\) 'lr'"):
         load_profile("dmaddpg", "smoke", overrides={"lr": 0.1})
@@ -87,3 +87,49 @@ def test_bad_hyperparameter_files(tmp_path, text, match):
 
 def test_baselines_dir_is_the_repository_folder():
     assert (registry.BASELINES_DIR / "dmaddpg.yaml").is_file()
+
+
+def test_the_levers_profile_trains_with_its_sim_block():
+    from rruav_bench.algos.registry import profile_sim
+    from rruav_bench.results import RunKey
+    from rruav_bench.runner import load_suite, resolve_config
+
+    levers = {"goal_distance": "geodesic", "aux_goal_weight": 1.0, "contact_penalty": 0.3,
+              "contact_slide": True, "observe_path": True, "slot_distance": "path_bound"}
+    for method in METHODS:
+        assert profile_sim(method, "levers") == levers
+        assert profile_sim(method, "quick") == {}
+    rc = resolve_config(RunKey("levers", "gate", "maddpg", 1), load_suite("levers"))
+    sim = rc.sim_config
+    assert sim.observe_path and sim.slot_distance == "path_bound" and sim.leader_switch is False
+    assert rc.method_config.shield_margin == 0.005 and rc.method_config.demo_episodes == 400
+    quick = resolve_config(RunKey("quick", "gate", "dmaddpg", 0), load_suite("quick"))
+    assert quick.sim_config.observe_path is False
+    _, built, _ = build("iddpg", "open", "levers", sim_overrides={"contact_penalty": 0.1})
+    assert built.goal_distance == "geodesic" and built.contact_penalty == 0.1  # the caller's overrides win
+
+
+def test_the_levers_profile_is_the_recorded_setting():
+    # results/learning_gate/attempt_g10_seed0.json: what bench/learning.py trained
+    import json
+
+    recorded = json.loads((registry.BASELINES_DIR.parent / "results/learning_gate/attempt_g10_seed0.json")
+                          .read_text())
+    cfg, _ = load_profile("dmaddpg", "levers")
+    assert json.loads(json.dumps(cfg.to_dict())) == recorded["config"]
+    sim = METHODS["dmaddpg"].sim_config("gate", **registry.profile_sim("dmaddpg", "levers"))
+    assert sim == SimConfig.from_dict(SimConfig.upgrade(recorded["sim_config"]))
+
+
+@pytest.mark.parametrize(("block", "match"), [
+    ("  sim: [1, 2]\n", r"levers\]\.sim: expected a mapping of SimConfig fields, got list"),
+    ("  sim: {observe_paths: true}\n", r"levers\]\.sim: SimConfig: unknown key\(s\) 'observe_paths'"),
+    ("  sim: {contact_penalty: -1}\n", r"levers\]\.sim: SimConfig\.contact_penalty: -1 is out of range"),
+])
+def test_a_bad_sim_block_names_the_field(tmp_path, block, match):
+    from rruav_bench.algos.registry import profile_sim
+
+    (tmp_path / "dmaddpg.yaml").write_text("levers:\n  n_timesteps: 10\n" + block)
+    load_profile("dmaddpg", "levers", baselines=tmp_path)  # the hyper-parameters alone are fine
+    with pytest.raises(ValueError, match=match):
+        profile_sim("dmaddpg", "levers", baselines=tmp_path)
