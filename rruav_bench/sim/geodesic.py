@@ -174,13 +174,73 @@ def goal_field(obstacles: np.ndarray, goal: np.ndarray, contact: float, lim: flo
     blocked or cut off): obstacles ``(K, 2)``, contact distance ``r_o + r_u``, the
     largest ``|x|``, ``|y|`` of a module centre ``lim``. A cell that sees the goal
     (a straight move clear of the cylinders) has its Euclidean distance; the
-    others get theirs from :func:`dijkstra_from` on the 16-connected grid."""
+    others get theirs from the 16-connected grid Dijkstra (:func:`_shadow_fill`)."""
     n, h = grid_cells(resolution)
     obstacles = np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 2)
+    return _goal_field(obstacles, np.asarray(goal, dtype=np.float64), contact, lim, n, h)
+
+
+@nb.njit(cache=True)
+def _goal_field(obstacles, goal, contact, lim, n, h):
     cost = _free_cost(obstacles, contact, lim, n, h)
-    dist = _visible_distances(cost, obstacles, np.asarray(goal, dtype=np.float64), contact, n, h)
-    dist, _ = dijkstra_from(cost, n, n, h, dist, *MOVES_16)
-    return dist.astype(np.float32)
+    dist = _visible_distances(cost, obstacles, goal, contact, n, h)
+    return _shadow_fill(cost, n, h, dist, MOVES_16[0], MOVES_16[1]).astype(np.float32)
+
+
+@nb.njit(parallel=True, cache=True)
+def goal_fields_batch(obstacles, goals, contact, lim, n, h, out):
+    """:func:`goal_field` of E layouts into ``out (E, n·n)`` float32 (obstacles
+    ``(E, K, 2)``, goals ``(E, 2)``), the layouts spread over the cores."""
+    for e in nb.prange(obstacles.shape[0]):
+        out[e] = _goal_field(obstacles[e], goals[e], contact, lim, n, h)
+    return out
+
+
+@nb.njit(cache=True)
+def _shadow_fill(cost, n, h, dist, dx, dy):
+    """:func:`dijkstra_from` for a goal field: the cells that see the goal hold their
+    Euclidean distance, which no grid path beats (the triangle inequality), so
+    they are final from the start, and only those with a free neighbour in the
+    goal's shadow seed the heap (a path from any other one passes one of them
+    first). Same distances, with the heap holding the shadow alone."""
+    nn = n * n
+    seen = np.zeros(nn, np.bool_)  # sees the goal: final
+    done = np.zeros(nn, np.bool_)  # popped
+    keys = np.empty(len(dx) * nn + nn + 1)
+    vals = np.empty(len(dx) * nn + nn + 1, np.int64)
+    size = 0
+    for c in range(nn):
+        seen[c] = np.isfinite(dist[c])
+    for c in range(nn):
+        if not seen[c]:
+            continue
+        cx, cy = c % n, c // n
+        for k in range(len(dx)):
+            x, y = cx + dx[k], cy + dy[k]
+            if 0 <= x < n and 0 <= y < n and np.isfinite(cost[y * n + x]) and not seen[y * n + x]:
+                size = _heap_push(keys, vals, size, dist[c], c)
+                break
+    while size > 0:
+        d, c, size = _heap_pop(keys, vals, size)
+        if done[c]:
+            continue
+        done[c] = True
+        cx, cy = c % n, c // n
+        for k in range(len(dx)):
+            x, y = cx + dx[k], cy + dy[k]
+            if x < 0 or x >= n or y < 0 or y >= n:
+                continue
+            nb_ = y * n + x
+            if seen[nb_] or done[nb_] or not np.isfinite(cost[nb_]):
+                continue
+            if not _cut_free(cost, n, cx, cy, dx[k], dy[k]):
+                continue
+            step = h * math.sqrt(dx[k] * dx[k] + dy[k] * dy[k])
+            nd = d + step * 0.5 * (cost[c] + cost[nb_])
+            if nd < dist[nb_]:
+                dist[nb_] = nd
+                size = _heap_push(keys, vals, size, nd, nb_)
+    return dist
 
 
 @nb.njit(cache=True)

@@ -125,9 +125,13 @@ def slot_path_dr(pos: np.ndarray, obstacles: np.ndarray, goal: np.ndarray, cfg: 
 
 def goal_fields(obstacles: np.ndarray, goal: np.ndarray, cfg: SimConfig) -> np.ndarray:
     """``(E, n·n)`` float32 goal fields (:func:`~rruav_bench.sim.geodesic.goal_field`)
-    of E layouts: obstacles ``(E, K, 2)``, goals ``(E, 2)``."""
+    of E layouts: obstacles ``(E, K, 2)``, goals ``(E, 2)``, built on all cores."""
     contact, lim = cfg.obstacle_radius + cfg.module_radius, 1.0 - cfg.module_radius
-    return np.stack([geodesic.goal_field(o, g, contact, lim) for o, g in zip(obstacles, goal, strict=True)])
+    n, h = geodesic.grid_cells()
+    obstacles = np.ascontiguousarray(obstacles, dtype=np.float64)
+    out = np.empty((len(obstacles), n * n), dtype=np.float32)
+    return geodesic.goal_fields_batch(obstacles, np.ascontiguousarray(goal, dtype=np.float64), contact, lim,
+                                      n, h, out)
 
 
 def geodesic_goal_distance(lead: np.ndarray, goal: np.ndarray, obstacles: np.ndarray, cfg: SimConfig,

@@ -154,15 +154,19 @@ class Sim:
 
     def _set_fields(self, rows: np.ndarray) -> None:
         """The goal fields of ``rows``' layouts (cached per seed in evaluation mode)."""
-        st = self.state
+        st, cache = self.state, self._field_cache if self._eval_seeds is not None else None
+        todo = []
         for e in rows:
-            seed = int(self.layout_seed[e])
-            field = self._field_cache.get(seed) if self._eval_seeds is not None else None
+            field = None if cache is None else cache.get(int(self.layout_seed[e]))
             if field is None:
-                field = goal_fields(st.obstacles[e : e + 1], st.goal[e : e + 1], self.cfg)[0]
-                if self._eval_seeds is not None:
-                    self._field_cache[seed] = field
-            self._fields[e] = field
+                todo.append(e)
+            else:
+                self._fields[e] = field
+        if todo:  # one batch over the cores
+            built = goal_fields(st.obstacles[todo], st.goal[todo], self.cfg)
+            self._fields[todo] = built
+            if cache is not None:
+                cache.update(zip(self.layout_seed[todo].tolist(), built, strict=True))
 
     def _empty_obs(self) -> Obs:
         e, n = self.num_envs, self.cfg.n_modules

@@ -164,3 +164,25 @@ def test_the_leader_pays_the_teams_assembly_by_hand():
                                 if k != "leader_dr_weight"}) == SimConfig()
     with pytest.raises(ValueError, match=r"SimConfig\.leader_dr_weight"):
         SimConfig(leader_dr_weight=-1.0)
+
+
+@pytest.mark.parametrize("task", ["gate", "paper"])
+def test_the_goal_field_is_the_grid_dijkstra_from_every_cell_that_sees_the_goal(task):
+    # goal_field seeds its heap with the shadow's border alone (geodesic._shadow_fill);
+    # the general multi-source Dijkstra from every visible cell gives the same numbers
+    from rruav_bench.sim import geodesic
+    from rruav_bench.sim.rewards import goal_fields
+
+    cfg = task_config(task)
+    sim = Sim(cfg, task=task, num_envs=3, seed=3)
+    sim.reset()
+    st, (n, h) = sim.state, grid_cells()
+    fields = goal_fields(st.obstacles, st.goal, cfg)
+    for e in range(3):
+        obstacles = np.ascontiguousarray(st.obstacles[e])
+        cost = geodesic._free_cost(obstacles, CONTACT, LIM, n, h)
+        seen = geodesic._visible_distances(cost, obstacles, st.goal[e], CONTACT, n, h)
+        assert np.isfinite(seen).sum() < np.isfinite(cost).sum()  # there is a shadow
+        full = geodesic.dijkstra_from(cost, n, n, h, seen, *MOVES_16)[0].astype(np.float32)
+        np.testing.assert_array_equal(fields[e], full)
+        np.testing.assert_array_equal(goal_field(obstacles, st.goal[e], CONTACT, LIM), full)
