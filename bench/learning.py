@@ -7,7 +7,8 @@ prints each target with met / MISSED and the margin. Not a test: it takes as
 long as its budget.
 
     python bench/learning.py --task open|gate|paper --minutes M [--set key=value ...] \
-        [--sim key=value ...] [--seed 0] [--out result.json] [--save model/]
+        [--sim key=value ...] [--seed 0] [--out result.json] [--save model/ [--figure fig6.png]]
+    python bench/learning.py --redraw model/ --figure fig6.png
 
 Targets (:data:`TARGETS`): on `open` (the methods issue) the leader reaches the
 goal in >= 97 %, the combination is fully assembled for >= 80 % of the last 50
@@ -47,7 +48,7 @@ from rruav_bench.algos.registry import load_profile, profile_sim
 from rruav_bench.evaluation import evaluate, record_episodes
 from rruav_bench.figures import fig6_figure
 from rruav_bench.io import atomic_write, atomic_write_text, read_npz
-from rruav_bench.sim import heldout_seeds, task_config
+from rruav_bench.sim import SimConfig, heldout_seeds, task_config
 from rruav_bench.sim.layouts import training_seed
 
 #: the best learner setting measured on `open`: the targets met in every run (docs/learning.md,
@@ -203,7 +204,14 @@ def main() -> int:
                     help="also keep a Polyak average of the actors at each TAU (per update) and evaluate "
                     "each on the held-out layouts after the last policy (results under 'averages', with "
                     "the online actors' as 'online' where actor_average_tau is set)")
+    ap.add_argument("--redraw", metavar="SAVE_DIR",
+                    help="train nothing: draw --figure again from a run saved with --save and --figure")
     args = ap.parse_args()
+    if args.redraw:
+        if not args.figure:
+            raise SystemExit("--redraw needs --figure PNG")
+        redraw(args.redraw, args.figure)
+        return 0
 
     def kv(items):
         return {k: yaml.safe_load(v) for k, _, v in (i.partition("=") for i in items)}
@@ -272,9 +280,23 @@ def figure(model: Maddpg, sim_cfg, ev: pd.DataFrame, args) -> None:
     traj = record_episodes(model, sim_cfg, args.task, [int(ev.loc[row, "layout_seed"])])
     path = Path(args.save) / "trajectories.npz"
     atomic_write(path, lambda f: np.savez(f, **traj), binary=True)
-    fig6_figure(read_npz(path), sim_cfg, args.figure, f"DMADDPG (bench/learning.py) on {args.task}",
-                f"seed {args.seed}; {why}")
-    print(f"wrote {args.figure}")
+    title = {"what": f"DMADDPG (bench/learning.py) on {args.task}", "run": f"seed {args.seed}; {why}"}
+    atomic_write_text(Path(args.save) / FIGURE_TITLE, json.dumps(title, indent=1))
+    redraw(args.save, args.figure)
+
+
+#: the saved run's file with the title of its Fig. 6 (beside trajectories.npz)
+FIGURE_TITLE = "fig6.json"
+
+
+def redraw(save: str | Path, png: str | Path) -> None:
+    """Fig. 6 of a saved run (``--save`` with ``--figure``): its recorded episode
+    (``trajectories.npz``), its model (``model.json``'s ``sim``) and the title."""
+    save = Path(save)
+    sim_cfg = SimConfig.from_dict(SimConfig.upgrade(json.loads((save / "model.json").read_text())["sim"]))
+    title = json.loads((save / FIGURE_TITLE).read_text())
+    fig6_figure(read_npz(save / "trajectories.npz"), sim_cfg, png, title["what"], title["run"])
+    print(f"wrote {png}")
 
 
 if __name__ == "__main__":
