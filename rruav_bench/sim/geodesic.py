@@ -108,6 +108,14 @@ def dijkstra(cost, nx, ny, h, target, dx, dy):
 def dijkstra_from(cost, nx, ny, h, dist, dx, dy):
     """:func:`dijkstra` from every cell whose ``dist`` is finite (its cost to go
     given; ``dist`` is updated in place and returned with ``nxt``)."""
+    return _dijkstra(cost, nx, ny, h, dist, dx, dy, np.zeros(nx * ny, np.bool_))
+
+
+@nb.njit(cache=True)
+def _dijkstra(cost, nx, ny, h, dist, dx, dy, final):
+    """:func:`dijkstra_from` where the cells of ``final`` hold their cost to go
+    already: no move improves them, and of them only those with a free neighbour
+    that is not final seed the heap (a path from any other one passes one of those)."""
     n = nx * ny
     nxt = np.full(n, -1, np.int64)
     done = np.zeros(n, np.bool_)
@@ -115,7 +123,16 @@ def dijkstra_from(cost, nx, ny, h, dist, dx, dy):
     vals = np.empty(len(dx) * n + n + 1, np.int64)
     size = 0
     for c in range(n):
-        if np.isfinite(dist[c]):
+        if not np.isfinite(dist[c]):
+            continue
+        seed = not final[c]
+        cx, cy = c % nx, c // nx
+        for k in range(len(dx)):
+            if seed:
+                break
+            x, y = cx + dx[k], cy + dy[k]
+            seed = 0 <= x < nx and 0 <= y < ny and np.isfinite(cost[y * nx + x]) and not final[y * nx + x]
+        if seed:
             size = _heap_push(keys, vals, size, dist[c], c)
     while size > 0:
         d, c, size = _heap_pop(keys, vals, size)
@@ -128,7 +145,7 @@ def dijkstra_from(cost, nx, ny, h, dist, dx, dy):
             if x < 0 or x >= nx or y < 0 or y >= ny:
                 continue
             nb_ = y * nx + x
-            if done[nb_] or not np.isfinite(cost[nb_]):
+            if done[nb_] or final[nb_] or not np.isfinite(cost[nb_]):
                 continue
             if not _cut_free(cost, nx, cx, cy, dx[k], dy[k]):
                 continue
@@ -200,47 +217,9 @@ def goal_fields_batch(obstacles, goals, contact, lim, n, h, out):
 def _shadow_fill(cost, n, h, dist, dx, dy):
     """:func:`dijkstra_from` for a goal field: the cells that see the goal hold their
     Euclidean distance, which no grid path beats (the triangle inequality), so
-    they are final from the start, and only those with a free neighbour in the
-    goal's shadow seed the heap (a path from any other one passes one of them
-    first). Same distances, with the heap holding the shadow alone."""
-    nn = n * n
-    seen = np.zeros(nn, np.bool_)  # sees the goal: final
-    done = np.zeros(nn, np.bool_)  # popped
-    keys = np.empty(len(dx) * nn + nn + 1)
-    vals = np.empty(len(dx) * nn + nn + 1, np.int64)
-    size = 0
-    for c in range(nn):
-        seen[c] = np.isfinite(dist[c])
-    for c in range(nn):
-        if not seen[c]:
-            continue
-        cx, cy = c % n, c // n
-        for k in range(len(dx)):
-            x, y = cx + dx[k], cy + dy[k]
-            if 0 <= x < n and 0 <= y < n and np.isfinite(cost[y * n + x]) and not seen[y * n + x]:
-                size = _heap_push(keys, vals, size, dist[c], c)
-                break
-    while size > 0:
-        d, c, size = _heap_pop(keys, vals, size)
-        if done[c]:
-            continue
-        done[c] = True
-        cx, cy = c % n, c // n
-        for k in range(len(dx)):
-            x, y = cx + dx[k], cy + dy[k]
-            if x < 0 or x >= n or y < 0 or y >= n:
-                continue
-            nb_ = y * n + x
-            if seen[nb_] or done[nb_] or not np.isfinite(cost[nb_]):
-                continue
-            if not _cut_free(cost, n, cx, cy, dx[k], dy[k]):
-                continue
-            step = h * math.sqrt(dx[k] * dx[k] + dy[k] * dy[k])
-            nd = d + step * 0.5 * (cost[c] + cost[nb_])
-            if nd < dist[nb_]:
-                dist[nb_] = nd
-                size = _heap_push(keys, vals, size, nd, nb_)
-    return dist
+    they are final from the start and only the border of the goal's shadow seeds
+    the heap. The same distances, with the heap holding the shadow alone."""
+    return _dijkstra(cost, n, n, h, dist, dx, dy, np.isfinite(dist))[0]
 
 
 @nb.njit(cache=True)
