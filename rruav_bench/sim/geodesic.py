@@ -112,6 +112,17 @@ def dijkstra_from(cost, nx, ny, h, dist, dx, dy):
 
 
 @nb.njit(cache=True)
+def _open_neighbour(cost, final, nx, ny, c, dx, dy):
+    """Whether a move from cell ``c`` reaches a free cell that is not ``final``."""
+    cx, cy = c % nx, c // nx
+    for k in range(len(dx)):
+        x, y = cx + dx[k], cy + dy[k]
+        if 0 <= x < nx and 0 <= y < ny and np.isfinite(cost[y * nx + x]) and not final[y * nx + x]:
+            return True
+    return False
+
+
+@nb.njit(cache=True)
 def _dijkstra(cost, nx, ny, h, dist, dx, dy, final):
     """:func:`dijkstra_from` where the cells of ``final`` hold their cost to go
     already: no move improves them, and of them only those with a free neighbour
@@ -123,16 +134,7 @@ def _dijkstra(cost, nx, ny, h, dist, dx, dy, final):
     vals = np.empty(len(dx) * n + n + 1, np.int64)
     size = 0
     for c in range(n):
-        if not np.isfinite(dist[c]):
-            continue
-        seed = not final[c]
-        cx, cy = c % nx, c // nx
-        for k in range(len(dx)):
-            if seed:
-                break
-            x, y = cx + dx[k], cy + dy[k]
-            seed = 0 <= x < nx and 0 <= y < ny and np.isfinite(cost[y * nx + x]) and not final[y * nx + x]
-        if seed:
+        if np.isfinite(dist[c]) and (not final[c] or _open_neighbour(cost, final, nx, ny, c, dx, dy)):
             size = _heap_push(keys, vals, size, dist[c], c)
     while size > 0:
         d, c, size = _heap_pop(keys, vals, size)

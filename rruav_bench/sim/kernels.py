@@ -397,7 +397,8 @@ def combine_env(dr, goal_dist, or_mod, pr, slot_of, p, rew_out):
         for i in range(n_aux):
             if slot_of[i] >= 0:
                 comb += or_mod[i + 1]
-    rew_out[0] = -(p.lam1 * p.w_goal * goal_dist + p.lam3 * p.w_or_leader * (or_mod[0] + comb))
+    rew_out[0] = -(p.lam1 * (p.w_goal * goal_dist + p.leader_dr_weight * dr)
+                   + p.lam3 * p.w_or_leader * (or_mod[0] + comb))
     for i in range(n_aux):
         rew_out[i + 1] = -(
             p.lam1 * p.w_dr * dr + p.lam2 * p.w_pr * pr[i] + p.lam3 * p.w_or_aux * or_mod[i + 1]
@@ -420,15 +421,13 @@ def rewards_batch(pos, slot_of, obstacles, goal, offsets, perms, p, rew, dr, goa
 # observations (DESIGN §3)
 # ----------------------------------------------------------------------------------
 @nb.njit(**_JIT)
-def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, offsets, perms, p, out):
+def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, p, out):
     """The reward levers the step does not pay (``SimConfig.goal_distance``,
-    ``aux_goal_weight``, ``leader_dr_weight`` with the straight dr, ``contact_penalty``)
-    into ``out (E, N)``, given the leader's goal distance ``used (E,)`` as measured
-    when ``geodesic`` (else the Euclidean one is computed here and written to
-    ``used``)."""
+    ``aux_goal_weight``, ``contact_penalty``) into ``out (E, N)``, given the leader's
+    goal distance ``used (E,)`` as measured when ``geodesic`` (else the Euclidean
+    one is computed here and written to ``used``)."""
     n = pos.shape[1]
     rc2 = (p.r_o + p.r_u + p.contact_tol) ** 2
-    dmat = np.empty((n - 1, n - 1))
     for e in range(pos.shape[0]):
         euclid = _dist(pos[e, 0, 0], pos[e, 0, 1], goal[e, 0], goal[e, 1])
         if not geodesic:
@@ -436,12 +435,6 @@ def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, offsets, perms, 
         out[e, 0] = p.lam1 * p.w_goal * (euclid - used[e])
         for m in range(1, n):
             out[e, m] = -p.lam1 * p.aux_goal_weight * used[e]
-        if p.leader_dr_weight > 0.0:
-            for i in range(n - 1):
-                for f in range(n - 1):
-                    dmat[i, f] = _dist(pos[e, i + 1, 0], pos[e, i + 1, 1], pos[e, 0, 0] + offsets[f, 0],
-                                       pos[e, 0, 1] + offsets[f, 1])
-            out[e, 0] -= p.lam1 * p.leader_dr_weight * dr_of(dmat, perms, p.dr_assignment)
         if p.contact_penalty <= 0.0:
             continue
         for m in range(n):

@@ -66,11 +66,11 @@ def _compute(state: State, cfg: SimConfig) -> tuple[np.ndarray, RewardTerms]:
 
 
 def extra_terms(cfg: SimConfig) -> bool:
-    """Whether ``goal_distance``, ``aux_goal_weight``, ``leader_dr_weight``,
-    ``slot_distance`` or ``contact_penalty`` change the kernel's rewards
-    (:func:`reward_extras`)."""
+    """Whether ``goal_distance``, ``aux_goal_weight``, ``slot_distance`` or
+    ``contact_penalty`` change the kernel's rewards (:func:`reward_extras`; the
+    kernel pays ``leader_dr_weight`` with the straight dr itself)."""
     return (cfg.goal_distance != "euclidean" or cfg.aux_goal_weight > 0 or cfg.contact_penalty > 0
-            or cfg.slot_distance != "euclidean" or cfg.leader_dr_weight > 0)
+            or cfg.slot_distance != "euclidean")
 
 
 def uses_fields(cfg: SimConfig) -> bool:
@@ -82,8 +82,9 @@ def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, g
                   cfg: SimConfig, fields: np.ndarray | None = None,
                   params: kernels.KernelParams | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(extra (E, N), goal_dist (E,))``: what ``goal_distance``, ``aux_goal_weight``,
-    ``leader_dr_weight``, ``slot_distance`` and ``contact_penalty`` add to the
-    kernel's rewards (which pay the Euclidean goal distance and the straight dr),
+    ``slot_distance`` (for the aux's and, with ``leader_dr_weight``, the leader's dr)
+    and ``contact_penalty`` add to the kernel's rewards (which pay the Euclidean
+    goal distance and the straight dr),
     and the leader's goal distance as ``goal_distance`` measures it (``fields``:
     the layouts' :func:`goal_fields`, built here when not given; ``params``:
     ``kernel_params(cfg)`` when the caller has it). One fused kernel,
@@ -93,11 +94,9 @@ def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, g
         fields = goal_fields(obstacles, goal, cfg)
     used = geodesic_goal_distance(pos[:, 0], goal, obstacles, cfg, fields) if geodesic else np.empty(len(pos))
     out = np.empty((len(pos), cfg.n_modules))
-    offsets, perms = kernels.model_arrays(cfg)
     kernels.extras_batch(np.ascontiguousarray(pos, dtype=np.float64), np.ascontiguousarray(slot_of),
                          np.ascontiguousarray(obstacles, dtype=np.float64), np.ascontiguousarray(goal),
-                         used, geodesic, offsets, perms,
-                         kernels.kernel_params(cfg) if params is None else params, out)
+                         used, geodesic, kernels.kernel_params(cfg) if params is None else params, out)
     if cfg.slot_distance == "path_bound":
         path_dr, straight_dr = slot_path_dr(pos, obstacles, goal, cfg, fields)
         out[:, 1:] -= (cfg.lambda1 * cfg.w_dr * (path_dr - straight_dr))[:, None]
