@@ -49,6 +49,7 @@ from rruav_bench.evaluation import evaluate, record_episodes
 from rruav_bench.figures import fig6_figure
 from rruav_bench.io import atomic_write, atomic_write_text, read_npz
 from rruav_bench.sim import SimConfig, heldout_seeds, task_config
+from rruav_bench.sim.crossing import STAGES
 from rruav_bench.sim.layouts import training_seed
 
 #: the best learner setting measured on `open`: the targets met in every run (docs/learning.md,
@@ -81,6 +82,8 @@ def scores(ev: pd.DataFrame) -> dict[str, float]:
     out["contact_episodes"] = float((ev["obstacle_collisions"] > 0).mean())
     won = ev["success"] > 0
     out["split_rejoin_success"] = float(ev.loc[won, "split_rejoin"].mean()) if won.any() else float("nan")
+    if STAGES[0] in ev and ev[STAGES[0]].notna().all():  # where the event falls short, over all episodes
+        out["split_rejoin_stages"] = {k: float(ev[k].mean()) for k in STAGES}
     return out
 
 
@@ -242,7 +245,7 @@ def main() -> int:
         selector.restore_best()
     if args.save:
         model.save(args.save)
-    ev = evaluate(model, sim_cfg, args.task, heldout_seeds(args.task, args.episodes))
+    ev = evaluate(model, sim_cfg, args.task, heldout_seeds(args.task, args.episodes), stages=True)
     result = {
         "task": args.task, "seed": args.seed,
         "minutes": train_s / 60, "transitions": model.num_timesteps, "updates": model.n_updates,

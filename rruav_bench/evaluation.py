@@ -10,7 +10,7 @@ import pandas as pd
 
 from rruav_bench.algos.base import Policy
 from rruav_bench.sim import Sim, SimConfig
-from rruav_bench.sim.crossing import WALL_TASKS, CrossingTracker
+from rruav_bench.sim.crossing import STAGES, WALL_TASKS, CrossingTracker
 
 
 def evaluate(
@@ -20,13 +20,15 @@ def evaluate(
     layout_seeds: Sequence[int],
     num_envs: int = 25,
     deterministic: bool = True,
+    stages: bool = False,
 ) -> pd.DataFrame:
     """One episode per layout seed; rows in the order of ``layout_seeds``.
 
     The result does not depend on ``num_envs`` (each episode sees only its own
     layout and the policy's actions). Besides the simulator's metrics each row
     has ``split_rejoin`` (:mod:`rruav_bench.sim.crossing`: 1 / 0 on a task with a
-    wall, NaN on the others).
+    wall, NaN on the others); with ``stages`` also the event's conditions
+    (:data:`~rruav_bench.sim.crossing.STAGES`, the same 1 / 0 / NaN), before it.
     """
     seeds = np.asarray(layout_seeds, dtype=np.int64)
     if seeds.ndim != 1 or len(seeds) == 0 or len(np.unique(seeds)) != len(seeds):
@@ -43,21 +45,23 @@ def evaluate(
     while len(rows) < len(seeds):
         obs, _, _, _, info = sim.step(policy.predict(obs, deterministic=deterministic))
         done = info["done_envs"]
-        crossed = np.full(len(done), np.nan)
+        crossed = np.full((len(done), len(STAGES) + 1), np.nan)
         if tracker is not None:
             going = np.setdiff1d(np.arange(num_envs), done)
             tracker.observe(obs[0][going], obs[1][going], going)
             if len(done):
                 tracker.observe(*info["final_obs"], done)
-                crossed = tracker.finish(done)
+                crossed = tracker.finish_stages(done)
                 tracker.observe(obs[0][done], obs[1][done], done)
         if len(done):
             m = info["metrics"]
             for j, seed in enumerate(info["layout_seed"]):
                 order = int(np.flatnonzero(seeds == seed)[0])
                 if order not in rows:
-                    rows[order] = {"layout_seed": int(seed), **{k: float(v[j]) for k, v in m.items()},
-                                   "split_rejoin": float(crossed[j])}
+                    rows[order] = {"layout_seed": int(seed), **{k: float(v[j]) for k, v in m.items()}}
+                    if stages:
+                        rows[order].update(zip(STAGES, crossed[j, :-1].tolist(), strict=True))
+                    rows[order]["split_rejoin"] = float(crossed[j, -1])
     return pd.DataFrame([rows[i] for i in range(len(seeds))])
 
 

@@ -38,27 +38,43 @@ NEAR_WALL = 0.25
 DOCKED_EPS = 1e-6
 
 
-def split_rejoin_from_sides(dist: np.ndarray, assembled: np.ndarray, near: float = NEAR_WALL) -> bool:
-    """The event from per-step signed wall distances ``(T+1, N)`` (leader first,
-    positive on the start side) and the fully-assembled flag ``(T+1,)``, steps
-    ``0..T`` of one episode."""
+#: the event's conditions, in the order an episode meets them (:func:`split_rejoin_stages`)
+STAGES: tuple[str, ...] = ("wall_crossed", "assembled_before_wall", "released_at_wall", "rejoined_after_wall")
+
+
+def split_rejoin_stages(dist: np.ndarray, assembled: np.ndarray, near: float = NEAR_WALL) -> dict[str, bool]:
+    """Which conditions of the event one episode meets, from per-step signed wall
+    distances ``(T+1, N)`` (leader first, positive on the start side) and the
+    fully-assembled flag ``(T+1,)``, steps ``0..T``: ``wall_crossed`` (1),
+    ``assembled_before_wall`` (fully assembled at some step before ``t_c`` with every
+    module on the start side), ``released_at_wall`` (2-4) and ``rejoined_after_wall``
+    (5). The event is all four (:func:`split_rejoin_from_sides`); the stages say
+    where an episode without it falls short."""
     dist = np.asarray(dist, dtype=np.float64)
     assembled = np.asarray(assembled, dtype=bool)
     if dist.ndim != 2 or assembled.shape != dist.shape[:1]:
-        raise ValueError(f"split_rejoin_from_sides: dist (T+1, N) and assembled (T+1,), got "
+        raise ValueError(f"split_rejoin_stages: dist (T+1, N) and assembled (T+1,), got "
                          f"{dist.shape} and {assembled.shape}")
+    out = dict.fromkeys(STAGES, False)
     across = np.flatnonzero(dist[:, 0] < 0.0)
     if not len(across):
-        return False
+        return out
     t_c = int(across[0])
-    released = np.flatnonzero(assembled[: t_c] & ~assembled[1 : t_c + 1]) + 1
-    if not len(released):
-        return False
-    t_r = int(released[-1])
-    before = bool((dist[t_r - 1] > 0.0).all())
-    at_wall = bool(dist[t_r, 0] <= near)
-    after = bool((assembled[t_c:] & (dist[t_c:] < 0.0).all(axis=1)).any())
-    return before and at_wall and after
+    out["wall_crossed"] = True
+    out["assembled_before_wall"] = bool((assembled[:t_c] & (dist[:t_c] > 0.0).all(axis=1)).any())
+    released = np.flatnonzero(assembled[:t_c] & ~assembled[1 : t_c + 1]) + 1
+    if len(released):
+        t_r = int(released[-1])
+        out["released_at_wall"] = bool((dist[t_r - 1] > 0.0).all()) and bool(dist[t_r, 0] <= near)
+    out["rejoined_after_wall"] = bool((assembled[t_c:] & (dist[t_c:] < 0.0).all(axis=1)).any())
+    return out
+
+
+def split_rejoin_from_sides(dist: np.ndarray, assembled: np.ndarray, near: float = NEAR_WALL) -> bool:
+    """The event from per-step signed wall distances ``(T+1, N)`` (leader first,
+    positive on the start side) and the fully-assembled flag ``(T+1,)``, steps
+    ``0..T`` of one episode: every stage of :func:`split_rejoin_stages`."""
+    return all(split_rejoin_stages(dist, assembled, near).values())
 
 
 def wall_distances(pos: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
@@ -75,9 +91,15 @@ def split_rejoin(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, le
                  near: float = NEAR_WALL) -> bool:
     """The event of one recorded episode: ``pos (T+1, N, 2)``, ``slot_of (T+1, N−1)``
     (−1 undocked), ``obstacles (K, 2)``, the first ``length + 1`` steps (default all)."""
+    return all(recorded_stages(pos, slot_of, obstacles, length, near).values())
+
+
+def recorded_stages(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, length: int | None = None,
+                    near: float = NEAR_WALL) -> dict[str, bool]:
+    """:func:`split_rejoin_stages` of one recorded episode (arguments as :func:`split_rejoin`)."""
     end = len(pos) if length is None else int(length) + 1
     assembled = (np.asarray(slot_of)[:end] >= 0).all(axis=1)
-    return split_rejoin_from_sides(wall_distances(pos[:end], obstacles), assembled, near)
+    return split_rejoin_stages(wall_distances(pos[:end], obstacles), assembled, near)
 
 
 def _signed(rel: np.ndarray, along: np.ndarray) -> np.ndarray:
@@ -129,10 +151,16 @@ class CrossingTracker:
     def finish(self, envs: np.ndarray) -> np.ndarray:
         """The events ``(M,)`` float (1 / 0) of the episodes of ``envs`` just
         ended (their final observation already observed); they start afresh."""
-        out = np.zeros(len(envs))
+        return self.finish_stages(envs)[:, -1]
+
+    def finish_stages(self, envs: np.ndarray) -> np.ndarray:
+        """As :meth:`finish`, with the stages: ``(M, len(STAGES) + 1)`` float (1 / 0),
+        the columns :data:`STAGES` and then the event."""
+        out = np.zeros((len(envs), len(STAGES) + 1))
         for row, e in enumerate(envs):
-            out[row] = float(split_rejoin_from_sides(np.array(self._dist[e]), np.array(self._assembled[e]),
-                                                     self.near))
+            stages = split_rejoin_stages(np.array(self._dist[e]), np.array(self._assembled[e]), self.near)
+            out[row, :-1] = [stages[k] for k in STAGES]
+            out[row, -1] = all(stages.values())
             self._dist[e], self._assembled[e] = [], []
         return out
 

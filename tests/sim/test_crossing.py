@@ -11,7 +11,7 @@ import pytest
 from rruav_bench.algos.planner import Planner
 from rruav_bench.evaluation import evaluate, record_episodes
 from rruav_bench.sim import SimConfig, State, heldout_seeds, observations, slot_offsets, task_config
-from rruav_bench.sim.crossing import CrossingTracker, split_rejoin, wall_distances
+from rruav_bench.sim.crossing import STAGES, CrossingTracker, recorded_stages, split_rejoin, wall_distances
 from rruav_bench.sim.observations import ObsLayout
 
 # a vertical wall along x = 0 (bottom to top), the leader starting on the left
@@ -64,6 +64,36 @@ def test_split_rejoin_on_hand_built_trajectories(steps, expected):
     assert tracker.finish(np.array([0])).tolist() == [float(expected)]
 
 
+NEVER_CROSSES = [(-0.6, False), (-0.5, True), (-0.3, True)]
+#: per case, which of STAGES it meets, in their order
+STAGE_CASES = [(SPLIT_AND_REJOIN, (1, 1, 1, 1)), (NO_SPLIT, (1, 1, 0, 1)), (NEVER_REJOINS, (1, 1, 1, 0)),
+               (SPLIT_FAR, (1, 1, 0, 1)), (NEVER_CROSSES, (0, 0, 0, 0))]
+
+
+STAGE_IDS = ["splits-and-rejoins", "no-split", "never-rejoins", "splits-far", "never-crosses"]
+
+
+@pytest.mark.parametrize(("steps", "expected"), STAGE_CASES, ids=STAGE_IDS)
+def test_the_stages_say_which_condition_fails(steps, expected):
+    pos, slots = trajectory(steps)
+    stages = recorded_stages(pos, slots, WALL)
+    assert tuple(stages) == STAGES
+    assert tuple(int(v) for v in stages.values()) == expected
+    assert split_rejoin(pos, slots, WALL) is all(expected)
+    tracker = CrossingTracker(ObsLayout(5, len(WALL)), 1)
+    for p, s in zip(pos, slots, strict=True):
+        st = State(pos=p[None], obstacles=WALL[None], goal=np.array([[0.8, 0.0]]), slot_of=s[None])
+        tracker.observe(*observations(st, SimConfig()))
+    assert tracker.finish_stages(np.array([0])).tolist() == [[*map(float, expected), float(all(expected))]]
+
+
+def test_assembled_before_the_wall_needs_every_module_on_the_start_side():
+    steps = [(-0.6, False), (-0.05, True), (0.3, True)]  # whole only with its E module across
+    pos, slots = trajectory(steps)
+    assert not recorded_stages(pos, slots, WALL)["assembled_before_wall"]
+    assert recorded_stages(pos, slots, WALL)["rejoined_after_wall"]
+
+
 def test_split_rejoin_needs_the_whole_vehicle_before_the_wall():
     steps = [(-0.6, False), (-0.12, True), (-0.12, False), (0.3, False), (0.4, True)]
     pos, slots = trajectory(steps)
@@ -82,7 +112,9 @@ def test_evaluate_scores_the_planners_gate_episodes_as_split_and_rejoin():
     cfg = task_config("gate")
     seeds = heldout_seeds("gate", 3)
     planner = Planner(cfg, 12)
-    ev = evaluate(planner, cfg, "gate", seeds, num_envs=2)
+    ev = evaluate(planner, cfg, "gate", seeds, num_envs=2, stages=True)
+    assert list(ev.columns[-5:]) == [*STAGES, "split_rejoin"]
+    assert (ev[list(STAGES)] == 1.0).all().all()
     rec = record_episodes(planner, cfg, "gate", seeds)
     from_positions = [split_rejoin(rec["pos"][m], rec["slot_of"][m], rec["obstacles"][m], rec["length"][m])
                       for m in range(len(seeds))]
@@ -91,5 +123,6 @@ def test_evaluate_scores_the_planners_gate_episodes_as_split_and_rejoin():
 
 def test_tasks_without_a_wall_score_nan():
     cfg = task_config("open")
-    ev = evaluate(Planner(cfg, 0), cfg, "open", heldout_seeds("open", 2))
-    assert ev["split_rejoin"].isna().all()
+    ev = evaluate(Planner(cfg, 0), cfg, "open", heldout_seeds("open", 2), stages=True)
+    assert ev["split_rejoin"].isna().all() and ev[list(STAGES)].isna().all().all()
+    assert STAGES[0] not in evaluate(Planner(cfg, 0), cfg, "open", heldout_seeds("open", 2))
