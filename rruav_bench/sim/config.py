@@ -38,7 +38,7 @@ class SimConfig:
     absent_means: ClassVar[dict[str, Any]] = {
         "goal_distance": "euclidean", "aux_goal_weight": 0.0, "contact_penalty": 0.0,
         "contact_slide": False, "observe_path": False, "slot_distance": "euclidean",
-        "leader_dr_weight": 0.0}
+        "leader_dr_weight": 0.0, "start_assembled": 0.0}
 
     # --- vehicle -------------------------------------------------------------
     n_modules: int = field(default=5, metadata=_rng(2, None))
@@ -169,6 +169,14 @@ class SimConfig:
     # --- episode -------------------------------------------------------------
     goal_tolerance: float = field(default=0.05, metadata=_rng(0.0, 2.0, lo_open=True))
     """The leader has reached the goal within this centre distance."""
+    start_assembled: float = field(default=0.0, metadata=_rng(0.0, 1.0))
+    """A curriculum over the training layouts: with this probability an episode of
+    the training stream starts with every aux docked in its slot around the leader's
+    start (where the whole formation fits clear of every cylinder and the arena
+    edge; otherwise as the layout draws it), as the paper's practical experiment
+    starts (Fig. 8(a)). Episodes on given layout seeds (evaluation, the held-out
+    layouts) always start as drawn. 0: the paper's simulation, every module at its
+    drawn start (Fig. 6(a))."""
     terminate_on_collision: bool = False
     """End the episode (terminated) at the first module-obstacle contact."""
     tail_window: int = field(default=50, metadata=_rng(1, 64))

@@ -110,9 +110,10 @@ class Sim:
 
     # ------------------------------------------------------------------------
     def _seed(self, seed: int) -> None:
-        layout_ss, noise_ss = np.random.SeedSequence(seed).spawn(2)
+        layout_ss, noise_ss, start_ss = np.random.SeedSequence(seed).spawn(3)  # the first two as before
         self._layout_rng = np.random.Generator(np.random.PCG64(layout_ss))
         self._noise_rng = np.random.Generator(np.random.PCG64(noise_ss))
+        self._start_rng = np.random.Generator(np.random.PCG64(start_ss))  # start_assembled's draws
         self._eval_cursor = 0
 
     def _next_layout_seeds(self, count: int) -> np.ndarray:
@@ -142,6 +143,8 @@ class Sim:
         st.slot_of[rows] = -1
         st.armed[rows] = True
         st.t[rows] = 0
+        if self.cfg.start_assembled > 0 and self._eval_seeds is None:
+            self._assemble(rows[self._start_rng.random(len(rows)) < self.cfg.start_assembled])
         self.layout_seed[rows] = seeds
         if self._fields is not None:
             self._set_fields(rows)
@@ -151,6 +154,19 @@ class Sim:
         self._ret[rows] = 0.0
         self._tail[rows] = 0
         self._needs_reset[rows] = False
+
+    def _assemble(self, rows: np.ndarray) -> None:
+        """Dock every aux of ``rows`` in its slot around the leader's start, where the
+        formation fits clear of the cylinders and inside the arena (``start_assembled``)."""
+        st, cfg = self.state, self.cfg
+        plus = st.pos[rows, :1] + self._offsets[None]  # (M, N-1, 2): the slots
+        clear = (np.abs(plus) <= 1.0 - cfg.module_radius).all(axis=(1, 2))
+        if st.obstacles.shape[1]:
+            gap = np.linalg.norm(plus[:, :, None] - st.obstacles[rows, None], axis=-1)
+            clear &= (gap > cfg.obstacle_radius + cfg.module_radius + cfg.contact_tol).all(axis=(1, 2))
+        rows = rows[clear]
+        st.pos[rows, 1:] = plus[clear]
+        st.slot_of[rows] = np.arange(cfg.n_aux)
 
     def _set_fields(self, rows: np.ndarray) -> None:
         """The goal fields of ``rows``' layouts (cached per seed in evaluation mode)."""
@@ -261,7 +277,8 @@ class Sim:
         arrays.update({name: getattr(self, name).copy() for name in _RUN_ARRAYS})
         meta = {"task": self.task, "num_envs": self.num_envs, "n_modules": self.cfg.n_modules,
                 "layout_rng": self._layout_rng.bit_generator.state,
-                "noise_rng": self._noise_rng.bit_generator.state, "eval_cursor": self._eval_cursor}
+                "noise_rng": self._noise_rng.bit_generator.state, "eval_cursor": self._eval_cursor,
+                "start_rng": self._start_rng.bit_generator.state}
         return {"arrays": arrays, "meta": meta}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -283,6 +300,8 @@ class Sim:
         self._layout_rng.bit_generator.state = meta["layout_rng"]
         self._noise_rng.bit_generator.state = meta["noise_rng"]
         self._eval_cursor = int(meta["eval_cursor"])
+        if "start_rng" in meta:  # checkpoints written before start_assembled have none
+            self._start_rng.bit_generator.state = meta["start_rng"]
         if self._fields is not None:  # derived from the restored layouts
             self._set_fields(np.arange(self.num_envs))
 

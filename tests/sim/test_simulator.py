@@ -202,3 +202,52 @@ def test_bad_actions(bad, match):
 def test_bad_sim_arguments(kwargs, match):
     with pytest.raises(ValueError, match=match):
         Sim(**kwargs)
+
+
+def test_start_assembled_docks_the_training_starts_that_fit():
+    cfg = task_config("gate", start_assembled=1.0)
+    sim = Sim(cfg, task="gate", num_envs=64, seed=3)
+    plain = Sim(task_config("gate"), task="gate", num_envs=64, seed=3)
+    sim.reset()
+    plain.reset()
+    st, ps = sim.state, plain.state
+    np.testing.assert_array_equal(sim.layout_seed, plain.layout_seed)  # the same layout stream
+    np.testing.assert_array_equal(st.pos[:, 0], ps.pos[:, 0])
+    offsets = np.array([(0.1, 0.0), (0.0, 0.1), (-0.1, 0.0), (0.0, -0.1)])  # plus, 2 r_u
+    whole = (st.slot_of >= 0).all(axis=1)
+    plus = ps.pos[:, :1] + offsets
+    fits = (np.abs(plus) <= 0.95).all(axis=(1, 2)) & (
+        np.linalg.norm(plus[:, :, None] - ps.obstacles[:, None], axis=-1) > 0.1 + 1e-6).all(axis=(1, 2))
+    np.testing.assert_array_equal(whole, fits)
+    assert 0 < fits.sum() < 64  # some starts by the wall or the edge do not fit
+    np.testing.assert_array_equal(st.slot_of[whole], np.tile(np.arange(4), (whole.sum(), 1)))
+    np.testing.assert_allclose(st.pos[whole, 1:], plus[whole])
+    np.testing.assert_array_equal(st.pos[~whole], ps.pos[~whole])
+    assert (st.slot_of[~whole] == -1).all()
+    # the docked aux obey a shared command: the "+" moves as one, at the combination speed
+    e = int(np.flatnonzero(whole)[0])
+    before = st.pos[e].copy()
+    sim.step(np.tile([0.0, 1.0], (64, 5, 1)))
+    np.testing.assert_allclose(st.pos[e] - before, np.tile([0.0, 0.7 * 0.02], (5, 1)), atol=1e-12)
+
+
+def test_start_assembled_leaves_the_held_out_layouts_as_drawn():
+    seeds = layouts.heldout_seeds("gate", 8)
+    a = Sim(task_config("gate", start_assembled=1.0), task="gate", num_envs=8, layout_seeds=seeds)
+    b = Sim(task_config("gate"), task="gate", num_envs=8, layout_seeds=seeds)
+    a.reset()
+    b.reset()
+    np.testing.assert_array_equal(a.state.pos, b.state.pos)
+    assert (a.state.slot_of == -1).all()
+
+
+def test_start_assembled_draws_are_seeded_and_partial():
+    def starts(seed):
+        sim = Sim(task_config("open", start_assembled=0.5), task="open", num_envs=200, seed=seed)
+        sim.reset()
+        return (sim.state.slot_of >= 0).all(axis=1)
+
+    first = starts(5)
+    np.testing.assert_array_equal(first, starts(5))
+    assert 0.35 < first.mean() < 0.65
+    assert not np.array_equal(first, starts(6))
