@@ -38,7 +38,7 @@ class SimConfig:
     absent_means: ClassVar[dict[str, Any]] = {
         "goal_distance": "euclidean", "aux_goal_weight": 0.0, "contact_penalty": 0.0,
         "contact_slide": False, "observe_path": False, "slot_distance": "euclidean",
-        "leader_dr_weight": 0.0, "start_assembled": 0.0}
+        "leader_dr_weight": 0.0, "start_assembled": 0.0, "lone_leader_speed_ratio": None}
 
     # --- vehicle -------------------------------------------------------------
     n_modules: int = field(default=5, metadata=_rng(2, None))
@@ -119,6 +119,13 @@ class SimConfig:
     """Displacement of an undocked aux at a unit command, per step (ours)."""
     leader_speed_ratio: float = field(default=0.7, metadata=_rng(0.0, 1.0, lo_open=True))
     """Leader and combination speed as a fraction of the aux speed (correction 3)."""
+    lone_leader_speed_ratio: float | None = field(default=None, metadata=_rng(0.0, 1.0, lo_open=True))
+    """The leader's speed with no aux docked, as a fraction of the aux speed: with
+    k of the N-1 aux docked a combination moves at this plus k/(N-1) of the way to
+    ``leader_speed_ratio``, reached when it is whole. The leader is the load module
+    (paper I: the larger configurations carry the payload): alone it has the least
+    thrust for its load. ``None``: every combination, the lone leader included, at
+    ``leader_speed_ratio`` (correction 3; the paper: the aux speed)."""
     hard_obstacles: bool = True
     """Cylinders stop a move at first contact (correction 5); the arena edge is
     hard in both models (docs/model.md)."""
@@ -224,6 +231,13 @@ class SimConfig:
     def leader_step(self) -> float:
         """Displacement of the leader / a combination at a unit command."""
         return self.leader_speed_ratio * self.aux_step
+
+    @property
+    def lone_leader_step(self) -> float:
+        """Displacement of the lone leader at a unit command (``lone_leader_speed_ratio``)."""
+        if self.lone_leader_speed_ratio is None:
+            return self.leader_step
+        return self.lone_leader_speed_ratio * self.aux_step
 
     @property
     def n_aux(self) -> int:

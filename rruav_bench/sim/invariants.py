@@ -23,7 +23,7 @@ State after a step (:func:`step_violations`):
   ``r_o + r_u`` to a cylinder centre;
 - ``speed``: an undocked aux moved at most ``aux_step`` (observed velocity norm
   <= 1); with the switch on, the leader (and so every member) moved at most
-  ``leader_step`` (switch off, the combination's disturbance is unbounded);
+  ``leader_step`` (or the lone leader's step where that is larger; switch off, the combination's disturbance is unbounded);
 - ``reward``: every reward is <= 0;
 - ``step_count``: ``0 <= t <= max_steps``.
 
@@ -48,7 +48,8 @@ Episode metrics (:func:`metric_violations`, the columns of
 - ``time_to_goal``: NaN iff not reached, else an integer in ``[1, steps]`` (1-based);
 - ``path_length``: ``>= 0``; with the switch on, at most the number of steps flown
   (``time_to_goal`` if reached, else ``steps``) times
-  ``leader_step + (N-1)·max(leader_step, aux_step + dock_tolerance)`` (an aux's
+  ``lead + (N-1)·max(lead, aux_step + dock_tolerance)``, ``lead`` the larger of
+  ``leader_step`` and the lone leader's step (an aux's
   own move plus the docking snap);
 - ``conflict``: in ``[0, 1]`` (the RMS spread of norm-clipped commands) and 0
   for an episode in which no aux was ever docked;
@@ -175,7 +176,7 @@ def step_violations(
     speed = np.linalg.norm(vel, axis=-1)  # (E, N)
     fast = speed[:, 1:] > 1.0 + TOL
     if cfg.leader_switch:  # a docked aux moved with the leader, or by itself before its snap
-        fast_lead = speed[:, 0] > cfg.leader_speed_ratio + TOL
+        fast_lead = speed[:, 0] > max(cfg.leader_step, cfg.lone_leader_step) / cfg.aux_step + TOL
     else:  # only an aux that is undocked now moved by itself alone
         fast &= ~docked
         fast_lead = np.zeros(len(speed), dtype=bool)
@@ -247,7 +248,8 @@ def metric_violations(
     path = m["path_length"]
     bad_path = ~(path >= 0)
     if cfg.leader_switch:
-        per_step = cfg.leader_step + cfg.n_aux * max(cfg.leader_step, cfg.aux_step + cfg.dock_tolerance)
+        lead = max(cfg.leader_step, cfg.lone_leader_step)
+        per_step = lead + cfg.n_aux * max(lead, cfg.aux_step + cfg.dock_tolerance)
         flown = np.where(reached & np.isfinite(ttg), ttg, steps)
         bad_path |= path > flown * per_step * (1 + TOL)
     check("path_length", bad_path, "path_length", "steps", "time_to_goal")

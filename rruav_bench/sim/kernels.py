@@ -69,6 +69,7 @@ class KernelParams(NamedTuple):
     leader_pays: bool
     aux_step: float
     leader_step: float
+    lone_step: float
     hard: bool
     slide: bool
     contact_tol: float
@@ -113,6 +114,7 @@ def kernel_params(cfg: SimConfig) -> KernelParams:
         leader_pays=bool(cfg.leader_pays_combination),
         aux_step=float(cfg.aux_step),
         leader_step=float(cfg.leader_step),
+        lone_step=float(cfg.lone_leader_step),
         hard=bool(cfg.hard_obstacles),
         slide=bool(cfg.contact_slide) and bool(cfg.hard_obstacles),
         contact_tol=float(cfg.contact_tol),
@@ -594,14 +596,16 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
             var += (cmd[i + 1, 0] - mx) ** 2 + (cmd[i + 1, 1] - my) ** 2
     spread = math.sqrt(var / cnt)
 
-    # (2) executed command of the combination
+    # (2) executed command of the combination, at the speed of its size
+    # (lone_leader_speed_ratio; every size at leader_step without it)
+    step = p.lone_step + (p.leader_step - p.lone_step) * (cnt - 1) / n_aux
     if p.switch_on:
-        dx = p.leader_step * lead_x
-        dy = p.leader_step * lead_y
+        dx = step * lead_x
+        dy = step * lead_y
     else:
         sd = p.conflict_gain * spread * p.aux_step
-        dx = p.leader_step * mx + sd * noise[0]
-        dy = p.leader_step * my + sd * noise[1]
+        dx = step * mx + sd * noise[0]
+        dy = step * my + sd * noise[1]
 
     # (3) move: the combination as a whole, then each free aux
     for m in range(n):

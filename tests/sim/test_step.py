@@ -41,6 +41,27 @@ def test_leader_aux_and_combination_speeds(cfg, literal):
 
 
 # --- docking --------------------------------------------------------------------------
+@pytest.mark.parametrize(("docked", "speed"), [(0, 0.3), (1, 0.4), (2, 0.5), (4, 0.7)])
+def test_a_lone_leader_flies_at_its_own_speed_and_gains_with_each_docked_aux(docked, speed):
+    cfg = SimConfig(lone_leader_speed_ratio=0.3)
+    slots = [E, N, W, S][:docked] + [-1] * (4 - docked)
+    offsets = {E: (0.1, 0), N: (0, 0.1), W: (-0.1, 0), S: (0, -0.1)}
+    starts = [(0, 0)] + [offsets[s] if s >= 0 else (-0.6, 0.6 - 0.3 * i) for i, s in enumerate(slots)]
+    st = make_state(starts, slot_of=slots)
+    new, ev = step(st, actions((0, 1), *([(0, 1)] * 4)), cfg)
+    assert not ev.released[0]
+    np.testing.assert_allclose(pos_of(new, 0), (0, 0.02 * speed), atol=1e-15)  # 0.3 + (0.7 − 0.3)·k/4
+    for m in range(1, 5):
+        moved = 0.02 * (speed if slots[m - 1] >= 0 else 1.0)
+        np.testing.assert_allclose(pos_of(new, m) - st.pos[0, m], (0, moved), atol=1e-15)
+
+
+def test_without_a_lone_speed_every_combination_flies_at_the_leader_speed(cfg):
+    assert cfg.lone_leader_speed_ratio is None and cfg.lone_leader_step == cfg.leader_step
+    with pytest.raises(ValueError, match="lone_leader_speed_ratio"):
+        SimConfig(lone_leader_speed_ratio=0.0)
+
+
 def test_docking_event_snaps_to_the_free_slot(cfg):
     # aux_0 at x=0.13 flies right at 0.8: x=0.146; leader flies right: slot E at 0.114
     st = make_state([(0, 0), (0.13, 0), *FAR, (0.5, -0.3)])
