@@ -23,7 +23,8 @@ State after a step (:func:`step_violations`):
   ``r_o + r_u`` to a cylinder centre;
 - ``speed``: an undocked aux moved at most ``aux_step`` (observed velocity norm
   <= 1); with the switch on, the leader (and so every member) moved at most
-  ``leader_step`` (or the lone leader's step where that is larger; switch off, the combination's disturbance is unbounded);
+  ``leader_step`` (or the lone leader's step where that is larger; switch off,
+  the combination's disturbance is unbounded);
 - ``reward``: every reward is <= 0;
 - ``step_count``: ``0 <= t <= max_steps``.
 

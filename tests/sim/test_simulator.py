@@ -251,3 +251,18 @@ def test_start_assembled_draws_are_seeded_and_partial():
     np.testing.assert_array_equal(first, starts(5))
     assert 0.35 < first.mean() < 0.65
     assert not np.array_equal(first, starts(6))
+
+
+def test_a_resumed_simulator_draws_the_same_assembled_starts():
+    cfg = task_config("open", start_assembled=0.5, max_steps=5)
+    a, b = Sim(cfg, task="open", num_envs=16, seed=2), Sim(cfg, task="open", num_envs=16, seed=7)
+    a.reset()
+    b.reset()
+    for _ in range(3):
+        a.step(np.zeros((16, 5, 2)))
+    b.load_state_dict(a.state_dict())
+    for _ in range(4):  # through the episodes' ends: the next starts are drawn
+        a.step(np.zeros((16, 5, 2)))
+        b.step(np.zeros((16, 5, 2)))
+    np.testing.assert_array_equal(a.state.slot_of, b.state.slot_of)
+    np.testing.assert_array_equal(a.state.pos, b.state.pos)
