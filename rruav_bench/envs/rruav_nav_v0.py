@@ -101,8 +101,7 @@ class RruavNavEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._trail = [self.sim.state.pos[0].copy()]
         self._last = (lead, aux)
-        infos = {a: {"layout_seed": int(info["layout_seed"][0])} for a in self.agents}
-        return self._split(lead, aux), infos
+        return self._split(lead, aux), self._reset_infos(info)
 
     def step(self, actions: dict[str, Any]):
         if not self.agents:
@@ -127,12 +126,22 @@ class RruavNavEnv(ParallelEnv):
         rewards = {n: float(rew[0, i]) for i, n in enumerate(self.possible_agents)}
         terminations = dict.fromkeys(agents, bool(term[0]))
         truncations = dict.fromkeys(agents, bool(trunc[0]))
-        infos: dict[str, dict] = {n: {} for n in agents}
+        infos = self._step_infos(info)
         if len(info["done_envs"]):
-            episode = {k: float(v[0]) for k, v in info["metrics"].items()}
-            infos = {n: {"episode": episode} for n in agents}
             self.agents = []
         return obs, rewards, terminations, truncations, infos
+
+    def _reset_infos(self, info: dict[str, Any]) -> dict[str, dict]:
+        """Every agent's ``infos`` at a reset, from the Sim's reset ``info``."""
+        return {a: {"layout_seed": int(info["layout_seed"][0])} for a in self.agents}
+
+    def _step_infos(self, info: dict[str, Any]) -> dict[str, dict]:
+        """Every live agent's ``infos`` after a step, from the Sim's step ``info``:
+        ``{"episode": metrics}`` at the episode's end, else empty."""
+        if not len(info["done_envs"]):
+            return {n: {} for n in self.agents}
+        episode = {k: float(v[0]) for k, v in info["metrics"].items()}
+        return {n: {"episode": episode} for n in self.agents}
 
     def state(self) -> np.ndarray:
         """Global state: the leader's and every aux's observation, concatenated."""
