@@ -86,7 +86,16 @@ PZ_MPE_GOAL = 3.0
 SIM = "Sim (paper)"
 PZ = "rruav_nav_v0 (PettingZoo)"
 VMAS = "VMAS navigation"
-MPE = "MPE2 simple_spread_v3"
+#: the MPE2 modules of simple_spread, newest first (mpe2 1.2 has v4 only, earlier releases v3)
+MPE_MODULES = ("mpe2.simple_spread_v4", "mpe2.simple_spread_v3")
+
+
+def mpe_module() -> str | None:
+    """The newest simple_spread module the installed mpe2 provides (None: none)."""
+    return next((m for m in MPE_MODULES if importable(m)), None)
+
+
+MPE = "MPE2 simple_spread"
 
 
 # =====================================================================================
@@ -213,9 +222,10 @@ def make_pz_env() -> Any:
 
 
 def make_mpe_env() -> Any:
-    from mpe2 import simple_spread_v3
-
-    return simple_spread_v3.parallel_env(
+    module = mpe_module()
+    if module is None:
+        raise ImportError(f"none of {', '.join(MPE_MODULES)} is importable (pip install -e .[bench])")
+    return importlib.import_module(module).parallel_env(
         N=N_AGENTS, max_cycles=EPISODE_STEPS, continuous_actions=True
     )
 
@@ -369,8 +379,10 @@ def run_all(env_counts: Sequence[int], plan: Plan, log: Callable[[str], None]) -
     else:
         record(Result(VMAS, None, note="n/a (vmas not installed: pip install -e .[bench])"))
 
-    if importable("mpe2.simple_spread_v3"):
+    if mpe_module() is not None:
         record(measure(MPE, 1, lambda s: ParallelRunner(make_mpe_env, s), plan))
+    elif importable("mpe2"):
+        record(Result(MPE, None, note=f"n/a (mpe2 installed without any of {', '.join(MPE_MODULES)})"))
     else:
         record(Result(MPE, None, note="n/a (mpe2 not installed: pip install -e .[bench])"))
     return results
@@ -537,6 +549,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--seconds", type=float, help="time box per measurement (s)")
     p.add_argument("--max-windows", type=int, help="timed windows per measurement, at most")
     p.add_argument("--torch-threads", type=int, help="torch.set_num_threads (default: cores)")
+    p.add_argument("--check-envs", action="store_true",
+                   help="time nothing: build and step every comparison env once, print which module each "
+                   "is, and fail if one is missing (CI)")
     p.add_argument("--sim", nargs="*", default=[], metavar="KEY=VALUE",
                    help="SimConfig overrides of the Sim rows (the learning levers: goal_distance=geodesic)")
     args = p.parse_args(argv)
@@ -561,8 +576,29 @@ def set_torch_threads(requested: int | None) -> int | None:
     return torch.get_num_threads()
 
 
+def check_envs() -> int:
+    """Build every env the bench compares, step it once and name it; 1 if any is missing."""
+    makers = {PZ: make_pz_env, VMAS: lambda: VmasRunner(2, 1), MPE: make_mpe_env}
+    failed = 0
+    for name, make in makers.items():
+        try:
+            runner = make() if name == VMAS else ParallelRunner(make, 1)
+            runner.reset()
+            runner.step(0)
+        except Exception as err:  # what a user of the bench would meet
+            failed += 1
+            print(f"MISSING {name}: {type(err).__name__}: {err}")
+            continue
+        module = {PZ: "rruav_bench.envs.rruav_nav_v0", VMAS: f"vmas {VMAS_SCENARIO}", MPE: mpe_module()}[name]
+        print(f"ok {name}: {module}")
+    print(f"- versions: {versions()}")
+    return 1 if failed else 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.check_envs:
+        return check_envs()
     SimRunner.overrides = args.sim
     torch_threads = set_torch_threads(args.torch_threads)
     plan = Plan(args.min_steps, args.seconds, args.max_windows)

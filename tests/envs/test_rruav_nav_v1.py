@@ -65,9 +65,9 @@ def test_every_infos_has_the_same_numeric_keys_and_the_metrics_are_on_the_env():
 
 def test_stock_supersuit_to_sb3_ddpg_learns_across_episode_ends():
     import supersuit as ss
+    import torch
     from stable_baselines3 import DDPG
 
-    torch = pytest.importorskip("torch")
     torch.manual_seed(0)
     env = rruav_nav_v1.parallel_env(task="open", max_steps=20)
     env.reset(seed=0)  # seeds the layouts (DDPG(seed=...) is SuperSuit's AttributeError, not ours)
