@@ -14,3 +14,14 @@ levers:           # the same planner on the levers' model (its rewards and obser
     contact_slide: true
     observe_path: true
     slot_distance: path_bound
+
+split:            # levers plus the model levers of the split (docs/learning.md G15; bench/learning.py --profile split)
+  sim:                        # the model levers (docs/model.md 29-37), on the task's model
+    goal_distance: geodesic
+    aux_goal_weight: 1.0
+    contact_penalty: 0.3
+    contact_slide: true
+    observe_path: true
+    slot_distance: path_bound
+    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
+    start_assembled: 0.25       # a quarter of the training starts assembled (docs/model.md 36)

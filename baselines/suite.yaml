@@ -34,3 +34,11 @@ levers:           # the methods on the learning work's model levers (baselines/<
   eval_episodes: 100
   trajectory_episodes: 2
   checkpoint_every: 50000
+
+split:            # the methods on the split's model levers (baselines/<method>.yaml[split])
+  tasks: [gate, paper]
+  methods: [dmaddpg, maddpg, iddpg, planner]
+  seeds: [0, 1, 2]
+  eval_episodes: 100
+  trajectory_episodes: 2
+  checkpoint_every: 50000

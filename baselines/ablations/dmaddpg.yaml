@@ -61,12 +61,14 @@ groups:
       sim: {lambda2: 0.4}
   k:                     # the similarity threshold of the switch
     - grid: {k: [0.0, 0.5, 0.8, 0.9, 0.97]}
-  levers:                # the learning work's model levers (docs/model.md 29-35): all on, and each reverted
-    - {name: levers_on, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0}}
-    - {name: revert_geodesic, sim: {aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0}}
-    - {name: revert_team_goal, sim: {goal_distance: geodesic, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0}}
-    - {name: revert_contact_penalty, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0}}
-    - {name: revert_contact_slide, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0}}
-    - {name: revert_observe_path, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, slot_distance: path_bound, leader_dr_weight: 1.0}}
-    - {name: revert_slot_distance, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, leader_dr_weight: 1.0}}
-    - {name: revert_leader_dr, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound}}
+  levers:                # the learning work's model levers (docs/model.md 29-37): all on, and each reverted
+    - {name: levers_on, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0, lone_leader_speed_ratio: 0.35, start_assembled: 0.25}}
+    - {name: revert_geodesic, sim: {aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0, lone_leader_speed_ratio: 0.35, start_assembled: 0.25}}
+    - {name: revert_team_goal, sim: {goal_distance: geodesic, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0, lone_leader_speed_ratio: 0.35, start_assembled: 0.25}}
+    - {name: revert_contact_penalty, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0, lone_leader_speed_ratio: 0.35, start_assembled: 0.25}}
+    - {name: revert_contact_slide, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0, lone_leader_speed_ratio: 0.35, start_assembled: 0.25}}
+    - {name: revert_observe_path, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, slot_distance: path_bound, leader_dr_weight: 1.0, lone_leader_speed_ratio: 0.35, start_assembled: 0.25}}
+    - {name: revert_slot_distance, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, leader_dr_weight: 1.0, lone_leader_speed_ratio: 0.35, start_assembled: 0.25}}
+    - {name: revert_leader_dr, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, lone_leader_speed_ratio: 0.35, start_assembled: 0.25}}
+    - {name: revert_lone_speed, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0, start_assembled: 0.25}}
+    - {name: revert_start_assembled, sim: {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0, lone_leader_speed_ratio: 0.35}}
