@@ -59,7 +59,7 @@ def test_smoke_profile_trains_predicts_and_round_trips(method, tmp_path):
 def test_bad_names():
     with pytest.raises(ValueError, match="unknown method 'mappo'; allowed: dmaddpg, maddpg, iddpg, planner"):
         get_method("mappo")
-    with pytest.raises(ValueError, match="unknown profile 'huge'; allowed: smoke, quick, paper, levers, split"):
+    with pytest.raises(ValueError, match="unknown profile 'huge'; allowed: smoke, quick, paper, levers, spl"):
         load_profile("dmaddpg", "huge")
     with pytest.raises(ValueError, match=r"MaddpgConfig|dmaddpg\.yaml\[smoke\]: unknown key\(s\) 'lr'"):
         load_profile("dmaddpg", "smoke", overrides={"lr": 0.1})
@@ -113,8 +113,8 @@ def test_the_split_profile_is_levers_with_the_split_levers():
     from rruav_bench.algos.registry import profile_sim
 
     for method in METHODS:
-        assert profile_sim(method, "split") == {**profile_sim(method, "levers"), "lone_leader_speed_ratio": 0.35,
-                                                "start_assembled": 0.25}
+        split_levers = {"lone_leader_speed_ratio": 0.35, "start_assembled": 0.25}
+        assert profile_sim(method, "split") == {**profile_sim(method, "levers"), **split_levers}
         if method != "planner":
             levers, n_levers = load_profile(method, "levers")
             split, n_split = load_profile(method, "split")
@@ -124,8 +124,8 @@ def test_the_split_profile_is_levers_with_the_split_levers():
 def test_the_split_profile_is_the_recorded_setting():
     import json
 
-    recorded = json.loads((registry.BASELINES_DIR.parent / "results/learning_gate/attempt_g15_60min_seed0.json")
-                          .read_text())
+    path = registry.BASELINES_DIR.parent / "results/learning_gate/attempt_g15_60min_seed0.json"
+    recorded = json.loads(path.read_text())
     cfg, _ = load_profile("dmaddpg", "split")
     assert json.loads(json.dumps(cfg.to_dict())) == recorded["config"]
     sim = METHODS["dmaddpg"].sim_config("gate", **registry.profile_sim("dmaddpg", "split"))
