@@ -578,11 +578,12 @@ def set_torch_threads(requested: int | None) -> int | None:
 
 def check_envs() -> int:
     """Build every env the bench compares, step it once and name it; 1 if any is missing."""
-    makers = {PZ: make_pz_env, VMAS: lambda: VmasRunner(2, 1), MPE: make_mpe_env}
+    runners = {PZ: lambda: ParallelRunner(make_pz_env, 1), VMAS: lambda: VmasRunner(2, 1),
+               MPE: lambda: ParallelRunner(make_mpe_env, 1)}
     failed = 0
-    for name, make in makers.items():
+    for name, make in runners.items():
         try:
-            runner = make() if name == VMAS else ParallelRunner(make, 1)
+            runner = make()
             runner.reset()
             runner.step(0)
         except Exception as err:  # what a user of the bench would meet

@@ -49,7 +49,6 @@ class RruavNavEnv(rruav_nav_v0.RruavNavEnv):
 
     def _reset_infos(self, info: dict[str, Any]) -> dict[str, dict]:
         self.episode_metrics = None
-        self._seed_of_layout = int(info["layout_seed"][0])
         return self._infos(0, 0, 0)
 
     def _step_infos(self, info: dict[str, Any]) -> dict[str, dict]:
@@ -59,7 +58,7 @@ class RruavNavEnv(rruav_nav_v0.RruavNavEnv):
                            int(info["module_contact"][0]))
 
     def _infos(self, t: int, obstacle: int, module: int) -> dict[str, dict]:
-        values = (self._seed_of_layout, t, obstacle, module)
+        values = (int(self.sim.layout_seed[0]), t, obstacle, module)
         return {a: dict(zip(INFO_KEYS, values, strict=True)) for a in self.agents}
 
 

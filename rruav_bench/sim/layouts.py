@@ -582,12 +582,12 @@ def _gate_wall_from(
 
 
 @numba.njit(cache=True)
-def _formation_fits(
+def formation_fits(
     x: float, y: float, slots: np.ndarray, obstacles: np.ndarray, lim: float, clear: float
 ) -> bool:
     """The assembled vehicle with its leader at (x, y): every slot inside
     ``[-lim, lim]^2`` and ``>= clear`` from every obstacle (the goal must be
-    reachable assembled)."""
+    reachable assembled; ``Sim`` docks an assembled start only where it holds)."""
     c2 = clear * clear
     for f in range(slots.shape[0]):
         px, py = x + slots[f, 0], y + slots[f, 1]
@@ -652,7 +652,7 @@ def _place_modules(
         gx, gy = (2.0 * u[i, 0] - 1.0) * lim, (2.0 * u[i, 1] - 1.0) * lim
         d = math.sqrt((gx - lx) ** 2 + (gy - ly) ** 2)
         if (d >= goal_min and d > goal_tol and _point_ok(gx, gy, obstacles, planes[2], lim, clear)
-                and _formation_fits(gx, gy, slots, obstacles, lim, clear)):
+                and formation_fits(gx, gy, slots, obstacles, lim, clear)):
             goal[0], goal[1] = gx, gy
             found = True
             break

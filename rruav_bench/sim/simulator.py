@@ -159,13 +159,12 @@ class Sim:
         """Dock every aux of ``rows`` in its slot around the leader's start, where the
         formation fits clear of the cylinders and inside the arena (``start_assembled``)."""
         st, cfg = self.state, self.cfg
-        plus = st.pos[rows, :1] + self._offsets[None]  # (M, N-1, 2): the slots
-        clear = (np.abs(plus) <= 1.0 - cfg.module_radius).all(axis=(1, 2))
-        if st.obstacles.shape[1]:
-            gap = np.linalg.norm(plus[:, :, None] - st.obstacles[rows, None], axis=-1)
-            clear &= (gap > cfg.obstacle_radius + cfg.module_radius + cfg.contact_tol).all(axis=(1, 2))
-        rows = rows[clear]
-        st.pos[rows, 1:] = plus[clear]
+        lim, clear = 1.0 - cfg.module_radius, cfg.obstacle_radius + cfg.module_radius + cfg.contact_tol
+        lead = st.pos[:, 0]
+        fits = [layouts.formation_fits(lead[e, 0], lead[e, 1], self._offsets, st.obstacles[e], lim, clear)
+                for e in rows]
+        rows = rows[np.asarray(fits, dtype=bool)]
+        st.pos[rows, 1:] = st.pos[rows, :1] + self._offsets[None]
         st.slot_of[rows] = np.arange(cfg.n_aux)
 
     def _set_fields(self, rows: np.ndarray) -> None:
