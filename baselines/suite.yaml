@@ -1,7 +1,7 @@
 # The comparison suite (`rruav-bench reproduce --profile P`): which runs a
 # profile holds and how each is evaluated. The methods' own hyper-parameters
 # and training budgets are in baselines/<method>.yaml under the same profile
-# name. Keys are the fields of rruav_bench.runner.SuiteProfile.
+# name. Keys are the fields of rruav_bench.suite.runner.SuiteProfile.
 
 smoke:            # the plumbing end to end in a few minutes on 2 cores (not learning)
   tasks: [gate]

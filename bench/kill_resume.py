@@ -7,7 +7,7 @@ write (a checkpoint's or a result's), half after a random delay — and resumed
 after every kill until it finishes. After every kill each file of the run
 folder must read back whole and each complete checkpoint must resume; at the
 end the run's ``progress.csv``, ``eval.csv``, ``trajectories.npz`` and final
-weights must equal the reference's byte for byte (:mod:`rruav_bench.chaos`).
+weights must equal the reference's byte for byte (:mod:`rruav_bench.suite.chaos`).
 
     python bench/kill_resume.py [--methods dmaddpg iddpg] [--trials 10] [--kills 3] [--seed 0]
 
@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rruav_bench import chaos
-from rruav_bench.results import RunKey
-from rruav_bench.runner import SuiteProfile
+from rruav_bench.suite import chaos
+from rruav_bench.suite.results import RunKey
+from rruav_bench.suite.runner import SuiteProfile
 
 
 def main() -> int:

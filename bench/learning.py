@@ -45,12 +45,12 @@ from stable_baselines3.common.utils import polyak_update
 
 from rruav_bench.algos.maddpg import Maddpg, MaddpgConfig
 from rruav_bench.algos.registry import load_profile, profile_sim
-from rruav_bench.evaluation import evaluate, record_episodes
-from rruav_bench.figures import fig6_figure
 from rruav_bench.io import atomic_write, atomic_write_text, read_npz
+from rruav_bench.plots.figures import fig6_figure
 from rruav_bench.sim import SimConfig, heldout_seeds, task_config
 from rruav_bench.sim.crossing import STAGES
 from rruav_bench.sim.layouts import training_seed
+from rruav_bench.suite.evaluation import evaluate, record_episodes
 
 #: the best learner setting measured on `open`: the targets met in every run (docs/learning.md,
 #: attempts 43-50)

@@ -165,7 +165,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 # --- the suite ---------------------------------------------------------------------
 def _key(args: argparse.Namespace):
-    from rruav_bench.results import RunKey
+    from rruav_bench.suite.results import RunKey
 
     _check_int("--seed", args.seed, 0, SEED_MAX)
     return RunKey(args.profile, args.task, args.method, args.seed)
@@ -178,9 +178,9 @@ def default_figs_dir(profile: str, folder: str | None = None) -> Path:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from rruav_bench.runconfig import read_run_config
-    from rruav_bench.runner import load_suite, provenance, resolve_config, run_config
-    from rruav_bench.sweep import headline
+    from rruav_bench.suite.runconfig import read_run_config
+    from rruav_bench.suite.runner import load_suite, provenance, resolve_config, run_config
+    from rruav_bench.suite.sweep import headline
 
     _check_results(args.results)
     if args.from_config is not None:
@@ -216,11 +216,11 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from rruav_bench.algos.registry import build, get_method
-    from rruav_bench.evaluation import evaluate
     from rruav_bench.io import atomic_write_csv
-    from rruav_bench.results import read_config
-    from rruav_bench.runner import MODEL_DIR
     from rruav_bench.sim import SimConfig, heldout_seeds
+    from rruav_bench.suite.evaluation import evaluate
+    from rruav_bench.suite.results import read_config
+    from rruav_bench.suite.runner import MODEL_DIR
 
     key = _key(args)
     _check_int("--episodes", args.episodes, 1)
@@ -245,14 +245,14 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _write_summary(results: Path, profile: str) -> None:
-    from rruav_bench.stats import write_summary
+    from rruav_bench.suite.stats import write_summary
 
     csv, md = write_summary(results, profile)
     print(f"wrote {csv} and {md}")
 
 
 def _write_figs(results: Path, profile: str, figs: Path | None) -> None:
-    from rruav_bench.figures import make_figures
+    from rruav_bench.plots.figures import make_figures
 
     _write_summary(results, profile)
     for path in make_figures(results, profile, figs or default_figs_dir(profile)):
@@ -260,8 +260,8 @@ def _write_figs(results: Path, profile: str, figs: Path | None) -> None:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from rruav_bench.runner import load_suite
-    from rruav_bench.sweep import sweep
+    from rruav_bench.suite.runner import load_suite
+    from rruav_bench.suite.sweep import sweep
 
     _check_int("--jobs", args.jobs, 1)
     _check_results(args.results)
@@ -296,8 +296,8 @@ def _sweep_outcome(result: Any, name: str, started: float, write: Any) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from rruav_bench.ablation import expand, load_sweep, write_cells
-    from rruav_bench.sweep import sweep_runs
+    from rruav_bench.suite.ablation import expand, load_sweep, write_cells
+    from rruav_bench.suite.sweep import sweep_runs
 
     _check_int("--jobs", args.jobs, 1)
     _check_results(args.results)
@@ -311,7 +311,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                         ray_address=args.ray_address)
 
     def write() -> None:
-        from rruav_bench.ablation_figs import make_ablation_figures
+        from rruav_bench.plots.ablation import make_ablation_figures
 
         print(f"wrote {write_cells(grid, args.profile, args.results, aliases)}")
         _write_summary(args.results, name)
@@ -324,7 +324,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_ablate(args: argparse.Namespace) -> int:
-    from rruav_bench.ablation import DEFAULT_ABLATION
+    from rruav_bench.suite.ablation import DEFAULT_ABLATION
 
     args.file = DEFAULT_ABLATION
     args.tasks = [args.task] if args.task else None
@@ -333,7 +333,7 @@ def cmd_ablate(args: argparse.Namespace) -> int:
 
 def _estimate(keys, jobs: int) -> float:
     """Print each (task, method)'s estimated training time per run; the sweep's hours."""
-    from rruav_bench.runner import estimate_seconds
+    from rruav_bench.suite.runner import estimate_seconds
 
     per: dict[tuple[str, str], float] = {}
     for key in keys:
@@ -350,7 +350,7 @@ def cmd_figs(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from rruav_bench.replay import replay_gif
+    from rruav_bench.plots.replay import replay_gif
 
     key = _key(args)
     out = args.out or Path(f"replay_{key.task}_{key.method}_seed{key.seed}_ep{args.episode}.gif")
@@ -376,7 +376,7 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
 
 
 def _add_backend_args(p: argparse.ArgumentParser) -> None:
-    from rruav_bench.sweep import BACKENDS
+    from rruav_bench.suite.sweep import BACKENDS
 
     p.add_argument("--backend", choices=BACKENDS, default="local",
                    help="local process pool (default) or Ray tasks (docs/scale-out.md)")

@@ -8,10 +8,10 @@ import json
 import pytest
 import yaml
 
-from rruav_bench.ablation import DEFAULT_ABLATION, expand, load_sweep, read_cells, write_cells
-from rruav_bench.ablation_figs import cell_table, make_ablation_figures, markdown_table
 from rruav_bench.cli import main
+from rruav_bench.plots.ablation import cell_table, make_ablation_figures, markdown_table
 from rruav_bench.sim import SimConfig
+from rruav_bench.suite.ablation import DEFAULT_ABLATION, expand, load_sweep, read_cells, write_cells
 
 
 def test_the_default_grid_has_every_cell_the_issue_asks_for():

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from rruav_bench.evaluation import evaluate
 from rruav_bench.sim import heldout_seeds, task_config
 from rruav_bench.sim.heuristic import HomingPolicy
+from rruav_bench.suite.evaluation import evaluate
 
 
 class Homing:

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from PIL import Image
 
-from rruav_bench.figures import (
+from rruav_bench.plots.figures import (
     FIG6_EVENTS,
     comparison,
     comparison_panels,
@@ -23,10 +23,10 @@ from rruav_bench.figures import (
     seed_band,
     smooth,
 )
-from rruav_bench.replay import frame_steps, replay_gif
-from rruav_bench.results import RunKey
+from rruav_bench.plots.replay import frame_steps, replay_gif
 from rruav_bench.sim import metric_names, task_config
 from rruav_bench.sim.formation import slot_offsets
+from rruav_bench.suite.results import RunKey
 
 PROFILE, TASK, N, K, T = "smoke", "gate", 5, 12, 60
 METHODS, SEEDS, EPISODES = ("dmaddpg", "maddpg", "planner"), (0, 1), 30

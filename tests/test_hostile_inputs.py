@@ -24,8 +24,8 @@ import pytest
 
 from rruav_bench.algos.registry import build, load_profile
 from rruav_bench.cli import main
-from rruav_bench.results import RunKey
-from rruav_bench.runner import load_suite, resolve
+from rruav_bench.suite.results import RunKey
+from rruav_bench.suite.runner import load_suite, resolve
 
 OPEN = {m: RunKey("smoke", "open", m, 0) for m in ("planner", "dmaddpg", "iddpg")}
 CKPT = "checkpoints/step_3000"  # the dmaddpg smoke run's last checkpoint (n_timesteps 3000)

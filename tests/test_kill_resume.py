@@ -1,16 +1,16 @@
 """Crash safety (issue 6.1): SIGKILL a training run at random moments — after a
 random delay, or inside a checkpoint or result write — resume it, and get the
 run that was never interrupted, byte for byte. The harness is
-:mod:`rruav_bench.chaos`; ``bench/kill_resume.py`` repeats it many times."""
+:mod:`rruav_bench.suite.chaos`; ``bench/kill_resume.py`` repeats it many times."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from rruav_bench import chaos
-from rruav_bench.results import RunKey
-from rruav_bench.runner import SuiteProfile, run
+from rruav_bench.suite import chaos
+from rruav_bench.suite.results import RunKey
+from rruav_bench.suite.runner import SuiteProfile, run
 
 SUITE = SuiteProfile(tasks=("open",), methods=("dmaddpg",), seeds=(0,), eval_episodes=2,
                      trajectory_episodes=1, eval_num_envs=2, checkpoint_every=500).to_dict()

@@ -9,9 +9,9 @@ import pandas as pd
 import pytest
 
 from rruav_bench.cli import main
-from rruav_bench.results import RunKey
-from rruav_bench.runner import load_suite
 from rruav_bench.sim.metrics import metric_names
+from rruav_bench.suite.results import RunKey
+from rruav_bench.suite.runner import load_suite
 
 PNG = b"\x89PNG\r\n\x1a\n"
 RUN_FILES = {"config.json", "progress.csv", "eval.csv", "trajectories.npz", "run.json"}

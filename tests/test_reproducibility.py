@@ -8,7 +8,7 @@ import json
 import pytest
 
 from rruav_bench.cli import main
-from rruav_bench.results import RunKey
+from rruav_bench.suite.results import RunKey
 
 KEY = RunKey("smoke", "open", "dmaddpg", 0)
 
@@ -78,9 +78,9 @@ def test_a_config_written_before_a_field_existed_still_reads_and_matches(origina
     import shutil
 
     from rruav_bench.algos.maddpg import MaddpgConfig
-    from rruav_bench.runconfig import read_run_config
-    from rruav_bench.runner import check_folder
     from rruav_bench.sim import SimConfig
+    from rruav_bench.suite.runconfig import read_run_config
+    from rruav_bench.suite.runner import check_folder
 
     absent = {"method_config": MaddpgConfig, "sim_config": SimConfig}[section].absent_means
     run_dir = tmp_path / "old"

@@ -8,12 +8,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rruav_bench.results import RunKey, find_runs, read_config, read_progress, read_trajectories
-from rruav_bench.runner import CHECKPOINTS, SuiteProfile, load_suite, run
 from rruav_bench.sim import heldout_seeds
 from rruav_bench.sim.metrics import metric_names
-from rruav_bench.stats import aggregate, summarize
-from rruav_bench.sweep import sweep
+from rruav_bench.suite.results import RunKey, find_runs, read_config, read_progress, read_trajectories
+from rruav_bench.suite.runner import CHECKPOINTS, SuiteProfile, load_suite, run
+from rruav_bench.suite.stats import aggregate, summarize
+from rruav_bench.suite.sweep import sweep
 
 SUITE = SuiteProfile(tasks=("open",), methods=("dmaddpg", "planner"), seeds=(0,), eval_episodes=3,
                      trajectory_episodes=1, eval_num_envs=2, checkpoint_every=1000)
@@ -156,7 +156,7 @@ def test_suite_profiles_load_and_bad_ones_are_refused(tmp_path):
 
 
 def test_convergence_episode_by_hand():
-    from rruav_bench.stats import convergence_episode
+    from rruav_bench.suite.stats import convergence_episode
 
     assert convergence_episode(np.array([0.0, 0, 0, 10, 10]), window=1) == 3
     assert convergence_episode(np.array([-10.0, -6, -2, -1, -1]), share=0.5, window=1) == 2  # -5.5
@@ -165,7 +165,7 @@ def test_convergence_episode_by_hand():
 
 
 def test_estimate_is_a_positive_training_time():
-    from rruav_bench.runner import estimate_seconds
+    from rruav_bench.suite.runner import estimate_seconds
 
     assert estimate_seconds(RunKey("smoke", "open", "planner", 0)) == 0.0
     seconds = estimate_seconds(RunKey("smoke", "open", "dmaddpg", 0), probe_seconds=0.2)
@@ -173,7 +173,7 @@ def test_estimate_is_a_positive_training_time():
 
 
 def test_the_planner_splits_at_the_wall_and_reassembles(tmp_path):
-    from rruav_bench.stats import split_sites
+    from rruav_bench.suite.stats import split_sites
 
     suite = SuiteProfile(tasks=("gate",), methods=("planner",), eval_episodes=2, trajectory_episodes=2)
     run(RunKey("smoke", "gate", "planner", 0), tmp_path, suite)

@@ -13,10 +13,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rruav_bench.ablation import expand, load_sweep
 from rruav_bench.cli import main
-from rruav_bench.results import read_failures
-from rruav_bench.sweep import RAY_TASK_OPTIONS, sweep_runs
+from rruav_bench.suite.ablation import expand, load_sweep
+from rruav_bench.suite.results import read_failures
+from rruav_bench.suite.sweep import RAY_TASK_OPTIONS, sweep_runs
 
 SMOKE = {"seeds": [0], "n_timesteps": 600, "eval_episodes": 2, "checkpoint_every": 600}
 

@@ -52,7 +52,7 @@ follows its field; within ``direct_radius`` of its live slot, with a clear line,
 it flies straight at it and, when one step can land it within the capture radius
 with a command the switch accepts (within √(2(1−k)) of the leader's, with
 margin), sends that command and docks. Every free aux's command passes a filter
-(:func:`_fan_command`): the move must be clear of the cylinders; unless the aux
+(:func:`fan_command`): the move must be clear of the cylinders; unless the aux
 means to dock, it must not end within the capture radius of a free slot with an
 obeying command (so a released aux does not dock again); and it should not close
 in on modules of higher priority (the leader and its combination, then free aux
@@ -64,7 +64,7 @@ crosses a narrow run alone, aux that are not ahead of it queue behind it.
 away when its command is more than ``magnet_hold`` from the mean of the
 members' commands. The aux leave one per step while at least three others stay
 (the rest keep the mean near the leader's command) and the last two together
-(:meth:`_Episode._pair_release`): a single aux docked to the leader can never
+(:meth:`Episode._pair_release`): a single aux docked to the leader can never
 break away (the largest difference from the mean of two unit commands is exactly
 ``magnet_hold`` = 1). Before a split one aux, the *escort*, does not dock and
 flies to the last rendezvous on its own.
@@ -86,105 +86,21 @@ command filter, the switch helpers).
 
 from __future__ import annotations
 
-import dataclasses
-from typing import ClassVar
-
 import numpy as np
 
 from ..sim.config import SimConfig
 from ..sim.observations import ObsLayout
-from .base import MethodConfig, Obs
-from .planning.episode import _Episode
-from .planning.frames import Frames, _EnvFrame, parse_observations
-from .planning.model import _Model
+from .base import Obs
+from .planning.config import PlannerConfig
+from .planning.episode import Episode
+from .planning.frames import EnvFrame, Frames, parse_observations
+from .planning.model import Model
 from .planning.route import assign_slots
 
 __all__ = ["Frames", "Planner", "PlannerConfig", "assign_slots", "parse_observations"]
 
 FRAME_TOL = 1e-4
 """Tolerance (float32 observations) of the continuity test of :class:`Planner`."""
-
-
-# =====================================================================================
-# Configuration
-# =====================================================================================
-@dataclasses.dataclass(frozen=True)
-class PlannerConfig(MethodConfig):
-    """Options of the scripted planner (lengths in arena units, times in steps)."""
-
-    learns: ClassVar[bool] = False
-
-    resolution: float = 0.01
-    """Grid cell size of the route and of the aux fields (0.01 resolves the gate's
-    narrowest gaps, 0.13 surface to surface)."""
-    min_clearance: float = 0.003
-    """A grid cell is free when its centre is at least this far from contact with
-    every cylinder (more than ``safety_margin``)."""
-    fit_clearance: float = 0.005
-    """The combination passes a route point when every member has this clearance
-    from contact (at least ``min_clearance``)."""
-    rendezvous_clearance: float = 0.03
-    """Clearance from contact of every member where the leader waits for the aux to
-    assemble in the first stage (the first route point with it, else the clearest)."""
-    rejoin_clearance: float = 0.12
-    """The same behind a narrow run: room for an aux coming out of it to pass between
-    the waiting vehicle and the cylinders to the far slots."""
-    clearance_scale: float = 0.05
-    """Cells closer than this to contact cost extra, linearly up to
-    ``1 + clearance_weight`` at contact (keeps routes centred in gaps)."""
-    clearance_weight: float = 2.0
-    """Largest extra cost factor of a cell near a cylinder."""
-    narrow_weight: float = 4.0
-    """Cost factor of a route cell where only a single module fits (the combination
-    must split there); 1 would ignore the combination's footprint."""
-    min_combined_run: float = 0.3
-    """Shortest route stretch flown assembled between two narrow runs (and before
-    the first); a shorter one is merged into the narrow runs around it."""
-    split_backoff: float = 0.05
-    """The aux split off this far (route length) before a narrow run."""
-    lookahead: float = 0.12
-    """Pursuit lookahead along the route and the aux fields."""
-    safety_margin: float = 0.002
-    """Every straight move keeps this distance from contact with every cylinder."""
-    direct_radius: float = 0.25
-    """A free aux within this distance of its live slot, with a clear line, flies
-    straight at it (and docks)."""
-    avoid_radius: float = 0.16
-    """Centre distance below which an aux gives way to a module of higher priority."""
-    dock_margin: float = 0.005
-    """Margin inside the capture radius when docking, and outside it when an aux
-    must not dock."""
-    release_margin: float = 0.05
-    """A leaving aux's command is this much beyond the release threshold."""
-    time_margin: int = 10
-    """Spare steps the leader keeps when it decides to stop waiting for the aux."""
-    rendezvous_allowance: int = 30
-    """Steps reserved for every later rendezvous in that decision."""
-
-    def _check_ranges(self) -> None:
-        positive = "a number > 0"
-        self._require("resolution", 0.001 <= self.resolution <= 0.05, "[0.001, 0.05]")
-        self._require("safety_margin", 0.0 < self.safety_margin < 0.05, "(0, 0.05)")
-        self._require(
-            "min_clearance", self.safety_margin < self.min_clearance < 0.05, "(safety_margin, 0.05)"
-        )
-        self._require(
-            "fit_clearance", self.min_clearance <= self.fit_clearance < 0.1, "[min_clearance, 0.1)"
-        )
-        for name in ("rendezvous_clearance", "rejoin_clearance"):
-            self._require(name, self.fit_clearance <= getattr(self, name) < 0.3, "[fit_clearance, 0.3)")
-        self._require("clearance_scale", self.clearance_scale > 0.0, positive)
-        self._require("clearance_weight", self.clearance_weight >= 0.0, "a number >= 0")
-        self._require("narrow_weight", self.narrow_weight >= 1.0, "a number >= 1")
-        self._require("min_combined_run", self.min_combined_run >= 0.0, "a number >= 0")
-        self._require("split_backoff", 0.0 <= self.split_backoff <= 0.5, "[0, 0.5]")
-        self._require("lookahead", 0.0 < self.lookahead <= 1.0, "(0, 1]")
-        self._require("direct_radius", self.direct_radius > 0.0, positive)
-        self._require("avoid_radius", self.avoid_radius >= 0.0, "a number >= 0")
-        self._require("dock_margin", 0.0 <= self.dock_margin < 0.02, "[0, 0.02)")
-        self._require("release_margin", 0.0 <= self.release_margin < 0.5, "[0, 0.5)")
-        self._require("time_margin", self.time_margin >= 0, "an integer >= 0")
-        self._require("rendezvous_allowance", self.rendezvous_allowance >= 0, "an integer >= 0")
 
 
 # =====================================================================================
@@ -214,8 +130,8 @@ class Planner:
         self.cfg = cfg
         self.config = PlannerConfig.from_dict(options)
         self.layout = ObsLayout.of(cfg, n_obstacles)
-        self.model = _Model.of(cfg)
-        self._episodes: list[_Episode] = []
+        self.model = Model.of(cfg)
+        self._episodes: list[Episode] = []
         self._t = np.zeros(0, dtype=np.int64)
         self._plans = np.zeros(0, dtype=np.int64)
         self._prev: Frames | None = None
@@ -258,13 +174,13 @@ class Planner:
                 self._plans = np.zeros(e, dtype=np.int64)
         actions = np.zeros((e, self.cfg.n_modules, 2))
         for k in range(e):
-            f = _EnvFrame(frames.pos[k], frames.vel[k], frames.obstacles[k], frames.offsets[k],
+            f = EnvFrame(frames.pos[k], frames.vel[k], frames.obstacles[k], frames.offsets[k],
                           frames.slot_of[k])
             if k >= len(self._episodes):
-                self._episodes.append(_Episode(f, self.model, self.config))
+                self._episodes.append(Episode(f, self.model, self.config))
                 self._plans[k] += 1
             elif new[k]:
-                self._episodes[k] = _Episode(f, self.model, self.config)
+                self._episodes[k] = Episode(f, self.model, self.config)
                 self._t[k] = 0
                 self._plans[k] += 1
             actions[k] = self._episodes[k].act(f, int(self._t[k]))

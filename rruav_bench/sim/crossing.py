@@ -19,7 +19,7 @@ centre's signed distance to that line, positive on the leader's start side:
 
 The event is read from the observations alone (positions relative to the
 leader and the cylinders, the docking snap), as :func:`evaluate
-<rruav_bench.evaluation.evaluate>` sees them, or from recorded positions and
+<rruav_bench.suite.evaluation.evaluate>` sees them, or from recorded positions and
 slots (``trajectories.npz``); both go through :func:`split_rejoin_from_sides`.
 Tasks without a wall (``K < 2``, or a task other than `gate`) have no such
 event: callers write NaN.

@@ -29,7 +29,7 @@ centre inside ``[-1 + r_u, 1 - r_u]^2`` (the edge is hard).
   reaches the rectangle's left or right edge (true for the gate's wall).
 
 The geometry both modules derive from a :class:`~rruav_bench.sim.config.SimConfig`
-(:class:`_Geometry`, cached per geometry) lives here too.
+(:class:`Geometry`, cached per geometry) lives here too.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ FOOTPRINTS = ("module", "formation")
 # =====================================================================================
 # Configuration geometry
 # =====================================================================================
-class _Geometry(NamedTuple):
+class Geometry(NamedTuple):
     """Everything a layout depends on, derived once per geometry."""
 
     r_u: float
@@ -82,7 +82,7 @@ class _Geometry(NamedTuple):
     params: np.ndarray  # (6,) lim, clear, sep, dock_tol, goal_tol, contact for the kernels
 
 
-def _geometry(cfg: SimConfig) -> _Geometry:
+def geometry_of(cfg: SimConfig) -> Geometry:
     if not isinstance(cfg, SimConfig):
         raise TypeError(f"expected a SimConfig, got {type(cfg).__name__}")
     return _geometry_of(
@@ -94,7 +94,7 @@ def _geometry(cfg: SimConfig) -> _Geometry:
 @functools.lru_cache(maxsize=64)
 def _geometry_of(
     formation: str, r_u: float, r_o: float, sigma: float, dock_tol: float, goal_tol: float
-) -> _Geometry:
+) -> Geometry:
     foot = footprint_offsets(formation, r_u)
     lim = 1.0 - r_u
     module_rect = np.array([-lim, lim, -lim, lim])
@@ -107,7 +107,7 @@ def _geometry_of(
     params = np.array([lim, clear, sep, dock_tol, goal_tol, contact])
     for a in (slots, foot, module_rect, formation_rect, params):
         a.setflags(write=False)
-    return _Geometry(
+    return Geometry(
         r_u, r_o, sigma, dock_tol, goal_tol, slots, foot, module_rect, formation_rect,
         contact, clear, sep, params,
     )
@@ -123,7 +123,7 @@ def _check_footprint(footprint: str) -> None:
 
 
 def _cspace(
-    obstacles: np.ndarray, geom: _Geometry, footprint: str
+    obstacles: np.ndarray, geom: Geometry, footprint: str
 ) -> tuple[np.ndarray, np.ndarray]:
     """Configuration-space discs of the leader's centre and its allowed rectangle.
 
@@ -144,7 +144,7 @@ def _connected(
     obstacles: np.ndarray,
     start: np.ndarray,
     targets: np.ndarray,
-    geom: _Geometry,
+    geom: Geometry,
     footprint: str,
     resolution: float,
 ) -> bool:
@@ -155,10 +155,10 @@ def _connected(
     if discs.shape[0] == 0:  # the rectangle is convex: straight lines
         pts = np.vstack((start[None], targets))
         return bool(_all_inside(pts, rect))
-    return bool(_grid_connected(discs, geom.contact, rect, _grid_size(resolution), start, targets))
+    return bool(grid_connected(discs, geom.contact, rect, grid_size(resolution), start, targets))
 
 
-def _grid_size(resolution: float) -> int:
+def grid_size(resolution: float) -> int:
     """Cells per axis over ``[-1, 1]`` for a cell size of at most ``resolution``."""
     return max(1, math.ceil(2.0 / resolution - 1e-9))
 
@@ -208,7 +208,7 @@ def is_feasible(
     Raises:
         ValueError: unknown footprint or a non-positive resolution.
     """
-    geom = _geometry(cfg)
+    geom = geometry_of(cfg)
     _check_footprint(footprint)
     if resolution is None:
         grids = FEASIBILITY_RESOLUTIONS
@@ -246,10 +246,10 @@ def crossing_blocked(obstacles: np.ndarray, cfg: SimConfig, footprint: str = "fo
     Returns:
         True if the crossing is blocked.
     """
-    return _blocked(obstacles, _geometry(cfg), footprint)
+    return blocked_for(obstacles, geometry_of(cfg), footprint)
 
 
-def _blocked(obstacles: np.ndarray, geom: _Geometry, footprint: str) -> bool:
+def blocked_for(obstacles: np.ndarray, geom: Geometry, footprint: str) -> bool:
     discs, rect = _cspace(obstacles, geom, footprint)
     if rect[0] > rect[1] or rect[2] > rect[3]:
         return True
@@ -333,7 +333,7 @@ def _free_grid(discs: np.ndarray, rho: float, rect: np.ndarray, n: int, h: float
 
 
 @numba.njit(cache=True)
-def _grid_connected(
+def grid_connected(
     discs: np.ndarray,
     radius: float,
     rect: np.ndarray,

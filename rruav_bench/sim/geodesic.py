@@ -167,7 +167,7 @@ def grid_cells(resolution: float = GEODESIC_RESOLUTION) -> tuple[int, float]:
 
 
 @nb.njit(cache=True)
-def _free_cost(obstacles, contact, lim, n, h):
+def free_cost(obstacles, contact, lim, n, h):
     """``(n·n,)``: 1 where a module centred on the cell is inside and touches nothing, else inf."""
     cost = np.full(n * n, np.inf)
     for j in range(n):
@@ -201,8 +201,8 @@ def goal_field(obstacles: np.ndarray, goal: np.ndarray, contact: float, lim: flo
 
 @nb.njit(cache=True)
 def _goal_field(obstacles, goal, contact, lim, n, h):
-    cost = _free_cost(obstacles, contact, lim, n, h)
-    dist = _visible_distances(cost, obstacles, goal, contact, n, h)
+    cost = free_cost(obstacles, contact, lim, n, h)
+    dist = visible_distances(cost, obstacles, goal, contact, n, h)
     return _shadow_fill(cost, n, h, dist, MOVES_16[0], MOVES_16[1]).astype(np.float32)
 
 
@@ -225,7 +225,7 @@ def _shadow_fill(cost, n, h, dist, dx, dy):
 
 
 @nb.njit(cache=True)
-def _visible_distances(cost, obstacles, goal, contact, n, h):
+def visible_distances(cost, obstacles, goal, contact, n, h):
     """Euclidean distance to the goal of every free cell with a clear line to it, inf elsewhere."""
     dist = np.full(n * n, np.inf)
     p = np.empty(2)

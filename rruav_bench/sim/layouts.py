@@ -82,12 +82,12 @@ import numpy as np
 from .config import SimConfig
 from .feasibility import FOOTPRINTS as FOOTPRINTS
 from .feasibility import (
-    _blocked,
-    _Geometry,
-    _geometry,
-    _grid_connected,
-    _grid_size,
+    Geometry,
+    blocked_for,
     crossing_blocked,
+    geometry_of,
+    grid_connected,
+    grid_size,
     is_feasible,
 )
 
@@ -290,7 +290,7 @@ def make_layout(task: str, seed: int, cfg: SimConfig | None = None) -> Layout:
     """
     spec = task_spec(task)
     seed = check_seed(seed)
-    geom = _geometry(_default_config(task) if cfg is None else cfg)
+    geom = geometry_of(_default_config(task) if cfg is None else cfg)
     if task == "gate":
         _check_gate_formation(geom)
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([TASK_STREAMS[task], seed])))
@@ -309,7 +309,7 @@ def make_layout(task: str, seed: int, cfg: SimConfig | None = None) -> Layout:
     )
 
 
-def _check_gate_formation(geom: _Geometry) -> None:
+def _check_gate_formation(geom: Geometry) -> None:
     """The gate is built to block the assembled vehicle: it must be taller than
     the widest gap, else no draw can ever be accepted."""
     height = float(np.ptp(geom.footprint[:, 1])) + 2.0 * geom.r_u
@@ -333,7 +333,7 @@ _Drawn = tuple[np.ndarray, np.ndarray, np.ndarray]
 _NO_PLANES = np.array([[0.0, 0.0, -1.0]] * 3)  # 0·x + 0·y >= -1: no constraint
 
 
-def _draw_field(rng: np.random.Generator, spec: TaskSpec, geom: _Geometry) -> _Drawn | None:
+def _draw_field(rng: np.random.Generator, spec: TaskSpec, geom: Geometry) -> _Drawn | None:
     """paper / forest / open: uniform non-overlapping cylinders, random starts and goal."""
     lim = 1.0 - geom.r_o
     obstacles = _random_cylinders(rng, spec.n_obstacles, geom, (-lim, lim), (-lim, lim))
@@ -342,7 +342,7 @@ def _draw_field(rng: np.random.Generator, spec: TaskSpec, geom: _Geometry) -> _D
     return _finish(rng, geom, obstacles, _NO_PLANES, GOAL_MIN_DISTANCE, RANDOM_RESOLUTION)
 
 
-def _draw_lab(rng: np.random.Generator, spec: TaskSpec, geom: _Geometry) -> _Drawn | None:
+def _draw_lab(rng: np.random.Generator, spec: TaskSpec, geom: Geometry) -> _Drawn | None:
     """lab: cylinders in a vertical band, start on one side, goal on the other."""
     lim = 1.0 - geom.r_o
     band = (-LAB_BAND_HALF_WIDTH, LAB_BAND_HALF_WIDTH)
@@ -356,13 +356,13 @@ def _draw_lab(rng: np.random.Generator, spec: TaskSpec, geom: _Geometry) -> _Dra
     return _finish(rng, geom, obstacles, planes, 0.0, RANDOM_RESOLUTION)
 
 
-def _draw_gate(rng: np.random.Generator, spec: TaskSpec, geom: _Geometry) -> _Drawn | None:
+def _draw_gate(rng: np.random.Generator, spec: TaskSpec, geom: Geometry) -> _Drawn | None:
     """gate: a tilted wall with 2-3 module-wide gaps, start and goal on opposite sides."""
     wall = _gate_wall(rng, spec.n_obstacles, geom)
     if wall is None:
         return None
     obstacles, x0, theta = wall
-    if not _blocked(obstacles, geom, "formation") or _blocked(obstacles, geom, "module"):
+    if not blocked_for(obstacles, geom, "formation") or blocked_for(obstacles, geom, "module"):
         return None
     side = 1.0 if rng.random() < 0.5 else -1.0
     nx, ny = side * math.cos(theta), -side * math.sin(theta)  # unit normal towards the start
@@ -384,7 +384,7 @@ _DRAWERS = {"paper": _draw_field, "forest": _draw_field, "open": _draw_field,
 def _random_cylinders(
     rng: np.random.Generator,
     k: int,
-    geom: _Geometry,
+    geom: Geometry,
     x_range: tuple[float, float],
     y_range: tuple[float, float],
 ) -> np.ndarray | None:
@@ -399,7 +399,7 @@ def _random_cylinders(
 
 def _finish(
     rng: np.random.Generator,
-    geom: _Geometry,
+    geom: Geometry,
     obstacles: np.ndarray,
     planes: np.ndarray,
     goal_min_distance: float,
@@ -421,14 +421,14 @@ def _finish(
         # (called from Python, not from a kernel here: numba's cache does not see
         # changes to a kernel of another module)
         targets = np.vstack([starts[1:], goal[None]])  # near targets first
-        if not _grid_connected(obstacles, geom.params[5], geom.module_rect, _grid_size(resolution),
+        if not grid_connected(obstacles, geom.params[5], geom.module_rect, grid_size(resolution),
                                starts[0], targets):
             return None
     return (obstacles, goal, starts)
 
 
 def _gate_wall(
-    rng: np.random.Generator, k: int, geom: _Geometry
+    rng: np.random.Generator, k: int, geom: Geometry
 ) -> tuple[np.ndarray, float, float] | None:
     """Draw :data:`GATE_CANDIDATES` wall parameter sets, build the first valid one.
 

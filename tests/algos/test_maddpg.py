@@ -12,8 +12,8 @@ import pytest
 import torch
 
 from rruav_bench.algos.maddpg import Maddpg, MaddpgConfig
-from rruav_bench.evaluation import evaluate
 from rruav_bench.sim import heldout_seeds, task_config
+from rruav_bench.suite.evaluation import evaluate
 
 SIM = task_config("open", n_modules=2, formation="line", max_steps=60)
 SMALL = MaddpgConfig(hidden=(64, 64), num_envs=16, learning_starts=1000, batch_size=256, gradient_steps=2)

@@ -12,8 +12,8 @@ from rruav_bench.algos.base import NonFiniteError
 from rruav_bench.algos.maddpg import Maddpg
 from rruav_bench.algos.registry import build
 from rruav_bench.cli import main
-from rruav_bench.results import RunKey
-from rruav_bench.runner import CHECKPOINTS, SuiteProfile, run
+from rruav_bench.suite.results import RunKey
+from rruav_bench.suite.runner import CHECKPOINTS, SuiteProfile, run
 
 
 def maddpg(steps: int = 800) -> Maddpg:

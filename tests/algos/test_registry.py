@@ -8,8 +8,8 @@ import pytest
 
 from rruav_bench.algos import registry
 from rruav_bench.algos.registry import METHODS, PROFILES, build, get_method, load_profile
-from rruav_bench.evaluation import evaluate
 from rruav_bench.sim import SimConfig, heldout_seeds
+from rruav_bench.suite.evaluation import evaluate
 
 
 def test_registry_matches_the_design_table():
@@ -91,8 +91,8 @@ def test_baselines_dir_is_the_repository_folder():
 
 def test_the_levers_profile_trains_with_its_sim_block():
     from rruav_bench.algos.registry import profile_sim
-    from rruav_bench.results import RunKey
-    from rruav_bench.runner import load_suite, resolve_config
+    from rruav_bench.suite.results import RunKey
+    from rruav_bench.suite.runner import load_suite, resolve_config
 
     levers = {"goal_distance": "geodesic", "aux_goal_weight": 1.0, "contact_penalty": 0.3,
               "contact_slide": True, "observe_path": True, "slot_distance": "path_bound"}

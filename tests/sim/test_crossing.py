@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from rruav_bench.algos.planner import Planner
-from rruav_bench.evaluation import evaluate, record_episodes
 from rruav_bench.sim import SimConfig, State, heldout_seeds, observations, slot_offsets, task_config
 from rruav_bench.sim.crossing import STAGES, CrossingTracker, recorded_stages, split_rejoin, wall_distances
 from rruav_bench.sim.observations import ObsLayout
+from rruav_bench.suite.evaluation import evaluate, record_episodes
 
 # a vertical wall along x = 0 (bottom to top), the leader starting on the left
 WALL = np.stack([np.zeros(12), np.linspace(-0.9, 0.9, 12)], axis=1)

@@ -180,8 +180,8 @@ def test_the_goal_field_is_the_grid_dijkstra_from_every_cell_that_sees_the_goal(
     fields = goal_fields(st.obstacles, st.goal, cfg)
     for e in range(3):
         obstacles = np.ascontiguousarray(st.obstacles[e])
-        cost = geodesic._free_cost(obstacles, CONTACT, LIM, n, h)
-        seen = geodesic._visible_distances(cost, obstacles, st.goal[e], CONTACT, n, h)
+        cost = geodesic.free_cost(obstacles, CONTACT, LIM, n, h)
+        seen = geodesic.visible_distances(cost, obstacles, st.goal[e], CONTACT, n, h)
         assert np.isfinite(seen).sum() < np.isfinite(cost).sum()  # there is a shadow
         full = geodesic.dijkstra_from(cost, n, n, h, seen, *MOVES_16)[0].astype(np.float32)
         np.testing.assert_array_equal(fields[e], full)

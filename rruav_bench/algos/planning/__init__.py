@@ -6,5 +6,6 @@ arena region; :mod:`.grid` the planning grid and its Dijkstra fields; :mod:`.rou
 what is planned once per episode (the leader's route and stages, the aux fields, the
 slot assignment); :mod:`.moves` the numba kernels that test and choose straight moves
 (the command filter among them); :mod:`.switch` the commands the leader switch
-accepts; :mod:`.episode` one env's plan and per-step control.
+accepts; :mod:`.episode` one env's plan and per-step control; :mod:`.config` the
+options (:class:`~.config.PlannerConfig`).
 """

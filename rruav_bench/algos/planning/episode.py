@@ -1,5 +1,5 @@
 """One env's episode: the plan made at its first observation and the control of every
-step. :class:`_Episode` is the leader's state machine (:class:`_Mode`: to the
+step. :class:`Episode` is the leader's state machine (:class:`_Mode`: to the
 rendezvous, wait, fly assembled, split, hold at the goal) with the commands of the
 leader (route pursuit, the back-step and the vanilla pair release at a split) and of
 the aux (docked: the leader's command or a leaving one; free: the desired command,
@@ -15,23 +15,23 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .frames import _EnvFrame
-from .geometry import _clip_norm, _rotate, _unit
-from .model import _Model
+from .frames import EnvFrame
+from .geometry import clip_norm, rotate, unit
+from .model import Model
 from .moves import (
     FAN_SCALES,
     FAN_STEP_DEG,
     NEAR_ZERO,
-    _fan_command,
-    _field_waypoint,
-    _furthest_visible,
-    _segment_clear,
+    fan_command,
+    field_waypoint,
+    furthest_visible,
+    segment_clear,
 )
-from .route import _Field, _formation_fields, _plan_route, assign_slots
-from .switch import COS_MARGIN, OBEY_MARGIN, _obeying
+from .route import Field, assign_slots, formation_fields, plan_route
+from .switch import COS_MARGIN, OBEY_MARGIN, obeying
 
 if TYPE_CHECKING:
-    from ..planner import PlannerConfig
+    from .config import PlannerConfig
 
 UNREACHABLE_COST = 1e6
 """Assignment cost of a slot an aux cannot reach."""
@@ -83,23 +83,23 @@ class _Desire:
     docks: bool  # the command docks it this step
 
 
-class _Episode:
+class Episode:
     """Plan and state of one env for one episode."""
 
-    def __init__(self, f: _EnvFrame, model: _Model, pc: PlannerConfig) -> None:
+    def __init__(self, f: EnvFrame, model: Model, pc: PlannerConfig) -> None:
         self.model, self.pc = model, pc
         self.obstacles = np.ascontiguousarray(f.obstacles, dtype=np.float64).reshape(-1, 2)
         self.offsets = f.offsets.copy()
         self.members = np.vstack([np.zeros((1, 2)), self.offsets])
         self.single = np.zeros((1, 2))
         self.rad = model.contact + pc.safety_margin
-        self.grid, self.region, self.aux_cost, self.route = _plan_route(
+        self.grid, self.region, self.aux_cost, self.route = plan_route(
             f.pos, self.obstacles, self.offsets, self.members, model, pc
         )
         self.last = len(self.route.points) - 1
         self.n_look = max(1, round(pc.lookahead / self.grid.h))
         self.stage, self.prog, self.mode = 0, 0, _Mode.GOTO
-        self.fields: dict[int, _Field] = {}
+        self.fields: dict[int, Field] = {}
         self.escort = -1
         self.final_assign: np.ndarray | None = None
         self.pair_commands: dict[int, np.ndarray] = {}
@@ -114,27 +114,27 @@ class _Episode:
         )
 
     # --- planning -------------------------------------------------------------------
-    def _field(self, stage: int) -> _Field:
+    def _field(self, stage: int) -> Field:
         """The stage's per-slot cost-to-go fields (:func:`~.route._formation_fields`,
         computed once, on first use)."""
         if stage not in self.fields:
             rdv = self.route.points[self.route.rendezvous[stage]]
-            self.fields[stage] = _formation_fields(
+            self.fields[stage] = formation_fields(
                 self.grid, rdv, self.members, self.offsets, self.aux_cost, self.model.module_radius
             )
         return self.fields[stage]
 
-    def _slot_distance(self, fld: _Field, slot: int, p: np.ndarray) -> float:
+    def _slot_distance(self, fld: Field, slot: int, p: np.ndarray) -> float:
         """Distance from ``p`` to a slot target: straight if that move is clear of the
         cylinders, else the field's cost to go (:data:`UNREACHABLE_COST` if none)."""
         t = fld.targets[slot]
-        if _segment_clear(p[0], p[1], t[0], t[1], self.single, self.obstacles, self.rad):
+        if segment_clear(p[0], p[1], t[0], t[1], self.single, self.obstacles, self.rad):
             return float(np.linalg.norm(t - p))
         c = self.grid.cell(p)
         v = fld.dist[slot][c]
         return float(v + np.linalg.norm(p - self.grid.centre(c))) if np.isfinite(v) else UNREACHABLE_COST
 
-    def _assign(self, stage: int, f: _EnvFrame) -> np.ndarray:
+    def _assign(self, stage: int, f: EnvFrame) -> np.ndarray:
         """Hungarian assignment of the aux to the stage's slots (minimum total
         :meth:`_slot_distance`); in the vanilla model, before a split, the aux with
         the longest assigned distance becomes the escort."""
@@ -148,7 +148,7 @@ class _Episode:
         return assign
 
     # --- one step -------------------------------------------------------------------
-    def act(self, f: _EnvFrame, t: int) -> np.ndarray:
+    def act(self, f: EnvFrame, t: int) -> np.ndarray:
         """Actions ``(N, 2)`` for this env's observation at step ``t`` of the episode."""
         self._sync_assignment(f.slot_of)
         self._advance(f, t)
@@ -175,7 +175,7 @@ class _Episode:
         s = self.route.splits[self.stage]
         return self.last if s < 0 else s
 
-    def _advance(self, f: _EnvFrame, t: int) -> None:
+    def _advance(self, f: EnvFrame, t: int) -> None:
         """Mode transitions of the leader (several may happen in one step)."""
         p, docked = f.pos[0], f.slot_of >= 0
         if self.mode == _Mode.GOTO and self._at(p, self.route.rendezvous[self.stage]):
@@ -213,18 +213,18 @@ class _Episode:
         """Member offsets of the leader's current combination (leader first)."""
         return np.vstack([np.zeros((1, 2)), self.offsets[slot_of[slot_of >= 0]]])
 
-    def _leader_command(self, f: _EnvFrame) -> np.ndarray:
+    def _leader_command(self, f: EnvFrame) -> np.ndarray:
         """The leader's command for its mode, shortened if its move is not clear."""
         members = self._footprint(f.slot_of)
         a = self._leader_mode_command(f, members)
         p, step = f.pos[0], self.model.leader_step
         for scale in LEADER_SCALES:
             q = p + step * scale * a
-            if _segment_clear(p[0], p[1], q[0], q[1], members, self.obstacles, self.rad):
+            if segment_clear(p[0], p[1], q[0], q[1], members, self.obstacles, self.rad):
                 return scale * a
         return np.zeros(2)
 
-    def _leader_mode_command(self, f: _EnvFrame, members: np.ndarray) -> np.ndarray:
+    def _leader_mode_command(self, f: EnvFrame, members: np.ndarray) -> np.ndarray:
         p = f.pos[0]
         if self.mode == _Mode.GOTO:
             return self._pursue(p, self.route.rendezvous[self.stage], members)
@@ -235,7 +235,7 @@ class _Episode:
                 return self._pair_release(f, members)
             return self._backstep(p, members)
         if self.mode == _Mode.HOLD:
-            return _clip_norm(-p / self.model.leader_step)
+            return clip_norm(-p / self.model.leader_step)
         return np.zeros(2)  # WAIT
 
     def _pursue(self, p: np.ndarray, stop: int, members: np.ndarray) -> np.ndarray:
@@ -245,7 +245,7 @@ class _Episode:
         self.prog += int(np.linalg.norm(r.points[self.prog : hi + 1] - p, axis=1).argmin())
         i1 = int(np.searchsorted(r.arc, r.arc[self.prog] + self.pc.lookahead, side="right")) - 1
         i1 = max(self.prog, min(stop, i1))
-        j = _furthest_visible(p[0], p[1], r.points, self.prog, i1, members, self.obstacles, self.rad)
+        j = furthest_visible(p[0], p[1], r.points, self.prog, i1, members, self.obstacles, self.rad)
         if j < 0:
             return np.zeros(2)
         w = r.points[j] - p
@@ -260,19 +260,19 @@ class _Episode:
         back = r.points[max(0, self.prog - BACKSTEP_POINTS)] - p
         if np.linalg.norm(back) < NEAR_ZERO:
             back = p - r.points[min(self.last, self.prog + 1)]
-        return _unit(back)
+        return unit(back)
 
     def _backstep(self, p: np.ndarray, members: np.ndarray) -> np.ndarray:
         """The leader's command while the aux split off: back along the route at full
         speed (or the nearest clear direction)."""
         c = self._backstep_direction(p)
-        cx, cy = _fan_command(
+        cx, cy = fan_command(
             p[0], p[1], c[0], c[1], self.model.leader_step, members, self.obstacles, self.rad,
             0.0, 0.0, False, _NONE, self.rule_guard, FAN_SCALES[:1], _NONE, 0.0,
         )
         return np.array([cx, cy])
 
-    def _pair_release(self, f: _EnvFrame, members: np.ndarray) -> np.ndarray:
+    def _pair_release(self, f: EnvFrame, members: np.ndarray) -> np.ndarray:
         """Vanilla model, leader and two docked aux: a leader command and two leaving
         commands (stored in ``pair_commands``) such that both aux break away (each more
         than ``magnet_hold`` + ``release_margin`` from the mean of the three) and every
@@ -287,17 +287,17 @@ class _Episode:
             ang = base + (1 if k % 2 == 0 else -1) * ((k + 1) // 2) * math.radians(FAN_STEP_DEG)
             a = np.array([math.cos(ang), math.sin(ang)])
             q = p + m.leader_step * a
-            if not _segment_clear(p[0], p[1], q[0], q[1], members, self.obstacles, self.rad):
+            if not segment_clear(p[0], p[1], q[0], q[1], members, self.obstacles, self.rad):
                 continue
             for phi in PAIR_ANGLES:
                 for first, second in (docked, docked[::-1]):
-                    cmds = {first: _rotate(a, phi), second: _rotate(a, -phi)}
+                    cmds = {first: rotate(a, phi), second: rotate(a, -phi)}
                     if self._pair_breaks(f, a, cmds):
                         self.pair_commands = cmds
                         return a
         return self._backstep(p, members)
 
-    def _pair_breaks(self, f: _EnvFrame, a: np.ndarray, cmds: dict[int, np.ndarray]) -> bool:
+    def _pair_breaks(self, f: EnvFrame, a: np.ndarray, cmds: dict[int, np.ndarray]) -> bool:
         m = self.model
         mean = (a + sum(cmds.values())) / VANILLA_PAIR_MEMBERS
         for i, c in cmds.items():
@@ -305,12 +305,12 @@ class _Episode:
                 return False
             p = f.pos[i + 1]
             q = p + m.aux_step * c
-            if not _segment_clear(p[0], p[1], q[0], q[1], self.single, self.obstacles, self.rad):
+            if not segment_clear(p[0], p[1], q[0], q[1], self.single, self.obstacles, self.rad):
                 return False
         return True
 
     # --- aux ------------------------------------------------------------------------
-    def _aux_commands(self, f: _EnvFrame, a_lead: np.ndarray) -> np.ndarray:
+    def _aux_commands(self, f: EnvFrame, a_lead: np.ndarray) -> np.ndarray:
         """``(N-1, 2)``: docked aux send the leader's command (or leave, at a split);
         free aux, in order of priority, their filtered desired commands."""
         m = self.model
@@ -335,7 +335,7 @@ class _Episode:
                 guard = _NONE if want.direct else guard_all
                 blockers = np.array([q + u for q, u, _ in others]).reshape(-1, 2)
                 p = f.pos[i + 1]
-                cx, cy = _fan_command(
+                cx, cy = fan_command(
                     p[0], p[1], c[0], c[1], m.aux_step, self.single, self.obstacles, self.rad,
                     a_lead[0], a_lead[1], False, guard, self.rule_guard, FAN_SCALES,
                     blockers, 2.0 * m.module_radius + BLOCK_MARGIN,
@@ -349,7 +349,7 @@ class _Episode:
         """Aux dock only while the leader waits, flies assembled or holds at the goal."""
         return self.mode in (_Mode.WAIT, _Mode.FLY, _Mode.HOLD) and i != self.escort
 
-    def _desire(self, i: int, f: _EnvFrame, a_lead: np.ndarray, lead_next: np.ndarray) -> _Desire:
+    def _desire(self, i: int, f: EnvFrame, a_lead: np.ndarray, lead_next: np.ndarray) -> _Desire:
         """What free aux i wants: dock now, fly straight at its live slot, or follow its field."""
         m = self.model
         p = f.pos[i + 1]
@@ -358,23 +358,23 @@ class _Episode:
         slot = self._slot_for(i, stage)
         live = f.pos[0] + self.offsets[slot]
         live_next = lead_next + self.offsets[slot]
-        if self._may_dock(i) and np.linalg.norm(live - p) <= self.pc.direct_radius and _segment_clear(
+        if self._may_dock(i) and np.linalg.norm(live - p) <= self.pc.direct_radius and segment_clear(
             p[0], p[1], live_next[0], live_next[1], self.single, self.obstacles, self.rad
         ):
             cost = float(np.linalg.norm(live - p))
             c = self._dock_command(p, live_next, a_lead)
             if c is not None:
                 return _Desire(c, True, cost, True)
-            return _Desire(_clip_norm((live_next - p) / m.aux_step), True, cost, False)
+            return _Desire(clip_norm((live_next - p) / m.aux_step), True, cost, False)
         g = self.grid
-        wx, wy, at_target, cost, ok = _field_waypoint(
+        wx, wy, at_target, cost, ok = field_waypoint(
             p[0], p[1], fld.dist[slot], fld.nxt[slot], g.x0, g.y0, g.h, g.nx, g.ny, self.n_look,
             self.obstacles, self.rad, fld.targets[slot, 0], fld.targets[slot, 1],
         )
         if not ok:
             return _Desire(np.zeros(2), False, UNREACHABLE_COST, False)
         w = np.array([wx, wy]) - p
-        c = _clip_norm(w / m.aux_step) if at_target else _unit(w)
+        c = clip_norm(w / m.aux_step) if at_target else unit(w)
         return _Desire(c, False, float(cost), False)
 
     def _target_stage(self, i: int) -> int:
@@ -395,11 +395,11 @@ class _Episode:
         None if one step cannot do it."""
         m = self.model
         want = (slot_next - p) / m.aux_step
-        c = _obeying(want, a_lead, m) if m.switch else _clip_norm(want)
+        c = obeying(want, a_lead, m) if m.switch else clip_norm(want)
         land = p + m.aux_step * c
         if np.linalg.norm(land - slot_next) > m.capture - self.pc.dock_margin:
             return None
-        if not _segment_clear(p[0], p[1], land[0], land[1], self.single, self.obstacles, self.rad):
+        if not segment_clear(p[0], p[1], land[0], land[1], self.single, self.obstacles, self.rad):
             return None
         return c
 
@@ -437,16 +437,16 @@ class _Episode:
                 continue
             w = min(1.0, (pc.avoid_radius - d) / max(pc.avoid_radius - contact, NEAR_ZERO))
             v = v - w * rn * n + SIDESTEP_GAIN * w * rn * np.array([n[1], -n[0]])
-        return _clip_norm(v / m.aux_step)
+        return clip_norm(v / m.aux_step)
 
     def _queues_behind(self, p: np.ndarray, lead: np.ndarray, lead_move: np.ndarray) -> bool:
         """Whether an aux at ``p`` waits behind the leader: the leader crosses a narrow
         run alone and the aux is not clearly ahead of it (along its move)."""
         if not self._crossing() or np.linalg.norm(lead_move) < NEAR_ZERO:
             return False
-        return float((p - lead) @ _unit(lead_move)) < AHEAD_MARGIN
+        return float((p - lead) @ unit(lead_move)) < AHEAD_MARGIN
 
-    def _leaving_commands(self, f: _EnvFrame, a_lead: np.ndarray, out: np.ndarray) -> None:
+    def _leaving_commands(self, f: EnvFrame, a_lead: np.ndarray, out: np.ndarray) -> None:
         """Commands of the docked aux that split off this step (in place in ``out``)."""
         m = self.model
         docked = np.flatnonzero(f.slot_of >= 0)
@@ -465,13 +465,13 @@ class _Episode:
             for i, c in self.pair_commands.items():
                 out[i] = c
 
-    def _leave_one(self, i: int, f: _EnvFrame, a_lead: np.ndarray, rule: np.ndarray) -> np.ndarray:
+    def _leave_one(self, i: int, f: EnvFrame, a_lead: np.ndarray, rule: np.ndarray) -> np.ndarray:
         """A leaving command for docked aux i, toward its next target, that passes the
         release test ``rule`` and moves clear; the leader's command (stay) if none."""
         want = self._desire(i, f, a_lead, f.pos[0] + self.model.leader_step * a_lead).command
-        c = _unit(want) if np.linalg.norm(want) > NEAR_ZERO else -_unit(a_lead)
+        c = unit(want) if np.linalg.norm(want) > NEAR_ZERO else -unit(a_lead)
         p = f.pos[i + 1]
-        cx, cy = _fan_command(
+        cx, cy = fan_command(
             p[0], p[1], c[0], c[1], self.model.aux_step, self.single, self.obstacles, self.rad,
             a_lead[0], a_lead[1], True, _NONE, rule, FAN_SCALES[:1], _NONE, 0.0,
         )

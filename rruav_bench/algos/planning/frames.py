@@ -2,7 +2,7 @@
 :class:`~rruav_bench.sim.Sim` turned into absolute positions in the goal frame (goal
 at the origin), with the observed velocities, the cylinders, the slot offsets and
 which aux is docked in which slot (:class:`Frames`, :func:`parse_observations`), and
-one env's share of that (:class:`_EnvFrame`).
+one env's share of that (:class:`EnvFrame`).
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def parse_observations(obs: Obs, layout: ObsLayout) -> Frames:
 
 
 @dataclasses.dataclass
-class _EnvFrame:
+class EnvFrame:
     """One env's observation in the goal frame (see :class:`Frames`)."""
 
     pos: np.ndarray

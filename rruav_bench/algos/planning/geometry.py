@@ -14,26 +14,26 @@ import numpy as np
 from .moves import NEAR_ZERO
 
 if TYPE_CHECKING:
-    from .model import _Model
+    from .model import Model
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
+def unit(v: np.ndarray) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v / n if n > NEAR_ZERO else np.zeros(2)
 
 
-def _rotate(v: np.ndarray, angle: float) -> np.ndarray:
+def rotate(v: np.ndarray, angle: float) -> np.ndarray:
     c, s = math.cos(angle), math.sin(angle)
     return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
 
 
-def _clip_norm(v: np.ndarray) -> np.ndarray:
+def clip_norm(v: np.ndarray) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v / n if n > 1.0 else np.asarray(v, dtype=np.float64)
 
 
 @nb.njit(cache=True)
-def _clearance_points(pts, discs, radius):
+def clearance_points(pts, discs, radius):
     """Distance from each point ``(M, 2)`` to contact (``radius``) with the nearest disc."""
     out = np.full(pts.shape[0], np.inf)
     for i in range(pts.shape[0]):
@@ -44,7 +44,7 @@ def _clearance_points(pts, discs, radius):
     return out
 
 
-def _regions(pos: np.ndarray, obstacles: np.ndarray, offsets: np.ndarray, model: _Model):
+def regions(pos: np.ndarray, obstacles: np.ndarray, offsets: np.ndarray, model: Model):
     """Where a module centre is inside the arena, in the goal frame.
 
     The goal's arena position g is unknown; every module (|coordinate| ≤ lim),

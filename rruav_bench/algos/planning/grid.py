@@ -11,7 +11,7 @@ import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)
-class _Grid:
+class Grid:
     """Cell centres ``(x0 + i h, y0 + j h)``, ``0 <= i < nx``, ``0 <= j < ny``; flat
     cell index ``j · nx + i``."""
 
@@ -22,7 +22,7 @@ class _Grid:
     ny: int
 
     @classmethod
-    def over(cls, lo: np.ndarray, hi: np.ndarray, h: float) -> _Grid:
+    def over(cls, lo: np.ndarray, hi: np.ndarray, h: float) -> Grid:
         """Cells of size ``h`` centred in the box ``[lo, hi]``, every centre inside it."""
         n = np.floor(np.maximum(hi - lo, 0.0) / h + 1e-9).astype(int) + 1
         start = 0.5 * (lo + hi) - 0.5 * (n - 1) * h
@@ -43,7 +43,7 @@ class _Grid:
         return np.array([self.x0 + (c % self.nx) * self.h, self.y0 + (c // self.nx) * self.h])
 
 
-def _route_points(start: np.ndarray, grid: _Grid, nxt: np.ndarray) -> np.ndarray:
+def route_points(start: np.ndarray, grid: Grid, nxt: np.ndarray) -> np.ndarray:
     """``(P, 2)``: the start, the cell centres the field's chain visits, the goal (origin)."""
     cells = [grid.cell(start)]
     while nxt[cells[-1]] >= 0:
@@ -52,5 +52,5 @@ def _route_points(start: np.ndarray, grid: _Grid, nxt: np.ndarray) -> np.ndarray
     return np.vstack([start[None], inner, np.zeros((1, 2))])
 
 
-def _arc(pts: np.ndarray) -> np.ndarray:
+def arc_length(pts: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])

@@ -11,7 +11,7 @@ from ...sim.config import SimConfig
 
 
 @dataclasses.dataclass(frozen=True)
-class _Model:
+class Model:
     """Constants of the simulator's model the planner uses (from the SimConfig)."""
 
     n_aux: int
@@ -33,7 +33,7 @@ class _Model:
     max_steps: int
 
     @classmethod
-    def of(cls, cfg: SimConfig) -> _Model:
+    def of(cls, cfg: SimConfig) -> Model:
         return cls(
             n_aux=cfg.n_aux,
             module_radius=cfg.module_radius,

@@ -1,8 +1,8 @@
 """Numba kernels of straight moves among the cylinders: whether a move of a footprint
-is clear (:func:`_segment_clear`), the farthest point of a route or of a cost-to-go
-field's chain that a straight move reaches (:func:`_furthest_visible`,
-:func:`_field_waypoint`), and the command filter of the aux and the leader
-(:func:`_fan_command`) with the switch's similarity test it uses (:func:`_similar`).
+is clear (:func:`segment_clear`), the farthest point of a route or of a cost-to-go
+field's chain that a straight move reaches (:func:`furthest_visible`,
+:func:`field_waypoint`), and the command filter of the aux and the leader
+(:func:`fan_command`) with the switch's similarity test it uses (:func:`_similar`).
 They stay in one module, with the constants they read, because they call each other
 and numba's ``cache=True`` does not notice a change in a kernel (or a global) of
 another module: a stale cache would give wrong results.
@@ -40,7 +40,7 @@ def _similar(ax, ay, bx, by, cosine, dist_thr, cos_thr, hover_eps):
 
 
 @nb.njit(cache=True)
-def _segment_clear(px, py, qx, qy, members, obstacles, rad):
+def segment_clear(px, py, qx, qy, members, obstacles, rad):
     """Whether moving the footprint (``members`` offsets ``(M, 2)``) from p to q keeps
     every member centre farther than ``rad`` from every obstacle centre."""
     ux, uy = qx - px, qy - py
@@ -58,16 +58,16 @@ def _segment_clear(px, py, qx, qy, members, obstacles, rad):
 
 
 @nb.njit(cache=True)
-def _furthest_visible(px, py, pts, i0, i1, members, obstacles, rad):
+def furthest_visible(px, py, pts, i0, i1, members, obstacles, rad):
     """Largest index in ``[i0, i1]`` whose point a straight move reaches safely (−1: none)."""
     for i in range(i1, i0 - 1, -1):
-        if _segment_clear(px, py, pts[i, 0], pts[i, 1], members, obstacles, rad):
+        if segment_clear(px, py, pts[i, 0], pts[i, 1], members, obstacles, rad):
             return i
     return -1
 
 
 @nb.njit(cache=True)
-def _field_waypoint(px, py, dist, nxt, x0, y0, h, nx, ny, n_look, obstacles, rad, tx, ty):
+def field_waypoint(px, py, dist, nxt, x0, y0, h, nx, ny, n_look, obstacles, rad, tx, ty):
     """Pursuit point along a cost-to-go field.
 
     Follows the field's next-cell chain from the module's cell for ``n_look``
@@ -96,7 +96,7 @@ def _field_waypoint(px, py, dist, nxt, x0, y0, h, nx, ny, n_look, obstacles, rad
             v = dist[c] + math.hypot(px - cx, py - cy)
             if ox == 0 and oy == 0:
                 v -= 1.0  # the own cell first when it is free
-            elif not _segment_clear(px, py, cx, cy, single, obstacles, rad):
+            elif not segment_clear(px, py, cx, cy, single, obstacles, rad):
                 continue
             if v < best:
                 best, start = v, c
@@ -117,7 +117,7 @@ def _field_waypoint(px, py, dist, nxt, x0, y0, h, nx, ny, n_look, obstacles, rad
         m += 1
         c = nxt[c]
     for i in range(m - 1, -1, -1):
-        if _segment_clear(px, py, chain[i, 0], chain[i, 1], single, obstacles, rad):
+        if segment_clear(px, py, chain[i, 0], chain[i, 1], single, obstacles, rad):
             return chain[i, 0], chain[i, 1], at_target and i == m - 1, value, True
     return chain[0, 0], chain[0, 1], False, value, True
 
@@ -147,7 +147,7 @@ def _crowding(px, py, qx, qy, blockers, sep):
 
 
 @nb.njit(cache=True)
-def _fan_command(px, py, cx, cy, step, members, obstacles, rad, lx, ly, leave, guard, rule, scales,
+def fan_command(px, py, cx, cy, step, members, obstacles, rad, lx, ly, leave, guard, rule, scales,
                  blockers, sep):
     """The admissible command nearest the desired ``(cx, cy)``.
 
@@ -182,7 +182,7 @@ def _fan_command(px, py, cx, cy, step, members, obstacles, rad, lx, ly, leave, g
         if leave and _similar(ax, ay, lx, ly, cosine, rule[1], rule[2], rule[5]):
             continue
         qx, qy = px + step * ax, py + step * ay
-        if not _segment_clear(px, py, qx, qy, members, obstacles, rad):
+        if not segment_clear(px, py, qx, qy, members, obstacles, rad):
             continue
         d = _guard_distance(qx, qy, ax, ay, lx, ly, guard, rule)
         bad = 0 if d > rule[6] else 1

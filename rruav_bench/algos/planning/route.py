@@ -13,12 +13,12 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ...sim.geodesic import MOVES_8, dijkstra
-from .geometry import _clearance_points, _regions
-from .grid import _arc, _Grid, _route_points
+from .geometry import clearance_points, regions
+from .grid import Grid, arc_length, route_points
 
 if TYPE_CHECKING:
-    from ..planner import PlannerConfig
-    from .model import _Model
+    from .config import PlannerConfig
+    from .model import Model
 
 FORMATION_COST = 20.0
 """Cost factor, in an aux's field, of cells where it would touch the vehicle assembled
@@ -122,13 +122,13 @@ def _stages(
     return rendezvous, splits, narrow_end
 
 
-def _plan_route(
-    pos: np.ndarray, obstacles: np.ndarray, offsets: np.ndarray, members: np.ndarray, model: _Model,
+def plan_route(
+    pos: np.ndarray, obstacles: np.ndarray, offsets: np.ndarray, members: np.ndarray, model: Model,
     pc: PlannerConfig,
 ):
     """Grid, region, aux cell costs and the leader's route from ``pos[0]``.
 
-    Plans in the certain region, else in the possible one (:func:`_regions`),
+    Plans in the certain region, else in the possible one (:func:`regions`),
     else flies straight at the goal.
 
     Args:
@@ -140,24 +140,24 @@ def _plan_route(
     """
     m = model
     start = pos[0]
-    lo, hi, plo, phi = _regions(pos, obstacles, offsets, m)
+    lo, hi, plo, phi = regions(pos, obstacles, offsets, m)
     for region in ((lo, hi), (plo, phi)):
-        grid = _Grid.over(*region, pc.resolution)
+        grid = Grid.over(*region, pc.resolution)
         centres = grid.centres()
-        cm = _clearance_points(centres, obstacles, m.contact)
+        cm = clearance_points(centres, obstacles, m.contact)
         aux_cost = np.where(cm >= pc.min_clearance, _cell_cost(cm, pc), np.inf)
         cp = _plus_clearance(centres, region, obstacles, members, m.contact)
         lead_cost = np.where(cp >= pc.fit_clearance, _cell_cost(cp, pc), pc.narrow_weight * aux_cost)
         lead_cost = np.where(cm >= pc.min_clearance, lead_cost, np.inf)
         dist, nxt = dijkstra(lead_cost, grid.nx, grid.ny, grid.h, grid.cell(np.zeros(2)), *MOVES_8)
         if np.isfinite(dist[grid.cell(start)]):
-            pts = _route_points(start, grid, nxt)
-            arc = _arc(pts)
+            pts = route_points(start, grid, nxt)
+            arc = arc_length(pts)
             clear = _plus_clearance(pts, region, obstacles, members, m.contact)
             route = _Route(pts, arc, *_stages(clear, arc, pc))
             return grid, region, aux_cost, route
     pts = np.vstack([start[None], np.zeros((1, 2))])
-    return grid, region, aux_cost, _Route(pts, _arc(pts), [0], [-1], [-1])
+    return grid, region, aux_cost, _Route(pts, arc_length(pts), [0], [-1], [-1])
 
 
 def _plus_clearance(
@@ -168,7 +168,7 @@ def _plus_clearance(
     leader at each of ``pts (M, 2)``; −inf where a member leaves ``region``."""
     pts = np.ascontiguousarray(pts, dtype=np.float64)
     discs = (obstacles[:, None, :] - members[None, :, :]).reshape(-1, 2)
-    clear = _clearance_points(pts, discs, contact)
+    clear = clearance_points(pts, discs, contact)
     lo, hi = region
     inside = np.ones(len(pts), dtype=bool)
     for off in members:
@@ -178,7 +178,7 @@ def _plus_clearance(
 
 
 @dataclasses.dataclass
-class _Field:
+class Field:
     """Cost-to-go fields of one stage, one per slot target (flat grid arrays)."""
 
     targets: np.ndarray  # (F, 2)
@@ -186,10 +186,10 @@ class _Field:
     nxt: list[np.ndarray]
 
 
-def _formation_fields(
-    grid: _Grid, rdv: np.ndarray, members: np.ndarray, offsets: np.ndarray, aux_cost: np.ndarray,
+def formation_fields(
+    grid: Grid, rdv: np.ndarray, members: np.ndarray, offsets: np.ndarray, aux_cost: np.ndarray,
     module_radius: float,
-) -> _Field:
+) -> Field:
     """Per-slot cost-to-go fields of a stage whose vehicle assembles with its leader
     at ``rdv``.
 
@@ -208,7 +208,7 @@ def _formation_fields(
         d, n = dijkstra(cost, g.nx, g.ny, g.h, g.cell(t), *MOVES_8)
         dist.append(d)
         nxt.append(n)
-    return _Field(targets, dist, nxt)
+    return Field(targets, dist, nxt)
 
 
 def assign_slots(cost: np.ndarray) -> np.ndarray:

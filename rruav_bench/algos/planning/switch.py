@@ -15,7 +15,7 @@ import numpy as np
 from .moves import NEAR_ZERO
 
 if TYPE_CHECKING:
-    from .model import _Model
+    from .model import Model
 
 OBEY_MARGIN = 0.02
 """Margin (command units) of the distance rule's thresholds: inside when docking,
@@ -26,7 +26,7 @@ ANGLE_MARGIN = math.radians(3.0)
 """Margin inside the cosine rule's docking cone."""
 
 
-def _obeying(want: np.ndarray, a_lead: np.ndarray, m: _Model) -> np.ndarray:
+def obeying(want: np.ndarray, a_lead: np.ndarray, m: Model) -> np.ndarray:
     """The command nearest ``want`` that passes the switch's docking test (with margin)."""
     if m.cosine:
         half = math.acos(max(-1.0, min(1.0, m.dock_cos))) - ANGLE_MARGIN

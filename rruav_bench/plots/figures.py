@@ -1,6 +1,6 @@
 """The paper's figures and the comparison plot, each a function of ``results/`` only.
 
-Every figure reads the files of ``docs/results.md`` through :mod:`rruav_bench.results`
+Every figure reads the files of ``docs/results.md`` through :mod:`rruav_bench.suite.results`
 and writes one PNG atomically (a temporary file in ``out_dir``, then ``os.replace``):
 
 - :func:`fig5_reward_curves`: ``fig5_reward_curves.png`` (Fig. 5, DMADDPG's training
@@ -28,7 +28,10 @@ import numpy as np
 import pandas as pd
 
 from rruav_bench.io import atomic_write
-from rruav_bench.results import (
+from rruav_bench.sim.config import SimConfig
+from rruav_bench.sim.layouts import TASKS
+from rruav_bench.sim.metrics import agent_names
+from rruav_bench.suite.results import (
     SUMMARY_CSV,
     RunKey,
     read_config,
@@ -36,9 +39,6 @@ from rruav_bench.results import (
     read_trajectories,
     require_runs,
 )
-from rruav_bench.sim.config import SimConfig
-from rruav_bench.sim.layouts import TASKS
-from rruav_bench.sim.metrics import agent_names
 
 METHOD_ORDER: tuple[str, ...] = ("dmaddpg", "maddpg", "iddpg", "planner")
 PAPER_METHOD = "dmaddpg"

@@ -1,8 +1,8 @@
 """The ablation figures and table, functions of an ablation's results folder only.
 
-They read ``results/<name>-<profile>/summary.csv`` (:mod:`rruav_bench.stats`,
+They read ``results/<name>-<profile>/summary.csv`` (:mod:`rruav_bench.suite.stats`,
 one row per task, cell and metric: mean over seeds and 95 % bootstrap CI) and
-``cells.json`` (:func:`rruav_bench.ablation.write_cells`: each cell's group,
+``cells.json`` (:func:`rruav_bench.suite.ablation.write_cells`: each cell's group,
 grid point and alias), and write:
 
 - ``ablation_terms.png``: success, obstacle-collision rate, formation ratio and
@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from rruav_bench.ablation import read_cells
-from rruav_bench.figures import DEFAULT_DPI, new_figure, ordered, read_summary, save_png
+from rruav_bench.plots.figures import DEFAULT_DPI, new_figure, ordered, read_summary, save_png
 from rruav_bench.sim.layouts import TASKS
+from rruav_bench.suite.ablation import read_cells
 
 BASELINE = "corrected"
 PANELS = (("success", "success rate"), ("obstacle_collision_rate", "obstacle-collision rate (episodes)"),

@@ -9,8 +9,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from rruav_bench.io import atomic_path
-from rruav_bench.results import TRAJECTORIES_FILE, read_config, read_trajectories
 from rruav_bench.sim.config import SimConfig
+from rruav_bench.suite.results import TRAJECTORIES_FILE, read_config, read_trajectories
 
 
 def frame_steps(length: int, stride: int) -> list[int]:

@@ -17,7 +17,7 @@ import pandas as pd
 from scipy import stats as sps
 
 from rruav_bench.io import atomic_write_csv, atomic_write_text
-from rruav_bench.results import (
+from rruav_bench.suite.results import (
     SUMMARY_CSV,
     SUMMARY_MD,
     TRAJECTORIES_FILE,

@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from rruav_bench.algos.base import MethodConfig
-from rruav_bench.results import RUN_FORMAT, RunKey
 from rruav_bench.sim import TASKS, SimConfig, heldout_seeds
+from rruav_bench.suite.results import RUN_FORMAT, RunKey
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
@@ -99,7 +99,7 @@ class RunConfig:
 
     A run of the suite is named by its method (``key.method``, the folder
     ``<profile>/<task>/<method>/seed_<n>``). A cell of an ablation or sweep file
-    (:mod:`rruav_bench.ablation`) is a *variant*: ``key.method`` is the cell's
+    (:mod:`rruav_bench.suite.ablation`) is a *variant*: ``key.method`` is the cell's
     name (its folder), ``method`` the registry method it runs and ``group`` the
     cell's group; ``config.json`` then has ``"variant": {"name", "group"}``.
     """

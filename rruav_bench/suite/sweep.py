@@ -1,6 +1,6 @@
 """Many runs at once: on a local process pool (default) or as Ray tasks.
 
-Every run is independent and seeded (:func:`rruav_bench.runner.run_config`),
+Every run is independent and seeded (:func:`rruav_bench.suite.runner.run_config`),
 so the results do not depend on ``jobs``, on the backend or on the order runs
 finish in. Finished runs are skipped, interrupted ones resume; a folder of
 another configuration is refused before anything runs; a run that fails is
@@ -27,9 +27,9 @@ from pathlib import Path
 from typing import Any, Literal, TextIO
 
 from rruav_bench.io import atomic_write_text
-from rruav_bench.results import FAILED_FILE, RunKey, read_failures
-from rruav_bench.runconfig import RunConfig
-from rruav_bench.runner import SuiteProfile, check_folder, resolve_config, run_config
+from rruav_bench.suite.results import FAILED_FILE, RunKey, read_failures
+from rruav_bench.suite.runconfig import RunConfig
+from rruav_bench.suite.runner import SuiteProfile, check_folder, resolve_config, run_config
 
 BACKENDS = ("local", "ray")
 Backend = Literal["local", "ray"]

@@ -1,6 +1,6 @@
 """One run of the comparison suite: train (with checkpoints), evaluate, write.
 
-A run is a :class:`~rruav_bench.results.RunKey` ``(profile, task, method,
+A run is a :class:`~rruav_bench.suite.results.RunKey` ``(profile, task, method,
 seed)``. :func:`run` resolves its full configuration (the suite profile of
 ``baselines/suite.yaml``, the method's profile of ``baselines/<method>.yaml``,
 the task's ``SimConfig``), then writes the run folder of ``docs/results.md``:
@@ -46,9 +46,11 @@ from rruav_bench.algos.registry import (
     profile_sim,
     read_yaml,
 )
-from rruav_bench.evaluation import evaluate, record_episodes
 from rruav_bench.io import atomic_write, atomic_write_csv, atomic_write_text
-from rruav_bench.results import (
+from rruav_bench.sim import TASKS, SimConfig
+from rruav_bench.sim.metrics import metric_names
+from rruav_bench.suite.evaluation import evaluate, record_episodes
+from rruav_bench.suite.results import (
     CONFIG_FILE,
     DONE_FILE,
     EVAL_FILE,
@@ -56,9 +58,7 @@ from rruav_bench.results import (
     TRAJECTORIES_FILE,
     RunKey,
 )
-from rruav_bench.runconfig import RunConfig, RunSettings
-from rruav_bench.sim import TASKS, SimConfig
-from rruav_bench.sim.metrics import metric_names
+from rruav_bench.suite.runconfig import RunConfig, RunSettings
 
 #: ``report(fraction_done, message)``: progress of one run, for the sweep's display
 Report = Callable[[float, str], None]

@@ -2,7 +2,7 @@
 
 The harness behind ``tests/test_kill_resume.py`` and ``bench/kill_resume.py``
 (issue 6: crash-safe long runs). One *trial* starts a run of the runner
-(:func:`rruav_bench.runner.run`) in a child process, kills it with ``SIGKILL``
+(:func:`rruav_bench.suite.runner.run`) in a child process, kills it with ``SIGKILL``
 one or more times, checks after every kill that every file of the run folder
 is whole (:func:`check_folder_integrity`), resumes it until it finishes, and
 compares what it wrote with an uninterrupted run of the same key
@@ -35,8 +35,8 @@ from typing import Any
 import numpy as np
 
 from rruav_bench.io import read_npz
-from rruav_bench.results import RunKey
-from rruav_bench.runner import DISCARDED
+from rruav_bench.suite.results import RunKey
+from rruav_bench.suite.runner import DISCARDED
 
 EVENTS_FILE = "write_events.log"
 #: files a finished run must have written byte-identically to the uninterrupted one
@@ -64,7 +64,7 @@ class Trial:
 # --- the child ------------------------------------------------------------------------------
 def _child(key: RunKey, root: str, suite: dict[str, Any], events: str | None, linger: float) -> None:
     from rruav_bench import io
-    from rruav_bench.runner import SuiteProfile, run
+    from rruav_bench.suite.runner import SuiteProfile, run
 
     if events is not None:
         io.atomic_path = _announcing(io.atomic_path, Path(events), linger)  # type: ignore[assignment]
@@ -95,7 +95,7 @@ def _announcing(atomic_path: Any, events: Path, linger: float) -> Any:
 
 def _context() -> Any:
     ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["rruav_bench.chaos"])  # with the runner; children fork from it
+    ctx.set_forkserver_preload(["rruav_bench.suite.chaos"])  # with the runner; children fork from it
     return ctx
 
 

@@ -9,7 +9,7 @@ whole file — every key, every value, every cell's resulting configuration on
 every task — before anything runs, and names the cell and the key of the
 first problem.
 
-:func:`expand` turns a file and a profile into :class:`~rruav_bench.runconfig.
+:func:`expand` turns a file and a profile into :class:`~rruav_bench.suite.runconfig.
 RunConfig` objects (one per task, cell and seed) that the runner executes like
 any run; their folders are ``results/<name>-<profile>/<task>/<cell>/seed_<n>/``
 and their ``config.json`` records the cell (``variant``). Cells whose
@@ -37,9 +37,9 @@ from rruav_bench.algos.registry import (
     read_yaml,
 )
 from rruav_bench.io import atomic_write_text
-from rruav_bench.results import RunKey
-from rruav_bench.runconfig import RunConfig, RunSettings, check_name
 from rruav_bench.sim import TASKS, SimConfig, task_config
+from rruav_bench.suite.results import RunKey
+from rruav_bench.suite.runconfig import RunConfig, RunSettings, check_name
 
 ABLATIONS_DIR = BASELINES_DIR / "ablations"
 DEFAULT_ABLATION = ABLATIONS_DIR / "dmaddpg.yaml"
