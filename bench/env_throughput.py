@@ -49,12 +49,10 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import datetime as dt
 import importlib
 import importlib.metadata
 import math
 import os
-import platform
 import sys
 import time
 import warnings
@@ -65,6 +63,7 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 import yaml
+from benchlib import Report, Samples, load_average, verdict, versions  # bench/ is on sys.path
 
 EPISODE_STEPS = 250
 """Episode length of every environment measured here."""
@@ -294,7 +293,7 @@ class Result:
     @property
     def spread(self) -> float:
         """Slowest over fastest window, per step: 1 on a quiet machine."""
-        return max(w.seconds_per_step for w in self.windows) / self.best.seconds_per_step
+        return Samples([w.seconds_per_step for w in self.windows]).slowest_over_fastest
 
     @property
     def steps(self) -> int:
@@ -406,11 +405,7 @@ class Ratio:
 
     @property
     def status(self) -> str:
-        if self.goal is None:
-            return ""
-        if math.isnan(self.value):
-            return "n/a"
-        return "met" if self.value >= self.goal else "missed"
+        return verdict(self.value, self.goal)
 
 
 def ratios(results: Sequence[Result], env_counts: Sequence[int]) -> list[Ratio]:
@@ -467,31 +462,12 @@ def ratio_table(rows: Sequence[Ratio]) -> list[str]:
     return lines
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
-def versions() -> str:
-    out = [f"python {platform.python_version()}"]
-    for dist in ("rruav-bench", "numpy", "numba", "torch", "pettingzoo", "vmas", "mpe2"):
-        try:
-            out.append(f"{dist} {importlib.metadata.version(dist)}")
-        except importlib.metadata.PackageNotFoundError:
-            out.append(f"{dist} (not installed)")
-    return ", ".join(out)
+DISTRIBUTIONS = ("rruav-bench", "numpy", "numba", "torch", "pettingzoo", "vmas", "mpe2")
 
 
 def machine(torch_threads: int | None, requested: bool) -> list[str]:
     import numba
 
-    cores = os.cpu_count() or 1
-    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else cores
     if torch_threads is None:
         torch_line = "torch not installed"
     else:
@@ -499,10 +475,9 @@ def machine(torch_threads: int | None, requested: bool) -> list[str]:
         torch_line = f"{torch_threads} (torch.set_num_threads, {why})"
     numba_why = "NUMBA_NUM_THREADS" if "NUMBA_NUM_THREADS" in os.environ else "numba's default"
     return [
-        f"- CPU: {cpu_model()}; {cores} logical cores ({usable} usable)",
         f"- torch threads: {torch_line}; numba threads: {numba.get_num_threads()} "
         f"({numba_why}, threading layer {numba_layer()})",
-        f"- versions: {versions()}",
+        f"- versions: {versions(DISTRIBUTIONS)}",
     ]
 
 
@@ -516,19 +491,8 @@ def numba_layer() -> str:
         return "not yet chosen"
 
 
-def load_line(when: str) -> str:
-    """The load average: other processes on the machine disturb the timings."""
-    if not hasattr(os, "getloadavg"):
-        return f"load average {when}: unknown"
-    one, five, _ = os.getloadavg()
-    return f"load average {when}: {one:.2f} (1 min), {five:.2f} (5 min)"
-
-
-def report(
-    results: Sequence[Result], env_counts: Sequence[int], header: Sequence[str]
-) -> list[str]:
+def report(results: Sequence[Result], env_counts: Sequence[int]) -> list[str]:
     return [
-        *header,
         "",
         *results_table(results),
         "",
@@ -592,7 +556,7 @@ def check_envs() -> int:
             continue
         module = {PZ: "rruav_bench.envs.rruav_nav_v0", VMAS: f"vmas {VMAS_SCENARIO}", MPE: mpe_module()}[name]
         print(f"ok {name}: {module}")
-    print(f"- versions: {versions()}")
+    print(f"- versions: {versions(DISTRIBUTIONS)}")
     return 1 if failed else 0
 
 
@@ -603,24 +567,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     SimRunner.overrides = args.sim
     torch_threads = set_torch_threads(args.torch_threads)
     plan = Plan(args.min_steps, args.seconds, args.max_windows)
-    load_before = load_line("before")
+    load_at_start = load_average()
     print("measuring ...", flush=True)
     results = run_all(args.envs, plan, lambda s: print(s, flush=True))
-    header = [
-        f"Environment throughput, {dt.date.today().isoformat()} "
-        f"({'quick' if args.quick else 'full'} run: windows of whole {EPISODE_STEPS}-step "
-        f"episodes, resets included; per measurement >= {plan.min_steps} steps, "
-        f"{plan.seconds:g} s time box, fastest of <= {plan.max_windows} windows reported)",
-        "",
+    out = Report(echo=lambda line: None)  # printed whole at the end, after the progress lines
+    out(f"Environment throughput ({'quick' if args.quick else 'full'} run: windows of whole "
+        f"{EPISODE_STEPS}-step episodes, resets included; per measurement >= {plan.min_steps} steps, "
+        f"{plan.seconds:g} s time box, fastest of <= {plan.max_windows} windows reported)")
+    out()
+    out.header([
         *machine(torch_threads, args.torch_threads is not None),
         f"- Sim model: task {SIM_TASK!r} default" + (
             "" if not args.sim else " with " + ", ".join(f"{k}={v}" for k, v in args.sim.items())),
-        f"- {load_before}; {load_line('at the end')}",
-    ]
-    lines = report(results, args.envs, header)
-    print("\n" + "\n".join(lines))
+    ], load_at_start=load_at_start)
+    out(f"- load average at the end: {load_average()}")
+    out.extend(report(results, args.envs))
+    print("\n" + "\n".join(out.lines))
+    out.write(args.out)
     if args.out is not None:
-        args.out.write_text("\n".join(lines) + "\n")
         print(f"\nwrote {args.out}")
     return 0
 

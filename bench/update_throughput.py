@@ -64,11 +64,8 @@ from __future__ import annotations
 
 import argparse
 import copy
-import datetime as dt
 import itertools
 import os
-import platform
-import statistics
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -78,6 +75,7 @@ from typing import Literal
 
 import numpy as np
 import torch
+from benchlib import Report, Samples, cpu_flags, load_average, usable_cores, verdict  # bench/ is on sys.path
 from stable_baselines3.common.utils import polyak_update
 from torch import nn
 
@@ -280,7 +278,7 @@ class Case:
     fn: Callable[[], object]
     flops: float
     calls: int = 1
-    samples: list[float] = field(default_factory=list)
+    samples: Samples = field(default_factory=Samples)
     """Seconds per call, one per round."""
 
     def calibrate(self, sample_seconds: float) -> None:
@@ -293,24 +291,21 @@ class Case:
         t0 = time.perf_counter()
         for _ in range(self.calls):
             self.fn()
-        self.samples.append((time.perf_counter() - t0) / self.calls)
+        self.samples.add((time.perf_counter() - t0) / self.calls)
 
     @property
     def seconds(self) -> float:
-        return statistics.median(self.samples)
+        return self.samples.median
 
     @property
     def spread(self) -> float:
         """Half the interquartile range, relative to the median."""
-        if len(self.samples) < 2:
-            return 0.0
-        q1, _, q3 = statistics.quantiles(self.samples, n=4, method="inclusive")
-        return (q3 - q1) / 2 / self.seconds
+        return self.samples.half_iqr
 
     @property
     def best(self) -> float:
         """Seconds per call of the fastest round."""
-        return min(self.samples)
+        return self.samples.best
 
     @property
     def gflops(self) -> float:
@@ -342,40 +337,6 @@ def autocast_step(model: Maddpg) -> Callable[[], object]:
             return model.train_step()
 
     return step
-
-
-# ----------------------------------------------------------------------------------
-# machine facts
-# ----------------------------------------------------------------------------------
-def cpuinfo_field(key: str) -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith(key):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return ""
-
-
-def cpu_model() -> str:
-    return cpuinfo_field("model name") or platform.processor() or platform.machine()
-
-
-def has_amx_bf16() -> bool:
-    return "amx_bf16" in cpuinfo_field("flags").split()
-
-
-def core_count() -> int:
-    if hasattr(os, "sched_getaffinity"):
-        return len(os.sched_getaffinity(0))
-    return os.cpu_count() or 1
-
-
-def load_average() -> str:
-    if not hasattr(os, "getloadavg"):
-        return "n/a"
-    return " / ".join(f"{v:.2f}" for v in os.getloadavg()) + " (1 / 5 / 15 min)"
 
 
 # ----------------------------------------------------------------------------------
@@ -438,8 +399,8 @@ def fmt_ms(case: Case) -> str:
     return f"{case.seconds * 1e3:.1f} ±{case.spread:.0%}"
 
 
-def status(ok: bool) -> str:
-    return "**met**" if ok else "**missed**"
+def status(value: float, goal: float) -> str:
+    return f"**{verdict(value, goal)}**"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -457,26 +418,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     if rounds < 1 or sample_seconds <= 0:
         parser.error("--rounds must be >= 1 and --sample-seconds > 0")
 
-    lines: list[str] = []
-
-    def out(line: str = "") -> None:
-        lines.append(line)
-        print(line, flush=True)
-
-    cores = core_count()
+    out = Report()
+    cores = usable_cores()
     thread_counts = sorted({1, cores})
-    amx = has_amx_bf16()
-    started = dt.datetime.now().astimezone()
-    out(f"- date: {started:%Y-%m-%d %H:%M %Z}")
-    out(f"- command: `python {' '.join([Path(sys.argv[0]).as_posix(), *sys.argv[1:]])}`")
-    out(f"- CPU: {cpu_model()}, {cores} cores; AMX bf16: {'yes' if amx else 'no'}")
-    out(f"- torch {torch.__version__}; MKL available: {torch.backends.mkl.is_available()}; "
-        f"oneDNN (mkldnn) available: {torch.backends.mkldnn.is_available()}; "
-        f"CPU capability: {torch.backends.cpu.get_cpu_capability()}")
+    amx = "amx_bf16" in cpu_flags()
     omp_env = ", ".join(f"{k}={os.environ.get(k, 'unset')}"
                         for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OMP_WAIT_POLICY"))
-    out(f"- threading: {torch.__config__.parallel_info().splitlines()[-1].strip()}; {omp_env}")
-    out(f"- load average at start: {load_average()}")
+    out.header([
+        f"- AMX bf16: {'yes' if amx else 'no'}",
+        f"- torch {torch.__version__}; MKL available: {torch.backends.mkl.is_available()}; "
+        f"oneDNN (mkldnn) available: {torch.backends.mkldnn.is_available()}; "
+        f"CPU capability: {torch.backends.cpu.get_cpu_capability()}",
+        f"- threading: {torch.__config__.parallel_info().splitlines()[-1].strip()}; {omp_env}",
+    ])
     out(f"- {rounds} interleaved rounds per thread count, samples of >= {sample_seconds:g} s, "
         f"{WARMUP_CALLS} warm-up calls; median ± half IQR")
 
@@ -533,14 +487,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         speedup = lp.seconds / bat.seconds
         out(f"| small sizes: batched faster than the loop | {threads} | {speedup:.2f}x "
             f"| {lp.best / bat.best:.2f}x | >= {SMALL_SPEEDUP_GOAL:g}x "
-            f"| {status(speedup >= SMALL_SPEEDUP_GOAL)} |")
+            f"| {status(speedup, SMALL_SPEEDUP_GOAL)} |")
     for threads in thread_counts:
         c = results[threads]
         mm, bat, lp = c["matmul"], c["paper/batched"], c["paper/loop"]
         frac = bat.gflops / mm.gflops
         out(f"| paper sizes: batched share of the matmul peak (loop: {lp.gflops / mm.gflops:.0%}) "
             f"| {threads} | {frac:.0%} | {mm.best / bat.best * bat.flops / mm.flops:.0%} "
-            f"| >= {PEAK_FRACTION_GOAL:.0%} | {status(frac >= PEAK_FRACTION_GOAL)} |")
+            f"| >= {PEAK_FRACTION_GOAL:.0%} | {status(frac, PEAK_FRACTION_GOAL)} |")
     out()
     out("Goals are judged on the medians; *best samples* is the same ratio from each case's fastest "
         "round, the least disturbed by other jobs.")
@@ -579,9 +533,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     out()
     out(f"- load average at end: {load_average()}")
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text("\n".join(lines) + "\n")
+    out.write(args.out)
     return 0
 
 
