@@ -271,15 +271,17 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if not keys:
         raise ValueError(f"--tasks/--methods: no run of profile {args.profile!r} (tasks: "
                          f"{', '.join(suite.tasks)}; methods: {', '.join(suite.methods)})")
-    if args.estimate or args.profile == "paper":
-        hours = _estimate(keys, args.jobs)
-        if args.estimate:
-            return 0
+    priors = None
+    if args.estimate or args.profile not in QUICK_PROFILES:  # a long sweep: its ETA from the start
+        priors = _estimate(keys)
+        hours = sum(priors.values()) / args.jobs / 3600
         print(f"{args.profile}: about {hours:.1f} h of training at --jobs {args.jobs}; "
               "interrupt it at any time, rerunning resumes", file=sys.stderr)
+        if args.estimate:
+            return 0
     started = time.perf_counter()
     result = sweep(keys, args.results, suite, jobs=args.jobs, backend=args.backend,
-                   ray_address=args.ray_address)
+                   ray_address=args.ray_address, priors=priors)
     return _sweep_outcome(result, args.profile, started,
                           lambda: _write_figs(args.results, args.profile, args.figs))
 
@@ -292,6 +294,8 @@ def _sweep_outcome(result: Any, name: str, started: float, write: Any) -> int:
         write()
     for key, err in result.failed.items():
         print(f"failed: {key}: {err}", file=sys.stderr)
+    for key, why in result.busy.items():
+        print(f"left to the process training it: {key}: {why}", file=sys.stderr)
     return 0 if result.ok else 1
 
 
@@ -331,8 +335,14 @@ def cmd_ablate(args: argparse.Namespace) -> int:
     return cmd_sweep(args)
 
 
-def _estimate(keys, jobs: int) -> float:
-    """Print each (task, method)'s estimated training time per run; the sweep's hours."""
+QUICK_PROFILES = ("smoke",)
+"""Profiles ``reproduce`` runs without probing each method's speed first (seconds
+per run: the probe would cost more than it saves)."""
+
+
+def _estimate(keys: list[Any]) -> dict[Any, float]:
+    """Each run's estimated training seconds on this machine (one short probe per
+    (task, method), printed), for the sweep's ETA and ``--estimate``."""
     from rruav_bench.suite.runner import estimate_seconds
 
     per: dict[tuple[str, str], float] = {}
@@ -341,7 +351,7 @@ def _estimate(keys, jobs: int) -> float:
             per[key.task, key.method] = estimate_seconds(key)
             print(f"estimate: {key.task}/{key.method}: {per[key.task, key.method] / 3600:.2f} h per run "
                   "(training, from a short probe on this machine)", file=sys.stderr)
-    return sum(per[k.task, k.method] for k in keys) / max(jobs, 1) / 3600
+    return {key: per[key.task, key.method] for key in keys}
 
 
 def cmd_figs(args: argparse.Namespace) -> int:

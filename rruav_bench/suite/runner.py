@@ -49,6 +49,7 @@ from rruav_bench.algos.registry import (
 from rruav_bench.io import atomic_write, atomic_write_csv, atomic_write_text
 from rruav_bench.sim import TASKS, SimConfig
 from rruav_bench.sim.metrics import metric_names
+from rruav_bench.suite.claim import claim
 from rruav_bench.suite.evaluation import evaluate, record_episodes
 from rruav_bench.suite.results import (
     CONFIG_FILE,
@@ -198,12 +199,19 @@ def run_config(rc: RunConfig, root: str | Path, report: Report | None = None) ->
     """Train (or resume) and evaluate the run ``rc`` describes, under
     ``root/<profile>/<task>/<method>/seed_<n>``; nothing but ``rc`` decides it
     (``rruav-bench train --from-config`` reruns a ``config.json`` this way)."""
-    key = rc.key
-    run_dir = key.path(root)
+    run_dir = rc.key.path(root)
     cfg = {**rc.to_dict(), "provenance": provenance()}
     if check_folder(run_dir, cfg):
-        done = json.loads((run_dir / DONE_FILE).read_text())
-        return {**done, "skipped": True}
+        return {**json.loads((run_dir / DONE_FILE).read_text()), "skipped": True}
+    with claim(run_dir):  # RunBusy while another live process trains it
+        if check_folder(run_dir, cfg):  # it finished between the check and the claim
+            return {**json.loads((run_dir / DONE_FILE).read_text()), "skipped": True}
+        return _train_and_evaluate(rc, run_dir, cfg, report)
+
+
+def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any],
+                        report: Report | None) -> dict[str, Any]:
+    key = rc.key
     _remove_temporaries(run_dir)
     atomic_write_text(run_dir / CONFIG_FILE, json.dumps(cfg, indent=2, allow_nan=False) + "\n")
     report = report or (lambda fraction, message: None)

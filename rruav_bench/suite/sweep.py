@@ -2,13 +2,15 @@
 
 Every run is independent and seeded (:func:`rruav_bench.suite.runner.run_config`),
 so the results do not depend on ``jobs``, on the backend or on the order runs
-finish in. Finished runs are skipped, interrupted ones resume; a folder of
+finish in. Finished runs are skipped, interrupted ones resume, and a run that
+another live process is training (its claim, :mod:`rruav_bench.suite.claim`)
+is left to it and reported ``busy``; a folder of
 another configuration is refused before anything runs; a run that fails is
 reported with its error (and recorded in ``results/<profile>/failed.json``)
 and the others go on. While it works, the sweep prints a status line (each
 running run's progress, the sweep's share done and its ETA) every
-``status_every`` seconds and one line per finished run with its headline
-metrics. The Ray backend (``docs/scale-out.md``) submits each run as a Ray
+``status_every`` seconds (:class:`Progress`) and one line per finished run with
+its headline metrics. The Ray backend (``docs/scale-out.md``) submits each run as a Ray
 task, retried once if it fails or its worker dies.
 """
 
@@ -20,13 +22,14 @@ import queue as queue_mod
 import sys
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, TextIO
 
 from rruav_bench.io import atomic_write_text
+from rruav_bench.suite.claim import RunBusy
 from rruav_bench.suite.results import FAILED_FILE, RunKey, read_failures
 from rruav_bench.suite.runconfig import RunConfig
 from rruav_bench.suite.runner import SuiteProfile, check_folder, resolve_config, run_config
@@ -41,6 +44,9 @@ class SweepResult:
 
     finished: dict[RunKey, dict[str, Any]] = field(default_factory=dict)
     failed: dict[RunKey, str] = field(default_factory=dict)
+    busy: dict[RunKey, str] = field(default_factory=dict)
+    """Runs another live process was training (:mod:`rruav_bench.suite.claim`): left
+    to it, neither failed nor finished here; a later sweep skips them once done."""
 
     @property
     def ok(self) -> bool:
@@ -48,6 +54,9 @@ class SweepResult:
 
 
 def _worker(rc: RunConfig, root: str, updates: Any) -> dict[str, Any]:
+    """One run in a worker (a pool process or a Ray task), its progress put on
+    ``updates`` as ``(key, fraction, message)``; a run another process trains
+    returns ``{"busy": why}``."""
     import torch
 
     torch.set_num_threads(1)  # the same numbers at any --jobs (MADDPG sets its own count)
@@ -56,22 +65,28 @@ def _worker(rc: RunConfig, root: str, updates: Any) -> dict[str, Any]:
         updates.put((rc.key, fraction, message))
 
     report(0.0, "started")
-    return run_config(rc, root, report=report)
+    try:
+        return run_config(rc, root, report=report)
+    except RunBusy as err:
+        return {"run": str(rc.key), "busy": str(err)}
 
 
 def sweep(keys: Sequence[RunKey], root: str | Path, suite: SuiteProfile, jobs: int = 1,
           out: TextIO | None = None, status_every: float = 15.0, backend: Backend = "local",
-          ray_address: str | None = None) -> SweepResult:
+          ray_address: str | None = None, priors: Mapping[RunKey, float] | None = None) -> SweepResult:
     """Run the suite's ``keys`` (skipping finished ones); see :func:`sweep_runs`."""
     return sweep_runs([resolve_config(k, suite) for k in keys], root, jobs, out, status_every, backend,
-                      ray_address)
+                      ray_address, priors)
 
 
 def sweep_runs(runs: Sequence[RunConfig], root: str | Path, jobs: int = 1, out: TextIO | None = None,
                status_every: float = 15.0, backend: Backend = "local",
-               ray_address: str | None = None) -> SweepResult:
+               ray_address: str | None = None, priors: Mapping[RunKey, float] | None = None) -> SweepResult:
     """Run ``runs`` (skipping finished ones) with ``jobs`` local processes or as
-    Ray tasks; messages to ``out`` (stderr)."""
+    Ray tasks; messages to ``out`` (stderr). ``priors``: a run's expected seconds
+    (``rruav-bench reproduce --estimate``'s probe), the ETA's guess for runs that
+    have not yet stepped; without them the ETA starts at the first progress report
+    of a training step."""
     out = out or sys.stderr
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"--jobs: expected an integer >= 1, got {jobs}")
@@ -92,28 +107,22 @@ def sweep_runs(runs: Sequence[RunConfig], root: str | Path, jobs: int = 1, out: 
         print(f"sweep: {len(pending)} run(s) to do, {len(result.finished)} finished already, "
               f"{jobs if backend == 'local' or ray_address is None else 'cluster'} "
               f"{'job(s)' if backend == 'local' else 'Ray CPU(s)'}", file=out, flush=True)
+        progress = Progress([rc.key for rc in pending], jobs, priors or {})
         if backend == "local":
-            _local(pending, root, jobs, result, out, status_every)
+            _local(pending, root, jobs, result, out, status_every, progress)
         else:
-            _ray(pending, root, jobs, ray_address, result, out, status_every)
+            _ray(pending, root, jobs, ray_address, result, out, status_every, progress)
     _record_failures(root, runs, result)
     return result
 
 
 def _local(pending: list[RunConfig], root: str, jobs: int, result: SweepResult, out: TextIO,
-           status_every: float) -> None:
+           status_every: float, progress: Progress) -> None:
     ctx = mp.get_context("spawn")
     with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
         updates = manager.Queue()
         futures: dict[Future, RunKey] = {pool.submit(_worker, rc, root, updates): rc.key for rc in pending}
-        _watch(futures, updates, result, out, status_every, len(pending))
-
-
-def _ray_task(rc: RunConfig, root: str) -> dict[str, Any]:
-    import torch
-
-    torch.set_num_threads(1)
-    return run_config(rc, root)
+        _watch(futures, updates, result, out, status_every, progress)
 
 
 #: each run is one task of one CPU; retried once if it raises or its worker (or node) dies
@@ -121,9 +130,10 @@ RAY_TASK_OPTIONS = {"num_cpus": 1, "max_retries": 1, "retry_exceptions": True}
 
 
 def _ray(pending: list[RunConfig], root: str, jobs: int, address: str | None, result: SweepResult,
-         out: TextIO, status_every: float) -> None:
+         out: TextIO, status_every: float, progress: Progress) -> None:
     try:
         import ray
+        from ray.util.queue import Empty, Queue
     except ImportError:
         raise ValueError("--backend ray needs Ray: pip install -e '.[ray]'") from None
     started_here = not ray.is_initialized()
@@ -131,39 +141,43 @@ def _ray(pending: list[RunConfig], root: str, jobs: int, address: str | None, re
         ray.init(address=address, num_cpus=None if address else jobs, include_dashboard=False,
                  log_to_driver=False)
     try:
-        task = ray.remote(**RAY_TASK_OPTIONS)(_ray_task)
-        refs = {task.remote(rc, root): rc.key for rc in pending}
-        t0 = last = time.perf_counter()
+        updates = Queue()  # an actor: the tasks' progress reports, as the pool's manager queue
+        task = ray.remote(**RAY_TASK_OPTIONS)(_worker)
+        refs = {task.remote(rc, root, updates): rc.key for rc in pending}
+        last = time.perf_counter()
         while refs:
-            ready, _ = ray.wait(list(refs), num_returns=1, timeout=1.0)
+            ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
+            _drain(updates, progress, empty=Empty)
             for ref in ready:
                 key = refs.pop(ref)
                 try:
-                    _finished(result, key, ray.get(ref), out)
+                    _finished(result, key, ray.get(ref), out, progress)
                 except ray.exceptions.RayTaskError as err:  # raised twice by the run: its own error
                     cause = getattr(err, "cause", None) or err
-                    _failed(result, key, cause, out)
+                    _failed(result, key, cause, out, progress)
                 except ray.exceptions.RayError as err:  # the worker died twice, the node was lost, ...
-                    _failed(result, key, err, out)
-            now = time.perf_counter()
-            if now - last >= status_every and refs:
-                last = now
-                n_done = len(pending) - len(refs)
-                eta = (now - t0) * len(refs) / n_done if n_done else float("nan")
-                print(f"[{n_done}/{len(pending)} runs, {(now - t0) / 60:.1f} min, ETA {eta / 60:.1f} min] "
-                      f"{len(refs)} Ray task(s) pending or running", file=out, flush=True)
+                    _failed(result, key, err, out, progress)
+            last = _status(progress, out, status_every, last, bool(refs))
     finally:
         if started_here:
             ray.shutdown()
 
 
-def _finished(result: SweepResult, key: RunKey, done: dict[str, Any], out: TextIO) -> None:
+def _finished(result: SweepResult, key: RunKey, done: dict[str, Any], out: TextIO,
+              progress: Progress) -> None:
+    trained = not done.get("skipped", True) and "busy" not in done  # its time says how long a run takes
+    progress.finished(key, trained)
+    if "busy" in done:
+        result.busy[key] = done["busy"]
+        print(f"busy  {key}  {done['busy']}", file=out, flush=True)
+        return
     result.finished[key] = done
     minutes = done.get("wall_seconds", 0.0) / 60
     print(f"done  {key}  {minutes:5.1f} min  {headline(done)}", file=out, flush=True)
 
 
-def _failed(result: SweepResult, key: RunKey, err: BaseException, out: TextIO) -> None:
+def _failed(result: SweepResult, key: RunKey, err: BaseException, out: TextIO, progress: Progress) -> None:
+    progress.finished(key, trained=False)
     result.failed[key] = f"{type(err).__name__}: {err}".splitlines()[0]
     print(f"FAIL  {key}  {result.failed[key]}", file=out, flush=True)
     if not isinstance(err, ValueError):
@@ -187,39 +201,112 @@ def _record_failures(root: str, runs: Sequence[RunConfig], result: SweepResult) 
 
 
 def _watch(futures: dict[Future, RunKey], updates: Any, result: SweepResult, out: TextIO,
-           status_every: float, total: int) -> None:
-    t0 = last = time.perf_counter()
-    progress: dict[RunKey, tuple[float, str, float]] = {}  # fraction, message, start time
+           status_every: float, progress: Progress) -> None:
+    last = time.perf_counter()
     remaining = dict(futures)
     while remaining:
-        try:  # drain every queued report, waiting at most half a second for the first
-            item = updates.get(timeout=0.5)
-            while True:
-                key, fraction, message = item
-                if key in remaining.values():  # a late report of a finished run is dropped
-                    start = progress.get(key, (0.0, "", time.perf_counter()))[2]
-                    progress[key] = (fraction, message, start)
-                item = updates.get_nowait()
-        except queue_mod.Empty:
-            pass
+        _drain(updates, progress, timeout=0.5)
         for fut in [f for f in remaining if f.done()]:
             key = remaining.pop(fut)
-            progress.pop(key, None)
             try:
                 done = fut.result()
             except Exception as err:  # reported, never dropped: the sweep goes on
-                _failed(result, key, err, out)
+                _failed(result, key, err, out, progress)
                 continue
-            _finished(result, key, done, out)
-        now = time.perf_counter()
-        if now - last >= status_every and remaining:
-            last = now
-            n_done = total - len(remaining)
-            share = (n_done + sum(p[0] for p in progress.values())) / total
-            eta = (now - t0) * (1 - share) / share if share > 0 else float("nan")
-            running = "; ".join(f"{k.task}/{k.method}/{k.seed} {p[0]:4.0%}" for k, p in progress.items())
-            print(f"[{n_done}/{total} runs, {share:4.0%}, {(now - t0) / 60:.1f} min, "
-                  f"ETA {eta / 60:.1f} min] {running}", file=out, flush=True)
+            _finished(result, key, done, out, progress)
+        last = _status(progress, out, status_every, last, bool(remaining))
+
+
+def _drain(updates: Any, progress: Progress, timeout: float = 0.0,
+           empty: type[Exception] = queue_mod.Empty) -> None:
+    """Every queued report, waiting at most ``timeout`` seconds for the first
+    (``empty``: what the queue raises when it is, Ray's queue has its own)."""
+    try:
+        item = updates.get(timeout=timeout) if timeout else updates.get_nowait()
+        while True:
+            progress.report(*item)
+            item = updates.get_nowait()
+    except empty:
+        pass
+
+
+def _status(progress: Progress, out: TextIO, every: float, last: float, running: bool) -> float:
+    now = time.perf_counter()
+    if now - last < every or not running:
+        return last
+    print(progress.line(now), file=out, flush=True)
+    return now
+
+
+class Progress:
+    """The sweep's progress line: runs done, the share of the work done, and an ETA.
+
+    Each run's expected duration comes from what the sweep has seen: a running run
+    that has reported a fraction ``f > f0`` (``f0`` where it started, resumed runs
+    start above 0) after ``e`` seconds is expected to take ``e / (f - f0)`` in all;
+    runs that have not stepped yet are expected to take the mean of those and of the
+    finished runs' durations, or their ``priors`` before anything is known. The
+    remaining work is divided by ``jobs`` (the runs going at once, for Ray).
+    """
+
+    def __init__(self, keys: Sequence[RunKey], jobs: int, priors: Mapping[RunKey, float],
+                 clock: Any = time.perf_counter) -> None:
+        self.keys, self.jobs, self.priors, self.clock = list(keys), jobs, dict(priors), clock
+        self.t0 = clock()
+        self.running: dict[RunKey, tuple[float, float, float, str]] = {}  # start, f0, f, message
+        self.done: set[RunKey] = set()
+        self.durations: list[float] = []  # of the runs trained here, start to end
+
+    def report(self, key: RunKey, fraction: float, message: str) -> None:
+        if key in self.done:  # a late report of a finished run
+            return
+        start, f0, _, _ = self.running.get(key, (self.clock(), fraction, fraction, ""))
+        self.running[key] = (start, f0, fraction, message)
+
+    def finished(self, key: RunKey, trained: bool) -> None:
+        """``trained``: it ran to the end here (not skipped, busy or failed), so its
+        duration tells how long a run takes."""
+        start = self.running.pop(key, (None,))[0]
+        self.done.add(key)
+        if trained and start is not None:
+            self.durations.append(self.clock() - start)
+
+    def expected_total(self, key: RunKey, now: float) -> float | None:
+        """Seconds the run takes in all, from its own rate; None before it steps."""
+        if key not in self.running:
+            return None
+        start, f0, f, _ = self.running[key]
+        return (now - start) / (f - f0) * (1 - f0) if f > f0 else None
+
+    def eta_seconds(self, now: float) -> float:
+        """Seconds until the last run finishes; NaN while nothing is known."""
+        seen = [t for k in self.running if (t := self.expected_total(k, now)) is not None]
+        seen += self.durations
+        typical = sum(seen) / len(seen) if seen else None
+        work = 0.0
+        for key in self.keys:
+            if key in self.done:
+                continue
+            total = self.expected_total(key, now)
+            guess = total if total is not None else self.priors.get(key, typical)
+            if guess is None:
+                return float("nan")
+            start = self.running[key][0] if key in self.running else now
+            work += max(guess - (now - start), 0.0)
+        slots = min(self.jobs, max(len(self.keys) - len(self.done), 1))
+        return work / slots
+
+    def share(self) -> float:
+        """Fraction of the runs' work done (finished runs count 1)."""
+        return (len(self.done) + sum(r[2] for r in self.running.values())) / max(len(self.keys), 1)
+
+    def line(self, now: float | None = None) -> str:
+        now = self.clock() if now is None else now
+        eta = self.eta_seconds(now)
+        eta_text = f"ETA {eta / 60:.1f} min" if eta == eta else "ETA after the first training steps"
+        running = "; ".join(f"{k.task}/{k.method}/{k.seed} {r[2]:4.0%}" for k, r in self.running.items())
+        return (f"[{len(self.done)}/{len(self.keys)} runs, {self.share():4.0%}, "
+                f"{(now - self.t0) / 60:.1f} min, {eta_text}] {running}")
 
 
 def headline(done: dict[str, Any]) -> str:
@@ -229,4 +316,4 @@ def headline(done: dict[str, Any]) -> str:
     return "  ".join(f"{label} {h[k]:.2f}" for k, label in names.items() if k in h)
 
 
-__all__ = ["BACKENDS", "SweepResult", "headline", "sweep", "sweep_runs"]
+__all__ = ["BACKENDS", "Progress", "SweepResult", "headline", "sweep", "sweep_runs"]

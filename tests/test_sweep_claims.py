@@ -1,0 +1,123 @@
+"""One process per run: the claim (rruav_bench.suite.claim), what a sweep does with a
+run another process trains, and the sweep's progress line with its ETA."""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from rruav_bench.suite.claim import CLAIM_FILE, RunBusy, claim
+from rruav_bench.suite.results import RunKey
+from rruav_bench.suite.runner import SuiteProfile, run
+from rruav_bench.suite.sweep import Progress, sweep
+
+SUITE = SuiteProfile(tasks=("open",), methods=("planner",), seeds=(0,), eval_episodes=2,
+                     trajectory_episodes=0, eval_num_envs=2, checkpoint_every=1000)
+KEY = RunKey("smoke", "open", "planner", 0)
+
+HOLD = """
+import sys, time
+from pathlib import Path
+from rruav_bench.suite.claim import claim
+with claim(Path(sys.argv[1])):
+    print("held", flush=True)
+    time.sleep(60)
+"""
+
+
+def test_a_second_claim_is_refused_and_names_the_holder(tmp_path):
+    with claim(tmp_path):
+        assert (tmp_path / CLAIM_FILE).read_text().split()[0] == str(os.getpid())
+        with pytest.raises(RunBusy, match=f"pid {os.getpid()} on .* is training this run"):
+            with claim(tmp_path):
+                pass
+    assert not (tmp_path / CLAIM_FILE).exists()  # released and removed
+    with claim(tmp_path):  # and free again
+        pass
+
+
+def test_a_claim_dies_with_its_process(tmp_path):
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(RunBusy):
+            with claim(tmp_path):
+                pass
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+    assert (tmp_path / CLAIM_FILE).exists()  # left behind by the kill, but not held
+    with claim(tmp_path):
+        pass
+
+
+def test_a_run_another_process_trains_is_left_to_it(tmp_path):
+    out = io.StringIO()
+    with claim(KEY.path(tmp_path)):
+        with pytest.raises(RunBusy):
+            run(KEY, tmp_path, SUITE)
+        result = sweep([KEY], tmp_path, SUITE, jobs=1, status_every=1e9, out=out)
+    assert result.ok and not result.finished and list(result.busy) == [KEY]
+    assert f"busy  {KEY}" in out.getvalue()
+    assert not (KEY.path(tmp_path) / "done.json").exists()
+    assert sweep([KEY], tmp_path, SUITE, jobs=1, status_every=1e9, out=out).finished[KEY]["skipped"] is False
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+KEYS = [RunKey("quick", "open", "dmaddpg", s) for s in range(3)]
+
+
+def test_the_eta_before_any_step_comes_from_the_priors():
+    clock = Clock()
+    p = Progress(KEYS, jobs=2, priors={k: 30.0 for k in KEYS}, clock=clock)
+    p.report(KEYS[0], 0.0, "started")
+    assert p.eta_seconds(0.0) == pytest.approx(45.0)  # 3 runs x 30 s on 2 slots
+    assert "ETA 0.8 min" in p.line()
+
+
+def test_the_eta_without_priors_starts_at_the_first_step():
+    clock = Clock()
+    p = Progress(KEYS, jobs=2, priors={}, clock=clock)
+    p.report(KEYS[0], 0.0, "started")
+    p.report(KEYS[1], 0.0, "started")
+    assert math.isnan(p.eta_seconds(0.0)) and "ETA after the first training steps" in p.line()
+    clock.now = 10.0
+    p.report(KEYS[0], 0.5, "half")  # 20 s a run: 10 s left of it, 10 of the second (20 - 10), 20 of the third
+    assert p.eta_seconds(10.0) == pytest.approx((10.0 + 10.0 + 20.0) / 2)
+    clock.now = 20.0
+    p.finished(KEYS[0], trained=True)
+    p.finished(KEYS[1], trained=False)  # failed: its time is no evidence
+    assert p.durations == [20.0]
+    assert p.eta_seconds(20.0) == pytest.approx(20.0)  # the third, on one slot
+    assert p.line().startswith("[2/3 runs,  67%")
+
+
+def test_a_resumed_run_is_timed_from_where_it_resumed():
+    clock = Clock()
+    p = Progress(KEYS[:1], jobs=1, priors={}, clock=clock)
+    p.report(KEYS[0], 0.5, "resumed")
+    clock.now = 10.0
+    p.report(KEYS[0], 0.75, "going")
+    assert p.expected_total(KEYS[0], 10.0) == pytest.approx(20.0)  # a whole run: 40 s of steps
+    assert p.eta_seconds(10.0) == pytest.approx(10.0)
+
+
+def test_a_late_report_of_a_finished_run_is_dropped():
+    p = Progress(KEYS[:1], jobs=1, priors={}, clock=time.perf_counter)
+    p.finished(KEYS[0], trained=False)
+    p.report(KEYS[0], 0.9, "late")
+    assert not p.running and p.share() == 1.0
