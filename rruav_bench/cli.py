@@ -207,7 +207,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     def report(fraction: float, message: str) -> None:
         print(f"{key}  {fraction:4.0%}  {message}", file=sys.stderr, flush=True)
 
-    done = run_config(rc, args.results, report=report)
+    done = run_config(rc, args.results, report=report, tensorboard=args.tensorboard)
     what = "already finished" if done["skipped"] else f"{(time.perf_counter() - started) / 60:.1f} min"
     print(f"{key}: {what}  {headline(done)}")
     print(f"results in {key.path(args.results)}")
@@ -281,7 +281,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             return 0
     started = time.perf_counter()
     result = sweep(keys, args.results, suite, jobs=args.jobs, backend=args.backend,
-                   ray_address=args.ray_address, priors=priors)
+                   ray_address=args.ray_address, priors=priors, tensorboard=args.tensorboard)
     return _sweep_outcome(result, args.profile, started,
                           lambda: _write_figs(args.results, args.profile, args.figs))
 
@@ -312,7 +312,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
           f"{len(runs)} run(s) in {args.results / name}", file=sys.stderr)
     started = time.perf_counter()
     result = sweep_runs(runs, args.results, jobs=args.jobs, backend=args.backend,
-                        ray_address=args.ray_address)
+                        ray_address=args.ray_address, tensorboard=args.tensorboard)
 
     def write() -> None:
         from rruav_bench.plots.ablation import make_ablation_figures
@@ -396,6 +396,9 @@ def _add_backend_args(p: argparse.ArgumentParser) -> None:
 
 def _add_sweep_args(p: argparse.ArgumentParser, figs_folder: str = "<name>-<profile>") -> None:
     """``--jobs``, ``--figs`` and the backend options of every command that runs a sweep."""
+    p.add_argument("--tensorboard", type=Path, default=None, metavar="DIR",
+                   help="also write the learners' training scalars as TensorBoard events under "
+                   "DIR/<profile>/<task>/<method>/seed_<n> (SB3's logger; pip install -e '.[tensorboard]')")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                    help="runs at once on this machine (default: one per core)")
     p.add_argument("--figs", type=Path, default=None,
@@ -440,6 +443,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from-config", type=Path, default=None, metavar="CONFIG_JSON",
                    help="rerun the run a config.json describes (from the file alone, not baselines/); "
                    "it goes to the same place under --results")
+    p.add_argument("--tensorboard", type=Path, default=None, metavar="DIR",
+                   help="also write the learners' training scalars as TensorBoard events under "
+                   "DIR/<profile>/<task>/<method>/seed_<n> (SB3's logger; pip install -e '.[tensorboard]')")
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("eval", help="evaluate a trained run on its task's held-out layouts")

@@ -30,6 +30,7 @@ import numpy as np
 import torch
 from stable_baselines3 import DDPG
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -158,6 +159,8 @@ class Iddpg:
             action_noise=_action_noise(cfg.noise_sigma),
             policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=cfg.seed, device=cfg.device,
         )
+        # SB3 would configure its own logger at learn(), in an empty tempdir/SB3-<time> per call
+        self.model.set_logger(Logger(None, []))
 
     @property
     def n_agents(self) -> int:
@@ -186,6 +189,11 @@ class Iddpg:
         self.model.learn(total_timesteps, callback=[guard, *given], progress_bar=progress_bar,
                          reset_num_timesteps=reset_num_timesteps)
         return self
+
+    def set_logger(self, logger: Any) -> None:
+        """Write SB3's training scalars through this logger (SB3's ``set_logger``),
+        e.g. ``configure(folder, ["tensorboard"])``."""
+        self.model.set_logger(logger)
 
     def add_demonstrations(self) -> int:
         """Put ``demo_episodes`` planner episodes into SB3's replay buffer (the

@@ -49,7 +49,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 import torch
-from stable_baselines3.common.logger import Logger, configure
+from stable_baselines3.common.logger import HumanOutputFormat, Logger
 from stable_baselines3.common.utils import (
     LinearSchedule,
     get_device,
@@ -300,6 +300,11 @@ Callback = Callable[["Maddpg"], bool | None]
 DOCKED_EPS = 1e-6
 #: a module this close to a slot, from a difference of two float32 observation columns, sits on it
 OCCUPIED_EPS = 1e-5
+#: the logger writes its means every this many gradient updates (and at the end of each learn)
+LOG_EVERY_UPDATES = 1000
+#: per-episode metrics (DESIGN §6) whose means since the last write are logged as rollout/<name>
+LOGGED_EPISODE_METRICS = ("return", "return_leader", "reached", "success", "assembled_at_goal",
+                          "formation_ratio", "formation_ratio_tail", "obstacle_collisions", "splits")
 
 
 class Maddpg:
@@ -372,7 +377,8 @@ class Maddpg:
         # the planner's demonstrations (demo_episodes): collected when learning starts
         self.demo_buffer: MultiAgentReplayBuffer | None = None
         self._demo_rng = np.random.default_rng([self.seed, 5])
-        self.logger = logger or configure(None, ["stdout"] if verbose else [])
+        # no folder: SB3's configure(None, ...) would make an empty tempdir/SB3-<time> per model
+        self.logger = logger or Logger(None, [HumanOutputFormat(sys.stdout)] if verbose else [])
         # the actor-loss perturbation's own stream (actor_smoothing), in the checkpoint
         self._torch_gen = torch.Generator(device=self.device).manual_seed(self.seed + 3)
         self._slot_cols = lay.slots  # an aux's A_i - R_f columns (the padding leaves them in place)
@@ -568,6 +574,7 @@ class Maddpg:
             if (progress_bar or self.verbose) and now - last_print >= 5.0:
                 last_print = now
                 self._print_progress(total_timesteps, start_steps, now, max_seconds)
+        self.dump_logs()
         return self
 
     def _explore_release(self, obs: np.ndarray, actions: np.ndarray) -> None:
@@ -698,12 +705,24 @@ class Maddpg:
                 polyak_update(self.actor.parameters(), self.actor_average.parameters(), cfg.actor_average_tau)
         self.n_updates += 1
         stats = {"train/critic_loss": critic_loss.item() / n, "train/actor_loss": actor_loss.item() / n}
-        if self.n_updates % 1000 == 0:
-            for k, v in stats.items():
-                self.logger.record(k, v)
+        for k, v in stats.items():
+            self.logger.record_mean(k, v)
+        if self.n_updates % LOG_EVERY_UPDATES == 0:
+            self.dump_logs()
+        return stats
+
+    def set_logger(self, logger: Logger) -> None:
+        """Write the training scalars (``train/*`` loss means, ``rollout/*`` episode
+        means) through this SB3 logger, as SB3's ``set_logger``: e.g.
+        ``configure(folder, ["tensorboard"])``."""
+        self.logger = logger
+
+    def dump_logs(self) -> None:
+        """Write what the logger holds (every :data:`LOG_EVERY_UPDATES` updates and
+        at the end of :meth:`learn`); nothing when it holds nothing."""
+        if self.logger.name_to_value:
             self.logger.record("train/n_updates", self.n_updates)
             self.logger.dump(self.num_timesteps)
-        return stats
 
     def demo_clone_loss(self, mu: torch.Tensor, demo: torch.Tensor, q_demo: torch.Tensor,
                         q_mu: torch.Tensor) -> torch.Tensor:
@@ -774,6 +793,9 @@ class Maddpg:
             row["episode"] = len(self.episodes)
             row["timesteps"] = self.num_timesteps
             self.episodes.append(row)
+            for k in LOGGED_EPISODE_METRICS:
+                if k in row:
+                    self.logger.record_mean(f"rollout/{k}", row[k])
 
     def _print_progress(self, total: int, start: int, elapsed: float, max_seconds: float | None) -> None:
         recent = self.episodes[-100:]

@@ -37,6 +37,7 @@ import numpy as np
 import pandas as pd
 
 from rruav_bench import __version__
+from rruav_bench.algos.maddpg import LOGGED_EPISODE_METRICS
 from rruav_bench.algos.registry import (
     BASELINES_DIR,
     PROFILES,
@@ -195,10 +196,14 @@ def run(key: RunKey, root: str | Path, suite: SuiteProfile | None = None,
     return run_config(resolve_config(key, suite or load_suite(key.profile)), root, report)
 
 
-def run_config(rc: RunConfig, root: str | Path, report: Report | None = None) -> dict[str, Any]:
+def run_config(rc: RunConfig, root: str | Path, report: Report | None = None,
+               tensorboard: str | Path | None = None) -> dict[str, Any]:
     """Train (or resume) and evaluate the run ``rc`` describes, under
     ``root/<profile>/<task>/<method>/seed_<n>``; nothing but ``rc`` decides it
-    (``rruav-bench train --from-config`` reruns a ``config.json`` this way)."""
+    (``rruav-bench train --from-config`` reruns a ``config.json`` this way).
+    ``tensorboard``: also write a learner's training scalars (SB3's logger) as
+    TensorBoard events under ``tensorboard/<profile>/<task>/<method>/seed_<n>``;
+    it changes nothing else (not part of the configuration)."""
     run_dir = rc.key.path(root)
     cfg = {**rc.to_dict(), "provenance": provenance()}
     if check_folder(run_dir, cfg):
@@ -206,11 +211,11 @@ def run_config(rc: RunConfig, root: str | Path, report: Report | None = None) ->
     with claim(run_dir):  # RunBusy while another live process trains it
         if check_folder(run_dir, cfg):  # it finished between the check and the claim
             return {**json.loads((run_dir / DONE_FILE).read_text()), "skipped": True}
-        return _train_and_evaluate(rc, run_dir, cfg, report)
+        return _train_and_evaluate(rc, run_dir, cfg, report, tensorboard)
 
 
-def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any],
-                        report: Report | None) -> dict[str, Any]:
+def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any], report: Report | None,
+                        tensorboard: str | Path | None) -> dict[str, Any]:
     key = rc.key
     _remove_temporaries(run_dir)
     atomic_write_text(run_dir / CONFIG_FILE, json.dumps(cfg, indent=2, allow_nan=False) + "\n")
@@ -220,7 +225,8 @@ def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any],
     sim_cfg, budget = rc.sim_config, rc.n_timesteps
     model = spec.factory(rc.method_config, sim_cfg, key.task, key.seed)
     if spec.learns:
-        model = _train(model, key, run_dir, sim_cfg, budget, rc.checkpoint_every, report)
+        logger = None if tensorboard is None else tensorboard_logger(Path(tensorboard), key)
+        model = _train(model, key, run_dir, sim_cfg, budget, rc.checkpoint_every, report, logger)
         model.save(run_dir / MODEL_DIR)
     else:
         atomic_write_csv(run_dir / PROGRESS_FILE, pd.DataFrame(columns=_progress_columns(sim_cfg)))
@@ -278,8 +284,19 @@ def estimate_seconds(key: RunKey, probe_seconds: float = 5.0) -> float:
 
 
 # --- training with checkpoints ----------------------------------------------------------------
+def tensorboard_logger(folder: Path, key: RunKey) -> Any:
+    """An SB3 logger writing TensorBoard events for the run ``key`` under ``folder``."""
+    from stable_baselines3.common.logger import configure
+
+    try:
+        import tensorboard  # noqa: F401  (SB3's TensorBoard output needs it)
+    except ImportError:
+        raise ValueError("--tensorboard needs TensorBoard: pip install -e '.[tensorboard]'") from None
+    return configure(str(folder / key.profile / key.task / key.method / f"seed_{key.seed}"), ["tensorboard"])
+
+
 def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: int, every: int,
-           report: Report) -> Any:
+           report: Report, logger: Any = None) -> Any:
     ckpt_root = run_dir / CHECKPOINTS
     rows: list[dict[str, float]] = []
     latest = _latest_checkpoint(ckpt_root)
@@ -287,6 +304,8 @@ def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: i
         model = type(model).load_checkpoint(latest, task=key.task, sim_cfg=sim_cfg)
         rows = _read_checkpoint_progress(latest, sim_cfg)
         report(model.num_timesteps / budget, f"resumed at {model.num_timesteps:,d}")
+    if logger is not None:
+        model.set_logger(logger)
     collector = _EpisodeCollector(model, rows, _Ticker(model, budget, report))
     while model.num_timesteps < budget:
         target = min(budget, (model.num_timesteps // every + 1) * every)
@@ -359,6 +378,9 @@ def learn_until(model: Any, target: int, on_step: Callable[[], None] | None = No
             for slot, info in enumerate(self.locals["infos"]):
                 if slot % n_agents == 0 and "metrics" in info:  # one row per env, not per agent
                     rows.append({**info["metrics"], "timesteps": self.num_timesteps})
+                    for k in LOGGED_EPISODE_METRICS:  # the rollout/ scalars MADDPG logs, alike
+                        if k in info["metrics"]:
+                            self.logger.record_mean(f"rollout/{k}", info["metrics"][k])
             if on_step is not None:
                 on_step()
             return True

@@ -53,7 +53,7 @@ class SweepResult:
         return not self.failed
 
 
-def _worker(rc: RunConfig, root: str, updates: Any) -> dict[str, Any]:
+def _worker(rc: RunConfig, root: str, updates: Any, tensorboard: str | None = None) -> dict[str, Any]:
     """One run in a worker (a pool process or a Ray task), its progress put on
     ``updates`` as ``(key, fraction, message)``; a run another process trains
     returns ``{"busy": why}``."""
@@ -66,27 +66,30 @@ def _worker(rc: RunConfig, root: str, updates: Any) -> dict[str, Any]:
 
     report(0.0, "started")
     try:
-        return run_config(rc, root, report=report)
+        return run_config(rc, root, report=report, tensorboard=tensorboard)
     except RunBusy as err:
         return {"run": str(rc.key), "busy": str(err)}
 
 
 def sweep(keys: Sequence[RunKey], root: str | Path, suite: SuiteProfile, jobs: int = 1,
           out: TextIO | None = None, status_every: float = 15.0, backend: Backend = "local",
-          ray_address: str | None = None, priors: Mapping[RunKey, float] | None = None) -> SweepResult:
+          ray_address: str | None = None, priors: Mapping[RunKey, float] | None = None,
+          tensorboard: str | Path | None = None) -> SweepResult:
     """Run the suite's ``keys`` (skipping finished ones); see :func:`sweep_runs`."""
     return sweep_runs([resolve_config(k, suite) for k in keys], root, jobs, out, status_every, backend,
-                      ray_address, priors)
+                      ray_address, priors, tensorboard)
 
 
 def sweep_runs(runs: Sequence[RunConfig], root: str | Path, jobs: int = 1, out: TextIO | None = None,
                status_every: float = 15.0, backend: Backend = "local",
-               ray_address: str | None = None, priors: Mapping[RunKey, float] | None = None) -> SweepResult:
+               ray_address: str | None = None, priors: Mapping[RunKey, float] | None = None,
+               tensorboard: str | Path | None = None) -> SweepResult:
     """Run ``runs`` (skipping finished ones) with ``jobs`` local processes or as
     Ray tasks; messages to ``out`` (stderr). ``priors``: a run's expected seconds
     (``rruav-bench reproduce --estimate``'s probe), the ETA's guess for runs that
     have not yet stepped; without them the ETA starts at the first progress report
-    of a training step."""
+    of a training step. ``tensorboard``: a folder for the learners' TensorBoard
+    events (:func:`~rruav_bench.suite.runner.run_config`)."""
     out = out or sys.stderr
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"--jobs: expected an integer >= 1, got {jobs}")
@@ -108,20 +111,22 @@ def sweep_runs(runs: Sequence[RunConfig], root: str | Path, jobs: int = 1, out: 
               f"{jobs if backend == 'local' or ray_address is None else 'cluster'} "
               f"{'job(s)' if backend == 'local' else 'Ray CPU(s)'}", file=out, flush=True)
         progress = Progress([rc.key for rc in pending], jobs, priors or {})
+        tb = None if tensorboard is None else str(tensorboard)
         if backend == "local":
-            _local(pending, root, jobs, result, out, status_every, progress)
+            _local(pending, root, jobs, result, out, status_every, progress, tb)
         else:
-            _ray(pending, root, jobs, ray_address, result, out, status_every, progress)
+            _ray(pending, root, jobs, ray_address, result, out, status_every, progress, tb)
     _record_failures(root, runs, result)
     return result
 
 
 def _local(pending: list[RunConfig], root: str, jobs: int, result: SweepResult, out: TextIO,
-           status_every: float, progress: Progress) -> None:
+           status_every: float, progress: Progress, tensorboard: str | None) -> None:
     ctx = mp.get_context("spawn")
     with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
         updates = manager.Queue()
-        futures: dict[Future, RunKey] = {pool.submit(_worker, rc, root, updates): rc.key for rc in pending}
+        futures: dict[Future, RunKey] = {
+            pool.submit(_worker, rc, root, updates, tensorboard): rc.key for rc in pending}
         _watch(futures, updates, result, out, status_every, progress)
 
 
@@ -130,7 +135,7 @@ RAY_TASK_OPTIONS = {"num_cpus": 1, "max_retries": 1, "retry_exceptions": True}
 
 
 def _ray(pending: list[RunConfig], root: str, jobs: int, address: str | None, result: SweepResult,
-         out: TextIO, status_every: float, progress: Progress) -> None:
+         out: TextIO, status_every: float, progress: Progress, tensorboard: str | None) -> None:
     try:
         import ray
         from ray.util.queue import Empty, Queue
@@ -143,7 +148,7 @@ def _ray(pending: list[RunConfig], root: str, jobs: int, address: str | None, re
     try:
         updates = Queue()  # an actor: the tasks' progress reports, as the pool's manager queue
         task = ray.remote(**RAY_TASK_OPTIONS)(_worker)
-        refs = {task.remote(rc, root, updates): rc.key for rc in pending}
+        refs = {task.remote(rc, root, updates, tensorboard): rc.key for rc in pending}
         last = time.perf_counter()
         while refs:
             ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
