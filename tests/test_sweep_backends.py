@@ -61,11 +61,11 @@ def test_ray_tasks_are_retried_once():
 
 
 def _ray_task_pids() -> list[int]:
-    """Ray workers executing our task (Ray titles them ``ray::_ray_task``)."""
+    """Ray workers executing our task (Ray titles them ``ray::run_worker``)."""
     pids = []
     for proc in Path("/proc").iterdir():
         try:
-            if proc.name.isdigit() and (proc / "cmdline").read_bytes().startswith(b"ray::_ray_task"):
+            if proc.name.isdigit() and (proc / "cmdline").read_bytes().startswith(b"ray::run_worker"):
                 pids.append(int(proc.name))
         except OSError:
             continue

@@ -53,7 +53,7 @@ class SweepResult:
         return not self.failed
 
 
-def _worker(rc: RunConfig, root: str, updates: Any, tensorboard: str | None = None) -> dict[str, Any]:
+def run_worker(rc: RunConfig, root: str, updates: Any, tensorboard: str | None = None) -> dict[str, Any]:
     """One run in a worker (a pool process or a Ray task), its progress put on
     ``updates`` as ``(key, fraction, message)``; a run another process trains
     returns ``{"busy": why}``."""
@@ -126,7 +126,7 @@ def _local(pending: list[RunConfig], root: str, jobs: int, result: SweepResult, 
     with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
         updates = manager.Queue()
         futures: dict[Future, RunKey] = {
-            pool.submit(_worker, rc, root, updates, tensorboard): rc.key for rc in pending}
+            pool.submit(run_worker, rc, root, updates, tensorboard): rc.key for rc in pending}
         _watch(futures, updates, result, out, status_every, progress)
 
 
@@ -147,7 +147,7 @@ def _ray(pending: list[RunConfig], root: str, jobs: int, address: str | None, re
                  log_to_driver=False)
     try:
         updates = Queue()  # an actor: the tasks' progress reports, as the pool's manager queue
-        task = ray.remote(**RAY_TASK_OPTIONS)(_worker)
+        task = ray.remote(**RAY_TASK_OPTIONS)(run_worker)
         refs = {task.remote(rc, root, updates, tensorboard): rc.key for rc in pending}
         last = time.perf_counter()
         while refs:
