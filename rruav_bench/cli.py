@@ -165,7 +165,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 # --- the suite ---------------------------------------------------------------------
 def _key(args: argparse.Namespace):
-    from rruav_bench.results import RunKey
+    from rruav_bench.suite.results import RunKey
 
     _check_int("--seed", args.seed, 0, SEED_MAX)
     return RunKey(args.profile, args.task, args.method, args.seed)
@@ -178,9 +178,9 @@ def default_figs_dir(profile: str, folder: str | None = None) -> Path:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from rruav_bench.runconfig import read_run_config
-    from rruav_bench.runner import load_suite, provenance, resolve_config, run_config
-    from rruav_bench.sweep import headline
+    from rruav_bench.suite.runconfig import read_run_config
+    from rruav_bench.suite.runner import load_suite, provenance, resolve_config, run_config
+    from rruav_bench.suite.sweep import headline
 
     _check_results(args.results)
     if args.from_config is not None:
@@ -207,7 +207,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     def report(fraction: float, message: str) -> None:
         print(f"{key}  {fraction:4.0%}  {message}", file=sys.stderr, flush=True)
 
-    done = run_config(rc, args.results, report=report)
+    done = run_config(rc, args.results, report=report, tensorboard=args.tensorboard)
     what = "already finished" if done["skipped"] else f"{(time.perf_counter() - started) / 60:.1f} min"
     print(f"{key}: {what}  {headline(done)}")
     print(f"results in {key.path(args.results)}")
@@ -216,11 +216,11 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from rruav_bench.algos.registry import build, get_method
-    from rruav_bench.evaluation import evaluate
     from rruav_bench.io import atomic_write_csv
-    from rruav_bench.results import read_config
-    from rruav_bench.runner import MODEL_DIR
     from rruav_bench.sim import SimConfig, heldout_seeds
+    from rruav_bench.suite.evaluation import evaluate
+    from rruav_bench.suite.results import read_config
+    from rruav_bench.suite.runner import MODEL_DIR
 
     key = _key(args)
     _check_int("--episodes", args.episodes, 1)
@@ -245,14 +245,14 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _write_summary(results: Path, profile: str) -> None:
-    from rruav_bench.stats import write_summary
+    from rruav_bench.suite.stats import write_summary
 
     csv, md = write_summary(results, profile)
     print(f"wrote {csv} and {md}")
 
 
 def _write_figs(results: Path, profile: str, figs: Path | None) -> None:
-    from rruav_bench.figures import make_figures
+    from rruav_bench.plots.figures import make_figures
 
     _write_summary(results, profile)
     for path in make_figures(results, profile, figs or default_figs_dir(profile)):
@@ -260,8 +260,8 @@ def _write_figs(results: Path, profile: str, figs: Path | None) -> None:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from rruav_bench.runner import load_suite
-    from rruav_bench.sweep import sweep
+    from rruav_bench.suite.runner import load_suite
+    from rruav_bench.suite.sweep import sweep
 
     _check_int("--jobs", args.jobs, 1)
     _check_results(args.results)
@@ -271,15 +271,17 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if not keys:
         raise ValueError(f"--tasks/--methods: no run of profile {args.profile!r} (tasks: "
                          f"{', '.join(suite.tasks)}; methods: {', '.join(suite.methods)})")
-    if args.estimate or args.profile == "paper":
-        hours = _estimate(keys, args.jobs)
-        if args.estimate:
-            return 0
+    priors = None
+    if args.estimate or args.profile not in QUICK_PROFILES:  # a long sweep: its ETA from the start
+        priors = _estimate(keys)
+        hours = sum(priors.values()) / args.jobs / 3600
         print(f"{args.profile}: about {hours:.1f} h of training at --jobs {args.jobs}; "
               "interrupt it at any time, rerunning resumes", file=sys.stderr)
+        if args.estimate:
+            return 0
     started = time.perf_counter()
     result = sweep(keys, args.results, suite, jobs=args.jobs, backend=args.backend,
-                   ray_address=args.ray_address)
+                   ray_address=args.ray_address, priors=priors, tensorboard=args.tensorboard)
     return _sweep_outcome(result, args.profile, started,
                           lambda: _write_figs(args.results, args.profile, args.figs))
 
@@ -292,12 +294,14 @@ def _sweep_outcome(result: Any, name: str, started: float, write: Any) -> int:
         write()
     for key, err in result.failed.items():
         print(f"failed: {key}: {err}", file=sys.stderr)
+    for key, why in result.busy.items():
+        print(f"left to the process training it: {key}: {why}", file=sys.stderr)
     return 0 if result.ok else 1
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from rruav_bench.ablation import expand, load_sweep, write_cells
-    from rruav_bench.sweep import sweep_runs
+    from rruav_bench.suite.ablation import expand, load_sweep, write_cells
+    from rruav_bench.suite.sweep import sweep_runs
 
     _check_int("--jobs", args.jobs, 1)
     _check_results(args.results)
@@ -308,10 +312,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
           f"{len(runs)} run(s) in {args.results / name}", file=sys.stderr)
     started = time.perf_counter()
     result = sweep_runs(runs, args.results, jobs=args.jobs, backend=args.backend,
-                        ray_address=args.ray_address)
+                        ray_address=args.ray_address, tensorboard=args.tensorboard)
 
     def write() -> None:
-        from rruav_bench.ablation_figs import make_ablation_figures
+        from rruav_bench.plots.ablation import make_ablation_figures
 
         print(f"wrote {write_cells(grid, args.profile, args.results, aliases)}")
         _write_summary(args.results, name)
@@ -324,16 +328,22 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_ablate(args: argparse.Namespace) -> int:
-    from rruav_bench.ablation import DEFAULT_ABLATION
+    from rruav_bench.suite.ablation import DEFAULT_ABLATION
 
     args.file = DEFAULT_ABLATION
     args.tasks = [args.task] if args.task else None
     return cmd_sweep(args)
 
 
-def _estimate(keys, jobs: int) -> float:
-    """Print each (task, method)'s estimated training time per run; the sweep's hours."""
-    from rruav_bench.runner import estimate_seconds
+QUICK_PROFILES = ("smoke",)
+"""Profiles ``reproduce`` runs without probing each method's speed first (seconds
+per run: the probe would cost more than it saves)."""
+
+
+def _estimate(keys: list[Any]) -> dict[Any, float]:
+    """Each run's estimated training seconds on this machine (one short probe per
+    (task, method), printed), for the sweep's ETA and ``--estimate``."""
+    from rruav_bench.suite.runner import estimate_seconds
 
     per: dict[tuple[str, str], float] = {}
     for key in keys:
@@ -341,7 +351,7 @@ def _estimate(keys, jobs: int) -> float:
             per[key.task, key.method] = estimate_seconds(key)
             print(f"estimate: {key.task}/{key.method}: {per[key.task, key.method] / 3600:.2f} h per run "
                   "(training, from a short probe on this machine)", file=sys.stderr)
-    return sum(per[k.task, k.method] for k in keys) / max(jobs, 1) / 3600
+    return {key: per[key.task, key.method] for key in keys}
 
 
 def cmd_figs(args: argparse.Namespace) -> int:
@@ -350,7 +360,7 @@ def cmd_figs(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from rruav_bench.replay import replay_gif
+    from rruav_bench.plots.replay import replay_gif
 
     key = _key(args)
     out = args.out or Path(f"replay_{key.task}_{key.method}_seed{key.seed}_ep{args.episode}.gif")
@@ -376,7 +386,7 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
 
 
 def _add_backend_args(p: argparse.ArgumentParser) -> None:
-    from rruav_bench.sweep import BACKENDS
+    from rruav_bench.suite.sweep import BACKENDS
 
     p.add_argument("--backend", choices=BACKENDS, default="local",
                    help="local process pool (default) or Ray tasks (docs/scale-out.md)")
@@ -386,6 +396,9 @@ def _add_backend_args(p: argparse.ArgumentParser) -> None:
 
 def _add_sweep_args(p: argparse.ArgumentParser, figs_folder: str = "<name>-<profile>") -> None:
     """``--jobs``, ``--figs`` and the backend options of every command that runs a sweep."""
+    p.add_argument("--tensorboard", type=Path, default=None, metavar="DIR",
+                   help="also write the learners' training scalars as TensorBoard events under "
+                   "DIR/<profile>/<task>/<method>/seed_<n> (SB3's logger; pip install -e '.[tensorboard]')")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                    help="runs at once on this machine (default: one per core)")
     p.add_argument("--figs", type=Path, default=None,
@@ -430,6 +443,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from-config", type=Path, default=None, metavar="CONFIG_JSON",
                    help="rerun the run a config.json describes (from the file alone, not baselines/); "
                    "it goes to the same place under --results")
+    p.add_argument("--tensorboard", type=Path, default=None, metavar="DIR",
+                   help="also write the learners' training scalars as TensorBoard events under "
+                   "DIR/<profile>/<task>/<method>/seed_<n> (SB3's logger; pip install -e '.[tensorboard]')")
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("eval", help="evaluate a trained run on its task's held-out layouts")
