@@ -205,6 +205,21 @@ class Sim:
         self._write_path(obs)
         return obs, {"layout_seed": self.layout_seed.copy()}
 
+    def reset_envs(self, rows: Sequence[int], obs: Obs) -> None:
+        """Start a new episode in the envs ``rows`` only (their next layouts from
+        the stream, as an autoreset draws them) and write their first
+        observations into ``obs``, the other envs' rows untouched (a batched
+        env's partial reset)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        if rows.size == 0:
+            return
+        if rows.min() < 0 or rows.max() >= self.num_envs:
+            raise ValueError(f"Sim.reset_envs: rows must be in [0, {self.num_envs}), got {rows.tolist()[:8]}")
+        self._reset_rows(rows)
+        st = self.state
+        kernels.obs_rows(rows, st.pos, st.vel, st.obstacles, st.goal, self._offsets, *obs)
+        self._write_path(obs, rows)
+
     def _write_path(self, obs: Obs, rows: np.ndarray | None = None) -> None:
         """The path columns of ``obs`` (``observe_path``; all envs or ``rows``)."""
         if self.obs_layout.path:

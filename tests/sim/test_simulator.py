@@ -266,3 +266,23 @@ def test_a_resumed_simulator_draws_the_same_assembled_starts():
         b.step(np.zeros((16, 5, 2)))
     np.testing.assert_array_equal(a.state.slot_of, b.state.slot_of)
     np.testing.assert_array_equal(a.state.pos, b.state.pos)
+
+
+def test_reset_envs_restarts_only_those_rows_on_the_streams_next_layout():
+    cfg = task_config("gate")
+    sim = Sim(cfg, task="gate", num_envs=3, seed=2)
+    sim.reset()
+    obs, *_ = sim.step(np.zeros((3, cfg.n_modules, 2)))
+    kept = (obs[0][1:].copy(), obs[1][1:].copy())
+    before = sim.layout_seed.copy()
+    sim.reset_envs([0], obs)
+    assert sim.state.t.tolist() == [0, 1, 1]
+    assert sim.layout_seed[0] != before[0] and (sim.layout_seed[1:] == before[1:]).all()
+    np.testing.assert_array_equal(obs[0][1:], kept[0])
+    np.testing.assert_array_equal(obs[1][1:], kept[1])
+    # env 0's first observation is that layout's, as a fresh Sim on it starts it
+    fresh, _ = Sim(cfg, task="gate", num_envs=1, layout_seeds=[int(sim.layout_seed[0])]).reset()
+    np.testing.assert_array_equal(obs[0][0], fresh[0][0])
+    np.testing.assert_array_equal(obs[1][0], fresh[1][0])
+    with pytest.raises(ValueError, match=r"Sim\.reset_envs: rows must be in"):
+        sim.reset_envs([3], obs)

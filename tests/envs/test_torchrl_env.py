@@ -1,0 +1,106 @@
+"""The batched TorchRL env over Sim (rruav_bench.envs.torchrl_env): TorchRL's own
+spec check on two tasks, transitions equal to the simulator's for the same seed and
+actions across episode ends, partial resets, seeding and the device."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("torchrl")
+
+from tensordict import TensorDict  # noqa: E402
+from torchrl.envs.utils import check_env_specs  # noqa: E402
+
+from rruav_bench.envs.torchrl_env import GROUPS, RruavTorchEnv  # noqa: E402
+from rruav_bench.sim import Sim, task_config  # noqa: E402
+
+E = 3
+MAX_STEPS = 40  # short episodes: a rollout of 100 steps crosses two episode ends
+
+
+def small(task: str):
+    return task_config(task).replace(max_steps=MAX_STEPS)
+
+
+def actions(steps: int, n: int, seed: int = 1) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, E, n, 2)).astype(np.float32)
+
+
+def with_actions(td, a: np.ndarray):
+    td.set(("leader", "action"), torch.tensor(a[:, :1]))
+    td.set(("aux", "action"), torch.tensor(a[:, 1:]))
+    return td
+
+
+@pytest.mark.parametrize("task", ["open", "gate"])
+def test_check_env_specs(task):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # TorchRL's own deprecation notes
+        check_env_specs(RruavTorchEnv(task, num_envs=E, cfg=small(task), seed=0))
+
+
+def test_transitions_equal_the_simulators_across_episode_ends():
+    cfg, steps = small("gate"), 100
+    env = RruavTorchEnv("gate", num_envs=E, cfg=cfg, seed=5)
+    sim = Sim(cfg, task="gate", num_envs=E, seed=5)
+    acts = actions(steps, cfg.n_modules)
+    obs, _ = sim.reset(seed=5)
+    td = env.reset()
+    ends = 0
+    for t in range(steps):
+        np.testing.assert_array_equal(td["leader", "observation"].numpy()[:, 0], obs[0])
+        np.testing.assert_array_equal(td["aux", "observation"].numpy(), obs[1])
+        stepped, td = env.step_and_maybe_reset(with_actions(td, acts[t]))
+        obs, rew, term, trunc, info = sim.step(acts[t].astype(np.float64))
+        nxt = stepped["next"]
+        np.testing.assert_array_equal(nxt["leader", "reward"].numpy()[:, :, 0], rew[:, :1])
+        np.testing.assert_array_equal(nxt["aux", "reward"].numpy()[:, :, 0], rew[:, 1:])
+        np.testing.assert_array_equal(nxt["terminated"].numpy()[:, 0], term)
+        np.testing.assert_array_equal(nxt["done"].numpy()[:, 0], term | trunc)
+        for g in GROUPS:  # the team's flags on every agent
+            assert (nxt[g, "done"].numpy()[..., 0] == (term | trunc)[:, None]).all()
+        done = info["done_envs"]
+        if len(done):  # "next" holds the last observation, the root the next episode's first
+            ends += len(done)
+            np.testing.assert_array_equal(nxt["leader", "observation"].numpy()[done, 0], info["final_obs"][0])
+            np.testing.assert_array_equal(nxt["aux", "observation"].numpy()[done], info["final_obs"][1])
+    assert ends == 2 * E  # two episode ends in every env (40 steps each: truncated)
+    assert len(env.episode_metrics) == 2 * E
+
+
+def test_a_reset_mask_restarts_only_those_envs_and_a_seed_repeats_a_rollout():
+    cfg = small("gate")
+    env = RruavTorchEnv("gate", num_envs=E, cfg=cfg, seed=0)
+    first = env.reset()
+    stepped, td = env.step_and_maybe_reset(with_actions(first.clone(), actions(1, cfg.n_modules)[0]))
+    before = env.sim.layout_seed.copy()
+    mask = torch.tensor([[True], [False], [False]])
+    out = env.reset(TensorDict({"_reset": mask}, batch_size=[E]))
+    after = env.sim.layout_seed
+    assert after[0] != before[0] and (after[1:] == before[1:]).all()
+    assert env.sim.state.t.tolist() == [0, 1, 1]  # env 0 starts again, the others go on
+    assert not np.array_equal(out["aux", "observation"][0].numpy(), td["aux", "observation"][0].numpy())
+    acts = actions(60, cfg.n_modules)
+
+    def replay():  # the same commands every time, as a policy
+        steps = iter(acts)
+        return lambda td: with_actions(td, next(steps))
+
+    env.set_seed(3)
+    a = env.rollout(60, policy=replay(), break_when_any_done=False)
+    env.set_seed(3)
+    b = env.rollout(60, policy=replay(), break_when_any_done=False)
+    env.set_seed(4)
+    c = env.rollout(60, policy=replay(), break_when_any_done=False)
+    assert (a == b).all() and not (a == c).all()  # the seed decides the layouts
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_tensors_on_cuda():
+    env = RruavTorchEnv("gate", num_envs=E, cfg=small("gate"), seed=0, device="cuda")
+    td = env.rollout(5)
+    assert td["leader", "observation"].device.type == "cuda"
