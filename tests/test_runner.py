@@ -12,7 +12,7 @@ from rruav_bench.sim import heldout_seeds
 from rruav_bench.sim.metrics import metric_names
 from rruav_bench.suite.results import RunKey, find_runs, read_config, read_progress, read_trajectories
 from rruav_bench.suite.runner import CHECKPOINTS, SuiteProfile, load_suite, run
-from rruav_bench.suite.stats import aggregate, summarize
+from rruav_bench.suite.stats import summarize
 from rruav_bench.suite.sweep import sweep
 
 SUITE = SuiteProfile(tasks=("open",), methods=("dmaddpg", "planner"), seeds=(0,), eval_episodes=3,
@@ -124,18 +124,6 @@ def test_a_failing_run_is_reported_and_the_others_finish(tmp_path):
     assert result.ok
     with pytest.raises(ValueError, match="not valid JSON"):
         sweep(keys, tmp_path, SUITE, jobs=1, status_every=1e9)
-
-
-def test_aggregate_by_hand():
-    out = aggregate(np.array([1.0, 2.0, 3.0, 4.0]))
-    assert out["n_seeds"] == 4 and out["mean"] == 2.5 and out["iqm"] == 2.5
-    assert 1.0 <= out["ci_low"] < 2.5 < out["ci_high"] <= 4.0
-    assert aggregate(np.array([0.7]))["ci_low"] == aggregate(np.array([0.7]))["ci_high"] == 0.7
-    same = aggregate(np.array([0.5, 0.5, 0.5]))
-    assert (same["ci_low"], same["ci_high"]) == (0.5, 0.5)
-    assert aggregate(np.array([np.nan, 1.0, 3.0]))["n_seeds"] == 2
-    iqm = aggregate(np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 100.0]))["iqm"]
-    assert iqm == 3.5  # the middle half, 2..5
 
 
 def test_suite_profiles_load_and_bad_ones_are_refused(tmp_path):

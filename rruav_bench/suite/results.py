@@ -28,6 +28,7 @@ DONE_FILE = "run.json"
 CHECKPOINT_DIR = "checkpoint"
 SUMMARY_CSV = "summary.csv"
 SUMMARY_MD = "summary.md"
+DIFFERENCES_CSV = "differences.csv"
 FAILED_FILE = "failed.json"
 
 
@@ -141,7 +142,24 @@ def read_failures(root: str | Path, profile: str) -> dict[str, str]:
 
 
 __all__ = [
-    "CHECKPOINT_DIR", "CONFIG_FILE", "DONE_FILE", "EVAL_FILE", "FAILED_FILE", "PROGRESS_FILE", "RUN_FORMAT",
-    "SUMMARY_CSV", "SUMMARY_MD", "TRAJECTORIES_FILE", "RunKey", "find_runs", "read_config",
-    "read_done", "read_eval", "read_failures", "read_progress", "read_trajectories", "require_runs",
+    "CHECKPOINT_DIR",
+    "CONFIG_FILE",
+    "DIFFERENCES_CSV",
+    "DONE_FILE",
+    "EVAL_FILE",
+    "FAILED_FILE",
+    "PROGRESS_FILE",
+    "RUN_FORMAT",
+    "SUMMARY_CSV",
+    "SUMMARY_MD",
+    "TRAJECTORIES_FILE",
+    "RunKey",
+    "find_runs",
+    "read_config",
+    "read_done",
+    "read_eval",
+    "read_failures",
+    "read_progress",
+    "read_trajectories",
+    "require_runs",
 ]

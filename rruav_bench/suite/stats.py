@@ -1,15 +1,26 @@
-"""Statistics over seeds: ``summary.csv`` and ``summary.md`` of a profile.
+"""Statistics over seeds: ``summary.csv``, ``differences.csv`` and ``summary.md`` of a profile.
 
-Each finished run contributes one number per metric, the mean over its
-held-out layouts (``eval.csv``); over the seeds of a (task, method) we report
-the mean, the interquartile mean (``scipy.stats.trim_mean(x, 0.25)``) and a
-95 % bootstrap confidence interval of the mean (``scipy.stats.bootstrap``,
-percentile method, 10 000 resamples, seeded). With one seed, or when every
-seed gives the same value, the interval is that value (no spread to resample).
+Each finished run contributes the metric's value on each of its held-out layouts
+(``eval.csv``). Per (task, method, metric) we report the per-seed means (the
+mean over a seed's layouts), their mean and interquartile mean
+(``scipy.stats.trim_mean(x, 0.25)``, what ``rliable``'s ``aggregate_iqm``
+computes), and a 95 % interval of the mean from a **two-level bootstrap**: each
+of 10 000 resamples draws the seeds with replacement, then, within each drawn
+seed, its layouts with replacement, and takes the mean over seeds of the
+per-seed means (percentile interval, seeded). A percentile bootstrap over three
+per-seed means alone has ten distinct resamples and ignores how uncertain each
+seed's own mean is; the second level carries that (docs/results.md). With one
+seed the interval is the layouts' bootstrap of that seed; when every episode
+gives the same value it is that value.
+
+A difference between two methods is the difference of their means, with the
+interval of the two methods resampled independently the same way; it is called a
+difference (``verdict`` ``>`` or ``<``) only where that interval excludes zero.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +29,7 @@ from scipy import stats as sps
 
 from rruav_bench.io import atomic_write_csv, atomic_write_text
 from rruav_bench.suite.results import (
+    DIFFERENCES_CSV,
     SUMMARY_CSV,
     SUMMARY_MD,
     TRAJECTORIES_FILE,
@@ -40,47 +52,136 @@ TABLE: tuple[str, ...] = (
     "success", "obstacle_collision_rate", "module_collision_rate", "formation_ratio", "path_length",
     "time_to_goal", "splits", "conflict", "return",
 )
+#: the method pairs of ``differences.csv`` (the paper's claims: the switch, learned against scripted)
+PAIRS: tuple[tuple[str, str], ...] = (
+    ("dmaddpg", "maddpg"), ("dmaddpg", "iddpg"), ("dmaddpg", "planner"), ("maddpg", "planner"),
+    ("iddpg", "planner"),
+)
 BOOTSTRAP_SEED = 0
+N_RESAMPLES = 10_000
+CONFIDENCE = 0.95
 
 
-def per_seed(root: str | Path, profile: str) -> pd.DataFrame:
-    """One row per finished run: ``task, method, seed`` and each metric's mean over layouts."""
-    rows = []
+def episodes(root: str | Path, profile: str) -> pd.DataFrame:
+    """One row per held-out episode of every finished run: ``task, method, seed`` and :data:`METRICS`."""
+    frames = []
     for key in require_runs(root, profile):
         ev = read_eval(key.path(root))
         ev = ev.assign(obstacle_collision_rate=(ev["obstacle_collisions"] > 0).astype(float),
                        module_collision_rate=(ev["module_collisions"] > 0).astype(float))
-        means = ev[list(METRICS)].mean()  # time_to_goal: over the episodes that reached the goal
-        rows.append({"task": key.task, "method": key.method, "seed": key.seed, **means.to_dict()})
-    return pd.DataFrame(rows)
+        frames.append(ev[list(METRICS)].assign(task=key.task, method=key.method, seed=key.seed))
+    return pd.concat(frames, ignore_index=True)[["task", "method", "seed", *METRICS]]
 
 
-def aggregate(values: np.ndarray) -> dict[str, float]:
-    """``n_seeds, mean, iqm, ci_low, ci_high`` of per-seed values (NaNs dropped)."""
-    x = np.asarray(values, dtype=float)
-    x = x[np.isfinite(x)]
-    if len(x) == 0:
-        return {"n_seeds": 0, "mean": np.nan, "iqm": np.nan, "ci_low": np.nan, "ci_high": np.nan}
-    mean = float(x.mean())
-    if len(x) < 2 or np.ptp(x) == 0:
-        low = high = mean
-    else:
-        ci = sps.bootstrap((x,), np.mean, confidence_level=0.95, n_resamples=10_000, method="percentile",
-                           rng=np.random.default_rng(BOOTSTRAP_SEED)).confidence_interval
-        low, high = float(ci.low), float(ci.high)
-    return {"n_seeds": len(x), "mean": mean, "iqm": float(sps.trim_mean(x, 0.25)),
-            "ci_low": low, "ci_high": high}
+def per_seed(root: str | Path, profile: str) -> pd.DataFrame:
+    """One row per finished run: ``task, method, seed`` and each metric's mean over layouts."""
+    # time_to_goal: over the episodes that reached the goal (NaN elsewhere)
+    return episodes(root, profile).groupby(["task", "method", "seed"], sort=True).mean().reset_index()
+
+
+def _finite(samples: Sequence[np.ndarray]) -> list[np.ndarray]:
+    xs = [np.asarray(x, dtype=float) for x in samples]
+    xs = [x[np.isfinite(x)] for x in xs]
+    return [x for x in xs if len(x)]
+
+
+def bootstrap_means(samples: Sequence[np.ndarray], rng: np.random.Generator,
+                    n_resamples: int = N_RESAMPLES) -> np.ndarray:
+    """``n_resamples`` two-level bootstrap replicates of the mean over seeds of per-seed means.
+
+    ``samples`` holds one array per seed (its per-layout values; NaNs dropped, empty seeds
+    dropped). Each replicate draws the seeds with replacement, then each drawn seed's
+    values with replacement, and averages the per-seed means.
+    """
+    xs = _finite(samples)
+    if not xs:
+        return np.full(n_resamples, np.nan)
+    pick = rng.integers(0, len(xs), size=(n_resamples, len(xs)))
+    means = np.empty(pick.shape)
+    for j, x in enumerate(xs):
+        rows, cols = np.nonzero(pick == j)
+        draws = rng.integers(0, len(x), size=(len(rows), len(x)))
+        means[rows, cols] = x[draws].mean(axis=1)
+    return means.mean(axis=1)
+
+
+def _interval(replicates: np.ndarray, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    if not np.isfinite(replicates).all():
+        return np.nan, np.nan
+    tail = 100.0 * (1.0 - confidence) / 2.0
+    low, high = np.percentile(replicates, [tail, 100.0 - tail])
+    return float(low), float(high)
+
+
+def two_level_interval(samples: Sequence[np.ndarray], confidence: float = CONFIDENCE,
+                       n_resamples: int = N_RESAMPLES, seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """The two-level bootstrap's percentile interval of the mean over seeds (:func:`bootstrap_means`)."""
+    return _interval(bootstrap_means(samples, np.random.default_rng(seed), n_resamples), confidence)
+
+
+def aggregate(samples: Sequence[np.ndarray]) -> dict[str, float | int | str]:
+    """``n_seeds, mean, iqm, ci_low, ci_high, per_seed`` of one metric: ``samples`` has one array
+    of per-layout values per seed. ``mean`` and ``iqm`` are over the per-seed means; ``per_seed``
+    lists them (``;``-separated)."""
+    xs = _finite(samples)
+    if not xs:
+        return {"n_seeds": 0, "mean": np.nan, "iqm": np.nan, "ci_low": np.nan, "ci_high": np.nan,
+                "per_seed": ""}
+    seed_means = np.array([x.mean() for x in xs])
+    low, high = two_level_interval(xs)
+    return {"n_seeds": len(xs), "mean": float(seed_means.mean()),
+            "iqm": float(sps.trim_mean(seed_means, 0.25)), "ci_low": low, "ci_high": high,
+            "per_seed": ";".join(f"{m:.6g}" for m in seed_means)}
+
+
+def difference(a: Sequence[np.ndarray], b: Sequence[np.ndarray], seed: int = BOOTSTRAP_SEED,
+               confidence: float = CONFIDENCE) -> dict[str, float | str]:
+    """``diff, ci_low, ci_high, verdict`` of mean(a) - mean(b), both resampled two-level and
+    independently; ``verdict`` is ``>`` or ``<`` where the interval excludes zero, else ``=``."""
+    xa, xb = _finite(a), _finite(b)
+    if not xa or not xb:
+        return {"diff": np.nan, "ci_low": np.nan, "ci_high": np.nan, "verdict": ""}
+    rng = np.random.default_rng(seed)
+    low, high = _interval(bootstrap_means(xa, rng) - bootstrap_means(xb, rng), confidence)
+    diff = float(np.mean([x.mean() for x in xa]) - np.mean([x.mean() for x in xb]))
+    verdict = ">" if low > 0 else "<" if high < 0 else "="
+    return {"diff": diff, "ci_low": low, "ci_high": high, "verdict": verdict}
+
+
+def _samples(group: pd.DataFrame, metric: str) -> list[np.ndarray]:
+    return [g[metric].to_numpy() for _, g in group.groupby("seed", sort=True)]
 
 
 def summarize(root: str | Path, profile: str) -> pd.DataFrame:
     """The long table of ``summary.csv`` (``docs/results.md``)."""
-    seeds = per_seed(root, profile)
+    return summarize_episodes(episodes(root, profile), profile)
+
+
+def summarize_episodes(eps: pd.DataFrame, profile: str) -> pd.DataFrame:
+    """:func:`summarize` of an :func:`episodes` table."""
     rows = []
-    for (task, method), group in seeds.groupby(["task", "method"], sort=True):
+    for (task, method), group in eps.groupby(["task", "method"], sort=True):
         for metric in METRICS:
             rows.append({"profile": profile, "task": task, "method": method, "metric": metric,
-                         **aggregate(group[metric].to_numpy())})
+                         **aggregate(_samples(group, metric))})
     return pd.DataFrame(rows)
+
+
+def differences(eps: pd.DataFrame, profile: str, pairs: Sequence[tuple[str, str]] = PAIRS,
+                metrics: Sequence[str] = METRICS) -> pd.DataFrame:
+    """The long table of ``differences.csv``: per task, pair ``(a, b)`` of :data:`PAIRS` present
+    and metric, :func:`difference` of a minus b."""
+    rows = []
+    for task, sub in eps.groupby("task", sort=True):
+        for a, b in pairs:
+            ga, gb = sub[sub["method"] == a], sub[sub["method"] == b]
+            if ga.empty or gb.empty:
+                continue
+            for metric in metrics:
+                rows.append({"profile": profile, "task": task, "a": a, "b": b, "metric": metric,
+                             **difference(_samples(ga, metric), _samples(gb, metric))})
+    return pd.DataFrame(rows, columns=["profile", "task", "a", "b", "metric", "diff", "ci_low", "ci_high",
+                                       "verdict"])
 
 
 def markdown(summary: pd.DataFrame) -> str:
@@ -88,7 +189,8 @@ def markdown(summary: pd.DataFrame) -> str:
     parts = []
     for task, sub in summary.groupby("task", sort=True):
         n = int(sub["n_seeds"].max())
-        parts.append(f"### {task} ({n} seed{'s' if n != 1 else ''}; mean [95 % bootstrap CI] over seeds)\n")
+        seeds = f"{n} seed{'s' if n != 1 else ''}"
+        parts.append(f"### {task} ({seeds}; mean [95 % two-level bootstrap interval])\n")
         table = {}
         for (method, metric), r in sub.set_index(["method", "metric"]).iterrows():
             if metric in TABLE:
@@ -98,6 +200,37 @@ def markdown(summary: pd.DataFrame) -> str:
                 table.setdefault(method, {})[metric] = cell
         frame = pd.DataFrame(table).T.reindex(columns=list(TABLE))
         frame.index.name = "method"
+        parts.append(frame.to_markdown() + "\n")
+        if n > 1:
+            per = sub[sub["metric"].isin(TABLE)].pivot(index="method", columns="metric", values="per_seed")
+            per = per.reindex(columns=list(TABLE)).map(_seed_cell)
+            parts.append("Per seed (the mean over each seed's layouts, seeds in order):\n\n"
+                         f"{per.to_markdown()}\n")
+    return "\n".join(parts)
+
+
+def _seed_cell(values: object) -> str:
+    if not isinstance(values, str) or not values:
+        return "–"
+    return " / ".join(f"{float(x):.3g}" for x in values.split(";"))
+
+
+def differences_markdown(diffs: pd.DataFrame) -> str:
+    """Per task, one row per method pair: ``diff [ci_low, ci_high]`` per :data:`TABLE` metric,
+    bold where the interval excludes zero."""
+    if diffs.empty:
+        return ""
+    parts = ["### Differences between methods (a - b, 95 % two-level bootstrap interval; "
+             "**bold**: it excludes 0)\n"]
+    for task, sub in diffs[diffs["metric"].isin(TABLE)].groupby("task", sort=True):
+        table = {}
+        for _, r in sub.iterrows():
+            cell = ("–" if not np.isfinite(r["diff"])
+                    else f"{r['diff']:+.3g} [{r['ci_low']:.3g}, {r['ci_high']:.3g}]")
+            table.setdefault(f"{r['a']} - {r['b']}", {})[r["metric"]] = (
+                f"**{cell}**" if r["verdict"] in (">", "<") else cell)
+        frame = pd.DataFrame(table).T.reindex(columns=list(TABLE))
+        frame.index.name = task
         parts.append(frame.to_markdown() + "\n")
     return "\n".join(parts)
 
@@ -199,12 +332,14 @@ def split_markdown(sites: pd.DataFrame) -> str:
 
 
 def write_summary(root: str | Path, profile: str) -> tuple[Path, Path]:
-    """Write ``results/<profile>/summary.csv`` and ``summary.md``."""
-    summary = summarize(root, profile)
+    """Write ``results/<profile>/summary.csv``, ``differences.csv`` and ``summary.md``."""
+    eps = episodes(root, profile)
+    summary, diffs = summarize_episodes(eps, profile), differences(eps, profile)
     base = Path(root) / profile
     csv = atomic_write_csv(base / SUMMARY_CSV, summary)
+    atomic_write_csv(base / DIFFERENCES_CSV, diffs)
     md = atomic_write_text(base / SUMMARY_MD,
-                           "\n".join(part for part in (markdown(summary),
+                           "\n".join(part for part in (markdown(summary), differences_markdown(diffs),
                                                         convergence_markdown(convergence(root, profile)),
                                                         split_markdown(split_sites(root, profile)),
                                                         failures_markdown(read_failures(root, profile)))
@@ -220,5 +355,7 @@ def failures_markdown(failed: dict[str, str]) -> str:
     return "### Failed runs (not in the tables above)\n\n" + "\n".join(lines) + "\n"
 
 
-__all__ = ["METRICS", "NEAR_OBSTACLE", "TABLE", "aggregate", "convergence", "convergence_episode", "markdown",
-           "per_seed", "split_sites", "summarize", "write_summary"]
+__all__ = ["METRICS", "NEAR_OBSTACLE", "PAIRS", "TABLE", "aggregate", "bootstrap_means", "convergence",
+           "convergence_episode", "difference", "differences", "differences_markdown", "episodes",
+           "markdown", "per_seed", "split_sites", "summarize", "summarize_episodes", "two_level_interval",
+           "write_summary"]

@@ -1,0 +1,108 @@
+"""The statistics of summary.csv and differences.csv: per-seed values, the two-level
+bootstrap (seeds, then layouts within each seed) on data whose spread is known, the
+differences' verdicts, and the IQM against rliable's."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats as sps
+
+from rruav_bench.suite.stats import aggregate, bootstrap_means, difference, two_level_interval
+
+
+def seeds_of(*values) -> list[np.ndarray]:
+    return [np.asarray(v, dtype=float) for v in values]
+
+
+def test_aggregate_by_hand():
+    out = aggregate(seeds_of([1, 1], [2, 2], [3, 3], [4, 4]))
+    assert out["n_seeds"] == 4 and out["mean"] == 2.5 and out["iqm"] == 2.5 and out["per_seed"] == "1;2;3;4"
+    assert 1.0 <= out["ci_low"] < 2.5 < out["ci_high"] <= 4.0
+    one = aggregate(seeds_of([0.7]))
+    assert one["ci_low"] == one["ci_high"] == one["mean"] == 0.7
+    same = aggregate(seeds_of([0.5, 0.5], [0.5], [0.5, 0.5, 0.5]))
+    assert (same["ci_low"], same["ci_high"]) == (0.5, 0.5)
+    # NaN episodes (time_to_goal of an episode that never reached) and empty seeds drop out
+    nan = aggregate(seeds_of([np.nan], [1.0, np.nan, 3.0], [3.0]))
+    assert nan["n_seeds"] == 2 and nan["mean"] == 2.5 and nan["per_seed"] == "2;3"
+    iqm = aggregate(seeds_of(*[[v] for v in (0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 100.0)]))["iqm"]
+    assert iqm == 3.5  # the middle half, 2..5
+    assert aggregate([])["n_seeds"] == 0 and np.isnan(aggregate([np.array([np.nan])])["mean"])
+
+
+def test_one_seed_is_the_layout_bootstrap_of_that_seed():
+    x = np.random.default_rng(3).normal(0.0, 1.0, 200)
+    reps = bootstrap_means([x], np.random.default_rng(0), 4000)
+    se = x.std() / np.sqrt(len(x))  # the plain bootstrap's standard error of a mean
+    assert reps.std() == pytest.approx(se, rel=0.05)
+
+
+def test_the_bootstrap_variance_is_the_two_level_formula():
+    """Over its resamples the two-level bootstrap of the grand mean has variance
+    (1/S) var(seed means) + (1/S^2) sum_j var_j / n_j (both with ddof 0): the seeds'
+    spread and each seed's own uncertainty. Measured on unequal seeds, within 5 %."""
+    rng = np.random.default_rng(11)
+    shapes = ((0.0, 1.0, 40), (1.0, 3.0, 10), (0.5, 0.5, 80), (2.0, 2.0, 25))  # mean, sd, layouts
+    xs = [rng.normal(mu, sd, n) for mu, sd, n in shapes]
+    s = len(xs)
+    m = np.array([x.mean() for x in xs])
+    expected = m.var() / s + sum(x.var() / len(x) for x in xs) / s**2
+    reps = bootstrap_means(xs, np.random.default_rng(0), 20_000)
+    assert reps.mean() == pytest.approx(m.mean(), abs=0.02)
+    assert reps.var() == pytest.approx(expected, rel=0.05)
+
+
+def test_the_interval_covers_the_true_spread_of_the_grand_mean():
+    """Seeds whose means scatter with sd 1 around 0, 20 layouts each with sd 2: the grand
+    mean of 100 seeds has sd sqrt(1/100 + 4/2000) = 0.110; the 95 % interval is about
+    2 x 1.96 of it wide (the bootstrap also counts the layouts' noise in the seeds' spread
+    once more: + 8 % expected)."""
+    rng = np.random.default_rng(5)
+    xs = [rng.normal(mu, 2.0, 20) for mu in rng.normal(0.0, 1.0, 100)]
+    low, high = two_level_interval(xs, n_resamples=4000)
+    assert (high - low) == pytest.approx(2 * 1.96 * np.sqrt(1 / 100 + 4 / 2000), rel=0.2)
+    assert low < 0.0 < high
+
+
+def test_with_three_seeds_it_is_wider_than_the_seed_bootstrap():
+    """Three seeds of 100 Bernoulli(0.5)-like episodes whose means are 0.48, 0.50, 0.52: the
+    percentile bootstrap of the three means stays inside [0.48, 0.52] (ten distinct
+    resamples); the layouts' own noise (sd of each seed's mean about 0.05) widens it."""
+    xs = [np.r_[np.ones(k), np.zeros(100 - k)] for k in (48, 50, 52)]
+    means = np.array([x.mean() for x in xs])
+    seed_only = sps.bootstrap((means,), np.mean, n_resamples=10_000, method="percentile",
+                              rng=np.random.default_rng(0)).confidence_interval
+    assert 0.48 <= seed_only.low and seed_only.high <= 0.52
+    low, high = two_level_interval(xs)
+    assert low < 0.46 and high > 0.54
+    assert (high - low) > 2 * (seed_only.high - seed_only.low)
+
+
+def test_difference_verdicts():
+    rng = np.random.default_rng(2)
+    good = [(rng.random(100) < p).astype(float) for p in (0.9, 0.88, 0.92)]
+    poor = [(rng.random(100) < p).astype(float) for p in (0.5, 0.55, 0.45)]
+    like = [(rng.random(100) < p).astype(float) for p in (0.89, 0.9, 0.91)]
+    d = difference(good, poor)
+    assert d["verdict"] == ">" and d["ci_low"] > 0
+    assert d["diff"] == pytest.approx(np.mean([x.mean() for x in good]) - np.mean([x.mean() for x in poor]))
+    assert difference(poor, good)["verdict"] == "<"
+    same = difference(good, like)
+    assert same["verdict"] == "=" and same["ci_low"] < 0 < same["ci_high"]
+    assert difference(good, [np.array([np.nan])])["verdict"] == ""
+
+
+def test_seeded():
+    xs = seeds_of([0, 1, 1, 0], [1, 1, 1, 0], [0, 0, 1])
+    assert two_level_interval(xs) == two_level_interval(xs)
+    assert two_level_interval(xs, seed=1) != two_level_interval(xs)
+
+
+def test_iqm_is_rliables():
+    metrics = pytest.importorskip("rliable.metrics")
+    rng = np.random.default_rng(9)
+    for n in (1, 3, 5, 8, 10):
+        per_seed = rng.normal(0.0, 1.0, n)
+        ours = aggregate([np.array([v]) for v in per_seed])["iqm"]
+        assert ours == pytest.approx(float(metrics.aggregate_iqm(per_seed[:, None])), abs=1e-12)
