@@ -343,7 +343,7 @@ def read_summary(root: str | Path, profile: str) -> pd.DataFrame:
 
 def comparison(root: str | Path, profile: str, out_dir: str | Path, dpi: int = DEFAULT_DPI) -> Path:
     """``comparison.png``: per task (rows) a bar panel per metric of :func:`comparison_panels`,
-    one bar per method (the mean over seeds) with its 95 % bootstrap CI as error bars.
+    one bar per method (the mean over seeds) with its 95 % two-level bootstrap interval as error bars.
 
     Raises:
         ValueError: ``summary.csv`` missing, malformed or without rows of ``profile``.
@@ -370,7 +370,8 @@ def comparison(root: str | Path, profile: str, out_dir: str | Path, dpi: int = D
             if np.all(np.isnan(mean)):
                 ax.text(0.5, 0.5, f"{metric}: not in summary.csv", ha="center", va="center",
                         transform=ax.transAxes, fontsize=7)
-    fig.suptitle(f"{profile}: mean over seeds, 95 % bootstrap CI", fontsize=10)
+    fig.suptitle(f"{profile}: mean over seeds, 95 % two-level bootstrap interval (seeds, then layouts)",
+                 fontsize=10)
     return save_png(fig, Path(out_dir) / "comparison.png", dpi)
 
 
