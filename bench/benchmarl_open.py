@@ -5,7 +5,8 @@ Trains BenchMARL's MADDPG, MAPPO and IPPO (their published default configuration
 each for ``--minutes`` of wall clock on this machine (the budget of
 ``bench/learning_open.py``), then evaluates each deterministic policy with our
 :func:`~rruav_bench.suite.evaluation.evaluate` on the same held-out layouts and
-prints reached, tail assembled and splits per episode, with the `open` targets.
+prints reached, tail assembled and splits per episode against the `open` targets
+of ``bench/learning.py`` (``TARGETS["open"]``, with their margins).
 Not a test: it takes ``len(algorithms) x minutes``. BenchMARL has no wall-clock
 budget of its own: a callback ends its collection loop at the first batch past
 the deadline (BenchMARL then prints "Experiment failed and is closing
@@ -33,17 +34,16 @@ import torch
 from benchmarl.algorithms import IppoConfig, MaddpgConfig, MappoConfig
 from benchmarl.experiment import Callback, Experiment, ExperimentConfig
 from benchmarl.models import MlpConfig
+from learning import TARGETS, verdicts  # bench/ is on sys.path when this file is run
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from rruav_bench.envs.benchmarl_task import RruavTask
+from rruav_bench.envs.benchmarl_task import RruavClass, RruavTask
 from rruav_bench.io import atomic_write_text
 from rruav_bench.sim import heldout_seeds
 from rruav_bench.suite.evaluation import evaluate
 
 ALGORITHMS = {"maddpg": MaddpgConfig, "mappo": MappoConfig, "ippo": IppoConfig}
-#: the `open` targets of bench/learning_open.py: reached >= 0.97, tail assembled >= 0.80, splits <= 1
-TARGETS = {"reached": (0.97, ">="), "formation_ratio_tail": (0.80, ">="), "splits": (1.0, "<=")}
 
 
 class Deadline(Exception):
@@ -80,14 +80,15 @@ class BenchmarlPolicy:
         return actions.numpy().astype(np.float64)
 
 
-def train(algorithm: str, minutes: float, seed: int, logs: Path) -> tuple[Experiment, dict[str, float]]:
-    """BenchMARL's ``algorithm`` (its default configuration) on `open` for ``minutes``."""
+def train(task: RruavClass, algorithm: str, minutes: float, seed: int,
+          logs: Path) -> tuple[Experiment, dict[str, float]]:
+    """BenchMARL's ``algorithm`` (its default configuration) on ``task`` for ``minutes``."""
     cfg = ExperimentConfig.get_from_yaml()
     cfg.max_n_frames, cfg.max_n_iters = 10**12, None  # the wall clock ends it
     cfg.evaluation, cfg.render, cfg.loggers, cfg.create_json = False, False, ["csv"], False
     cfg.save_folder, cfg.checkpoint_interval, cfg.checkpoint_at_end = str(logs), 0, False
     algo = ALGORITHMS[algorithm].get_from_yaml()
-    exp = Experiment(task=RruavTask.OPEN.get_from_yaml(), algorithm_config=algo,
+    exp = Experiment(task=task, algorithm_config=algo,
                      model_config=MlpConfig.get_from_yaml(), critic_model_config=MlpConfig.get_from_yaml(),
                      seed=seed, config=cfg, callbacks=[StopAt(time.perf_counter() + 60 * minutes)])
     t0 = time.perf_counter()
@@ -110,19 +111,18 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     logs = Path(args.logs) if args.logs else Path(tempfile.mkdtemp(prefix="benchmarl_open-"))
     seeds = heldout_seeds("open", args.episodes)
+    task = RruavTask.OPEN.get_from_yaml()
     results = {}
     for algorithm in args.algorithms:
         print(f"{algorithm}: training {args.minutes:g} minutes on open", flush=True)
-        exp, counts = train(algorithm, args.minutes, args.seed, logs)
-        cfg = RruavTask.OPEN.get_from_yaml().sim_config
-        ev = evaluate(BenchmarlPolicy(exp), cfg, "open", seeds).mean(numeric_only=True)
+        exp, counts = train(task, algorithm, args.minutes, args.seed, logs)
+        ev = evaluate(BenchmarlPolicy(exp), task.sim_config, "open", seeds).mean(numeric_only=True)
         scores = ("reached", "formation_ratio_tail", "splits", "success", "return")
-        results[algorithm] = {**counts, **{k: float(ev[k]) for k in scores}}
-        r = results[algorithm]
-        print(f"{algorithm}: {r['minutes']:.1f} min, {r['frames']:,} frames, {r['iterations']} iterations; "
-              + ", ".join(f"{k} {r[k]:.3f} (target {op} {v:g}: "
-                          f"{'met' if (r[k] >= v if op == '>=' else r[k] <= v) else 'MISSED'})"
-                          for k, (v, op) in TARGETS.items()), flush=True)
+        results[algorithm] = r = {**counts, **{k: float(ev[k]) for k in scores}}
+        print(f"{algorithm}: {r['minutes']:.1f} min, {r['frames']:,} frames, {r['iterations']} iterations",
+              flush=True)
+        for _, _, line in verdicts(r, TARGETS["open"]):
+            print(f"  {line}", flush=True)
     if args.out:
         atomic_write_text(args.out, json.dumps({"task": "open", "seed": args.seed, "episodes": args.episodes,
                                                 "minutes_each": args.minutes, "results": results}, indent=1))

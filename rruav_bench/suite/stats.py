@@ -73,12 +73,6 @@ def episodes(root: str | Path, profile: str) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)[["task", "method", "seed", *METRICS]]
 
 
-def per_seed(root: str | Path, profile: str) -> pd.DataFrame:
-    """One row per finished run: ``task, method, seed`` and each metric's mean over layouts."""
-    # time_to_goal: over the episodes that reached the goal (NaN elsewhere)
-    return episodes(root, profile).groupby(["task", "method", "seed"], sort=True).mean().reset_index()
-
-
 def _finite(samples: Sequence[np.ndarray]) -> list[np.ndarray]:
     xs = [np.asarray(x, dtype=float) for x in samples]
     xs = [x[np.isfinite(x)] for x in xs]
@@ -357,5 +351,5 @@ def failures_markdown(failed: dict[str, str]) -> str:
 
 __all__ = ["METRICS", "NEAR_OBSTACLE", "PAIRS", "TABLE", "aggregate", "bootstrap_means", "convergence",
            "convergence_episode", "difference", "differences", "differences_markdown", "episodes",
-           "markdown", "per_seed", "split_sites", "summarize", "summarize_episodes", "two_level_interval",
+           "markdown", "split_sites", "summarize", "summarize_episodes", "two_level_interval",
            "write_summary"]
