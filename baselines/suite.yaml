@@ -42,3 +42,11 @@ split:            # the methods on the split's model levers (baselines/<method>.
   eval_episodes: 100
   trajectory_episodes: 2
   checkpoint_every: 50000
+
+split_dr:         # the methods on split_dr's model levers (baselines/<method>.yaml[split_dr])
+  tasks: [gate, paper]
+  methods: [dmaddpg, maddpg, iddpg, planner]
+  seeds: [0, 1, 2]
+  eval_episodes: 100
+  trajectory_episodes: 2
+  checkpoint_every: 50000

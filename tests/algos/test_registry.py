@@ -132,6 +132,29 @@ def test_the_split_profile_is_the_recorded_setting():
     assert sim == SimConfig.from_dict(SimConfig.upgrade(recorded["sim_config"]))
 
 
+def test_the_split_dr_profile_is_split_with_the_leader_paid_for_dr():
+    from rruav_bench.algos.registry import profile_sim
+
+    for method in METHODS:
+        assert profile_sim(method, "split_dr") == {**profile_sim(method, "split"), "leader_dr_weight": 1.0}
+        if method != "planner":
+            assert load_profile(method, "split_dr") == load_profile(method, "split")
+
+
+def test_the_split_dr_profile_is_the_recorded_setting():
+    # results/learning_gate/attempt_g16_60min_seed1.json: `bench/learning.py --profile split
+    # --sim leader_dr_weight=1`, the run the profile is named for
+    import json
+
+    path = registry.BASELINES_DIR.parent / "results/learning_gate/attempt_g16_60min_seed1.json"
+    recorded = json.loads(path.read_text())
+    cfg, _ = load_profile("dmaddpg", "split_dr")
+    assert json.loads(json.dumps(cfg.to_dict())) == recorded["config"]
+    sim = METHODS["dmaddpg"].sim_config("gate", **registry.profile_sim("dmaddpg", "split_dr"))
+    assert sim == SimConfig.from_dict(SimConfig.upgrade(recorded["sim_config"]))
+    assert sim.leader_dr_weight == 1.0
+
+
 def test_the_levers_profile_is_the_recorded_setting():
     # results/learning_gate/attempt_g10_seed0.json: what bench/learning.py trained
     import json
