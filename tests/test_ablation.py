@@ -26,7 +26,8 @@ def test_the_default_grid_has_every_cell_the_issue_asks_for():
     assert groups["k"] == ["k_0.0", "k_0.5", "k_0.8", "k_0.9", "k_0.97"]
     assert groups["levers"] == ["levers_on", "revert_geodesic", "revert_team_goal", "revert_contact_penalty",
                                 "revert_contact_slide", "revert_observe_path", "revert_slot_distance",
-                                "revert_leader_dr", "revert_lone_speed", "revert_start_assembled"]
+                                "revert_leader_dr", "revert_lone_speed", "revert_start_assembled",
+                                "revert_gap_penalty"]
 
 
 def test_cells_override_the_one_learner_and_env():
@@ -58,7 +59,11 @@ def test_cells_override_the_one_learner_and_env():
     assert by_cell["revert_lone_speed"].sim_config.lone_leader_speed_ratio is None
     assert by_cell["revert_lone_speed"].sim_config.start_assembled == 0.25
     assert by_cell["revert_start_assembled"].sim_config.start_assembled == 0.0
-    assert len(runs) == (40 - 3) * 2 and all(rc.n_timesteps == 60_000 for rc in runs)
+    assert by_cell["levers_on"].sim_config.gap_penalty == 0.3
+    assert by_cell["revert_start_assembled"].sim_config.gap_penalty == 0.3
+    assert by_cell["revert_gap_penalty"].sim_config.gap_penalty == 0.0
+    assert by_cell["revert_gap_penalty"].sim_config.start_assembled == 0.25
+    assert len(runs) == (41 - 3) * 2 and all(rc.n_timesteps == 60_000 for rc in runs)
 
 
 def write(tmp_path, doc) -> str:

@@ -38,7 +38,8 @@ class SimConfig:
     absent_means: ClassVar[dict[str, Any]] = {
         "goal_distance": "euclidean", "aux_goal_weight": 0.0, "contact_penalty": 0.0,
         "contact_slide": False, "observe_path": False, "slot_distance": "euclidean",
-        "leader_dr_weight": 0.0, "start_assembled": 0.0, "lone_leader_speed_ratio": None}
+        "leader_dr_weight": 0.0, "start_assembled": 0.0, "lone_leader_speed_ratio": None,
+        "gap_penalty": 0.0}
 
     # --- vehicle -------------------------------------------------------------
     n_modules: int = field(default=5, metadata=_rng(2, None))
@@ -100,6 +101,15 @@ class SimConfig:
     obstacles the warning term alone prices a contact at λ3 σ = 0.035 per step,
     less than a detour, while any contact fails the episode (DESIGN §6); 0: the
     paper's terms only."""
+    gap_penalty: float = field(default=0.0, metadata=_rng(0.0, None))
+    """Every docked module (an aux in its slot; the leader with one docked at least)
+    whose centre is in the throat of a gap the whole formation does not fit costs
+    its agent this much per step, and the leader as much for each docked aux there
+    when ``leader_pays_combination``. A throat: between two cylinders whose
+    surface-to-surface gap is narrower than the formation's extent along the line
+    of their centres, strictly between the centres and within ``r_u`` of that line.
+    The combination is to come apart before a gap it cannot pass, not in it
+    (docs/model.md); 0: the paper's terms only."""
     aux_goal_weight: float = field(default=0.0, metadata=_rng(0.0, None))
     """Every aux also pays ``λ1 · aux_goal_weight`` times the leader's goal distance
     (as ``goal_distance`` measures it): the team's progress in each aux's reward,

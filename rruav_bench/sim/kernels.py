@@ -92,6 +92,7 @@ class KernelParams(NamedTuple):
     aux_goal_weight: float
     contact_penalty: float
     leader_dr_weight: float
+    gap_penalty: float
 
 
 def kernel_params(cfg: SimConfig) -> KernelParams:
@@ -137,6 +138,7 @@ def kernel_params(cfg: SimConfig) -> KernelParams:
         aux_goal_weight=float(cfg.aux_goal_weight),
         leader_dr_weight=float(cfg.leader_dr_weight),
         contact_penalty=float(cfg.contact_penalty),
+        gap_penalty=float(cfg.gap_penalty),
     )
 
 
@@ -423,11 +425,59 @@ def rewards_batch(pos, slot_of, obstacles, goal, offsets, perms, p, rew, dr, goa
 # observations (DESIGN §3)
 # ----------------------------------------------------------------------------------
 @nb.njit(**_JIT)
-def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, p, out):
+def _formation_extent(offsets, ux, uy, r_u):
+    """The whole formation's extent along the unit direction ``(ux, uy)``: its
+    discs' span, the leader at the origin and the aux at their slots."""
+    lo = 0.0
+    hi = 0.0
+    for f in range(offsets.shape[0]):
+        s = offsets[f, 0] * ux + offsets[f, 1] * uy
+        lo = min(lo, s)
+        hi = max(hi, s)
+    return hi - lo + 2.0 * r_u
+
+
+@nb.njit(**_JIT)
+def in_narrow_gap(x, y, obstacles, offsets, r_u, r_o):
+    """Whether a module centred at ``(x, y)`` is in the throat of a gap the whole
+    formation does not fit: between two cylinders (its projection strictly inside
+    the segment of their centres, within ``r_u`` of it) whose surface-to-surface gap
+    is narrower than the formation's extent along that segment (``gap_penalty``)."""
+    kk = obstacles.shape[0]
+    far = 0.0
+    for f in range(offsets.shape[0]):
+        far = max(far, math.sqrt(offsets[f, 0] ** 2 + offsets[f, 1] ** 2))
+    # a narrow pair's centres are at most (the widest extent, 2 far + 2 r_u) + 2 r_o
+    # apart, so neither is farther than that from a point of its throat
+    reach2 = (2.0 * far + 2.0 * r_u + 2.0 * r_o) ** 2
+    for a in range(kk):
+        ax = obstacles[a, 0]
+        ay = obstacles[a, 1]
+        if (x - ax) ** 2 + (y - ay) ** 2 > reach2:
+            continue
+        for b in range(a + 1, kk):
+            bx = obstacles[b, 0] - ax
+            by = obstacles[b, 1] - ay
+            if (x - obstacles[b, 0]) ** 2 + (y - obstacles[b, 1]) ** 2 > reach2:
+                continue
+            d = math.sqrt(bx * bx + by * by)
+            if d <= 0.0 or d - 2.0 * r_o >= _formation_extent(offsets, bx / d, by / d, r_u):
+                continue
+            along = ((x - ax) * bx + (y - ay) * by) / (d * d)
+            if along <= 0.0 or along >= 1.0:
+                continue
+            if abs((x - ax) * by - (y - ay) * bx) / d < r_u:
+                return True
+    return False
+
+
+@nb.njit(**_JIT)
+def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, offsets, p, out):
     """The reward levers the step does not pay (``SimConfig.goal_distance``,
-    ``aux_goal_weight``, ``contact_penalty``) into ``out (E, N)``, given the leader's
-    goal distance ``used (E,)`` as measured when ``geodesic`` (else the Euclidean
-    one is computed here and written to ``used``)."""
+    ``aux_goal_weight``, ``contact_penalty``, ``gap_penalty``) into ``out (E, N)``,
+    given the leader's goal distance ``used (E,)`` as measured when ``geodesic``
+    (else the Euclidean one is computed here and written to ``used``) and the slot
+    ``offsets (N-1, 2)``."""
     n = pos.shape[1]
     rc2 = (p.r_o + p.r_u + p.contact_tol) ** 2
     for e in range(pos.shape[0]):
@@ -437,20 +487,29 @@ def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, p, out):
         out[e, 0] = p.lam1 * p.w_goal * (euclid - used[e])
         for m in range(1, n):
             out[e, m] = -p.lam1 * p.aux_goal_weight * used[e]
-        if p.contact_penalty <= 0.0:
-            continue
-        for m in range(n):
-            touch = False
-            for k in range(obstacles.shape[1]):
-                dx = pos[e, m, 0] - obstacles[e, k, 0]
-                dy = pos[e, m, 1] - obstacles[e, k, 1]
-                if dx * dx + dy * dy <= rc2:
-                    touch = True
-                    break
-            if touch:
-                out[e, m] -= p.contact_penalty
-                if m > 0 and p.leader_pays and slot_of[e, m - 1] >= 0:
-                    out[e, 0] -= p.contact_penalty
+        if p.contact_penalty > 0.0:
+            for m in range(n):
+                touch = False
+                for k in range(obstacles.shape[1]):
+                    dx = pos[e, m, 0] - obstacles[e, k, 0]
+                    dy = pos[e, m, 1] - obstacles[e, k, 1]
+                    if dx * dx + dy * dy <= rc2:
+                        touch = True
+                        break
+                if touch:
+                    out[e, m] -= p.contact_penalty
+                    if m > 0 and p.leader_pays and slot_of[e, m - 1] >= 0:
+                        out[e, 0] -= p.contact_penalty
+        if p.gap_penalty > 0.0:
+            combined = False
+            for m in range(1, n):
+                combined = combined or slot_of[e, m - 1] >= 0
+            for m in range(n):
+                docked = combined if m == 0 else slot_of[e, m - 1] >= 0
+                if docked and in_narrow_gap(pos[e, m, 0], pos[e, m, 1], obstacles[e], offsets, p.r_u, p.r_o):
+                    out[e, m] -= p.gap_penalty
+                    if m > 0 and p.leader_pays:
+                        out[e, 0] -= p.gap_penalty
 
 
 @nb.njit(**_JIT)

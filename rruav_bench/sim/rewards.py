@@ -7,6 +7,7 @@ kernel as :class:`~rruav_bench.sim.simulator.Sim`.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,11 +67,18 @@ def _compute(state: State, cfg: SimConfig) -> tuple[np.ndarray, RewardTerms]:
 
 
 def extra_terms(cfg: SimConfig) -> bool:
-    """Whether ``goal_distance``, ``aux_goal_weight``, ``slot_distance`` or
-    ``contact_penalty`` change the kernel's rewards (:func:`reward_extras`; the
-    kernel pays ``leader_dr_weight`` with the straight dr itself)."""
+    """Whether ``goal_distance``, ``aux_goal_weight``, ``slot_distance``,
+    ``contact_penalty`` or ``gap_penalty`` change the kernel's rewards
+    (:func:`reward_extras`; the kernel pays ``leader_dr_weight`` with the straight dr
+    itself)."""
     return (cfg.goal_distance != "euclidean" or cfg.aux_goal_weight > 0 or cfg.contact_penalty > 0
-            or cfg.slot_distance != "euclidean")
+            or cfg.slot_distance != "euclidean" or cfg.gap_penalty > 0)
+
+
+@functools.lru_cache(maxsize=32)
+def _offsets(cfg: SimConfig) -> np.ndarray:
+    """The slot offsets ``(N-1, 2)`` the gap penalty measures the formation with."""
+    return np.ascontiguousarray(kernels.model_arrays(cfg)[0], dtype=np.float64)
 
 
 def uses_fields(cfg: SimConfig) -> bool:
@@ -83,7 +91,7 @@ def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, g
                   params: kernels.KernelParams | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(extra (E, N), goal_dist (E,))``: what ``goal_distance``, ``aux_goal_weight``,
     ``slot_distance`` (for the aux's and, with ``leader_dr_weight``, the leader's dr)
-    and ``contact_penalty`` add to the kernel's rewards (which pay the Euclidean
+    ``contact_penalty`` and ``gap_penalty`` add to the kernel's rewards (which pay the Euclidean
     goal distance and the straight dr),
     and the leader's goal distance as ``goal_distance`` measures it (``fields``:
     the layouts' :func:`goal_fields`, built here when not given; ``params``:
@@ -96,7 +104,8 @@ def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, g
     out = np.empty((len(pos), cfg.n_modules))
     kernels.extras_batch(np.ascontiguousarray(pos, dtype=np.float64), np.ascontiguousarray(slot_of),
                          np.ascontiguousarray(obstacles, dtype=np.float64), np.ascontiguousarray(goal),
-                         used, geodesic, kernels.kernel_params(cfg) if params is None else params, out)
+                         used, geodesic, _offsets(cfg),
+                         kernels.kernel_params(cfg) if params is None else params, out)
     if cfg.slot_distance == "path_bound":
         path_dr, straight_dr = slot_path_dr(pos, obstacles, goal, cfg, fields)
         out[:, 1:] -= (cfg.lambda1 * cfg.w_dr * (path_dr - straight_dr))[:, None]

@@ -251,7 +251,7 @@ class Sim:
             self._cmd, self._old, self._or, self._pr, self._dmat, obs[0], obs[1], rew, self._flags,
         )
         self._write_path(obs)
-        if self._extra_terms:  # goal_distance, aux_goal_weight, contact_penalty: not in the kernel
+        if self._extra_terms:  # goal_distance, aux_goal_weight, the penalties: not in the step kernel
             paid = rew.copy()
             extra, _ = reward_extras(st.pos, st.slot_of, st.obstacles, st.goal, self.cfg, self._fields,
                                      self._params)

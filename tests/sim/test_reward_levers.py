@@ -1,6 +1,7 @@
 """The reward levers of the learning work: the geodesic goal distance
 (``goal_distance="geodesic"``) against paths computed by hand, the team goal term
-(``aux_goal_weight``) and the contact penalty (``contact_penalty``) by hand."""
+(``aux_goal_weight``), the contact penalty (``contact_penalty``) and the gap
+penalty (``gap_penalty``) by hand."""
 
 from __future__ import annotations
 
@@ -89,11 +90,49 @@ def test_the_contact_penalty_by_hand():
     assert SimConfig.paper_literal().contact_penalty == 0.0
 
 
+def test_the_gap_penalty_by_hand():
+    # two cylinders on x = 0, centres 0.25 apart: a surface gap of 0.15, narrower than
+    # the "+" (0.3 across); its throat is |x| < r_u between y = -0.125 and 0.125
+    gate = [(0.0, -0.125), (0.0, 0.125)]
+    free = [(0.5, 0.5), (-0.5, 0.5), (0.5, -0.5)]
+    pen, plain = SimConfig(gap_penalty=0.5), SimConfig()
+
+    def delta(positions, slot_of, obstacles=gate, cfg=pen, base=plain):
+        st = make_state(positions, obstacles=obstacles, slot_of=slot_of)
+        return rewards(st, cfg)[0] - rewards(st, base)[0]
+
+    # aux_0 docked in E, in the throat; the leader behind it, 0.1 from the line (outside)
+    assert delta([(-0.1, 0.0), (0.0, 0.0), *free], [0, -1, -1, -1]) == pytest.approx([-0.5, -0.5, 0, 0, 0])
+    # the leader in the throat with aux_0 docked beside it (0.1 from the line): the leader pays
+    assert delta([(0.0, 0.0), (0.1, 0.0), *free], [0, -1, -1, -1]) == pytest.approx([-0.5, 0, 0, 0, 0])
+    # the same modules apart: a free module in a throat pays nothing
+    assert delta([(0.0, 0.0), (0.0, 0.1), *free], [-1, -1, -1, -1]) == pytest.approx([0, 0, 0, 0, 0])
+    # past the end of the segment (y = 0.13 > 0.125), or 0.05 = r_u from the line: outside
+    assert delta([(-0.1, 0.13), (0.0, 0.13), *free], [0, -1, -1, -1]) == pytest.approx([0, 0, 0, 0, 0])
+    assert delta([(-0.05, 0.0), (0.05, 0.0), *free], [0, -1, -1, -1]) == pytest.approx([0, 0, 0, 0, 0])
+    # without leader_pays_combination the leader does not pay for aux_0
+    alone = delta([(-0.1, 0.0), (0.0, 0.0), *free], [0, -1, -1, -1],
+                  cfg=SimConfig(gap_penalty=0.5, leader_pays_combination=False),
+                  base=SimConfig(leader_pays_combination=False))
+    assert alone == pytest.approx([0, -0.5, 0, 0, 0])
+    # a surface gap of 0.26: narrower than the "+" across (0.3) on an axis, wider than
+    # it along a diagonal (0.1 sqrt(2) + 0.1 = 0.241): only the first is a throat
+    axis = [(0.0, -0.18), (0.0, 0.18)]
+    h = 0.18 / math.sqrt(2)
+    diagonal = [(-h, -h), (h, h)]
+    assert delta([(-0.1, 0.0), (0.0, 0.0), *free], [0, -1, -1, -1], obstacles=axis)[1] == pytest.approx(-0.5)
+    assert delta([(-0.1, 0.0), (0.0, 0.0), *free], [0, -1, -1, -1], obstacles=diagonal)[1] == pytest.approx(0)
+    # as wide as the "+" (0.3): it fits, no throat
+    wide = [(0.0, -0.2), (0.0, 0.2)]
+    assert delta([(-0.1, 0.0), (0.0, 0.0), *free], [0, -1, -1, -1], obstacles=wide) == pytest.approx([0] * 5)
+    assert SimConfig.paper_literal().gap_penalty == 0.0
+
+
 @pytest.mark.parametrize("task, slots",
                          [("gate", "euclidean"), ("gate", "path_bound"), ("open", "path_bound")])
 def test_the_simulator_pays_what_the_pure_rewards_say(task, slots):
     cfg = task_config(task, goal_distance="geodesic", aux_goal_weight=0.5, contact_penalty=0.2,
-                      slot_distance=slots, leader_dr_weight=0.7)
+                      slot_distance=slots, leader_dr_weight=0.7, gap_penalty=0.3)
     sim = Sim(cfg, task=task, num_envs=3, seed=4)
     sim.reset()
     rng = np.random.default_rng(0)
