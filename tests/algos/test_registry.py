@@ -121,17 +121,6 @@ def test_the_split_profile_is_levers_with_the_split_levers():
             assert split == levers and n_split == round(n_levers * 2.6 / 0.8)  # 60 minutes against 20
 
 
-def test_the_split_profile_is_the_recorded_setting():
-    import json
-
-    path = registry.BASELINES_DIR.parent / "results/learning_gate/attempt_g15_60min_seed0.json"
-    recorded = json.loads(path.read_text())
-    cfg, _ = load_profile("dmaddpg", "split")
-    assert json.loads(json.dumps(cfg.to_dict())) == recorded["config"]
-    sim = METHODS["dmaddpg"].sim_config("gate", **registry.profile_sim("dmaddpg", "split"))
-    assert sim == SimConfig.from_dict(SimConfig.upgrade(recorded["sim_config"]))
-
-
 def test_the_split_dr_profile_is_split_with_the_leader_paid_for_dr():
     from rruav_bench.algos.registry import profile_sim
 
@@ -141,18 +130,19 @@ def test_the_split_dr_profile_is_split_with_the_leader_paid_for_dr():
             assert load_profile(method, "split_dr") == load_profile(method, "split")
 
 
-def test_the_split_dr_profile_is_the_recorded_setting():
-    # results/learning_gate/attempt_g16_60min_seed1.json: `bench/learning.py --profile split
-    # --sim leader_dr_weight=1`, the run the profile is named for
+@pytest.mark.parametrize("profile, attempt", [
+    ("split", "attempt_g15_60min_seed0.json"),     # G15, the run the profile is named for
+    ("split_dr", "attempt_g16_60min_seed1.json"),  # G16: --profile split --sim leader_dr_weight=1
+    ("split_dr", "attempt_g16_60min_seed2.json"),  # --profile split_dr itself
+])
+def test_the_split_profiles_are_the_recorded_settings(profile, attempt):
     import json
 
-    path = registry.BASELINES_DIR.parent / "results/learning_gate/attempt_g16_60min_seed1.json"
-    recorded = json.loads(path.read_text())
-    cfg, _ = load_profile("dmaddpg", "split_dr")
+    recorded = json.loads((registry.BASELINES_DIR.parent / "results/learning_gate" / attempt).read_text())
+    cfg, _ = load_profile("dmaddpg", profile)
     assert json.loads(json.dumps(cfg.to_dict())) == recorded["config"]
-    sim = METHODS["dmaddpg"].sim_config("gate", **registry.profile_sim("dmaddpg", "split_dr"))
+    sim = METHODS["dmaddpg"].sim_config("gate", **registry.profile_sim("dmaddpg", profile))
     assert sim == SimConfig.from_dict(SimConfig.upgrade(recorded["sim_config"]))
-    assert sim.leader_dr_weight == 1.0
 
 
 def test_the_levers_profile_is_the_recorded_setting():
