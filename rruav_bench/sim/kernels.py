@@ -438,18 +438,24 @@ def _formation_extent(offsets, ux, uy, r_u):
 
 
 @nb.njit(**_JIT)
-def in_narrow_gap(x, y, obstacles, offsets, r_u, r_o):
-    """Whether a module centred at ``(x, y)`` is in the throat of a gap the whole
-    formation does not fit: between two cylinders (its projection strictly inside
-    the segment of their centres, within ``r_u`` of it) whose surface-to-surface gap
-    is narrower than the formation's extent along that segment (``gap_penalty``)."""
-    kk = obstacles.shape[0]
+def gap_reach2(offsets, r_u, r_o):
+    """The squared distance beyond which a cylinder cannot bound a throat around a
+    point: a narrow pair's centres are at most the formation's widest extent
+    (2 max|offset| + 2 r_u) plus 2 r_o apart."""
     far = 0.0
     for f in range(offsets.shape[0]):
         far = max(far, math.sqrt(offsets[f, 0] ** 2 + offsets[f, 1] ** 2))
-    # a narrow pair's centres are at most (the widest extent, 2 far + 2 r_u) + 2 r_o
-    # apart, so neither is farther than that from a point of its throat
-    reach2 = (2.0 * far + 2.0 * r_u + 2.0 * r_o) ** 2
+    return (2.0 * far + 2.0 * r_u + 2.0 * r_o) ** 2
+
+
+@nb.njit(**_JIT)
+def in_narrow_gap(x, y, obstacles, offsets, r_u, r_o, reach2):
+    """Whether a module centred at ``(x, y)`` is in the throat of a gap the whole
+    formation does not fit: between two cylinders (its projection strictly inside
+    the segment of their centres, within ``r_u`` of it) whose surface-to-surface gap
+    is narrower than the formation's extent along that segment (``gap_penalty``;
+    ``reach2``: :func:`gap_reach2`)."""
+    kk = obstacles.shape[0]
     for a in range(kk):
         ax = obstacles[a, 0]
         ay = obstacles[a, 1]
@@ -480,6 +486,7 @@ def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, offsets, p, out)
     ``offsets (N-1, 2)``."""
     n = pos.shape[1]
     rc2 = (p.r_o + p.r_u + p.contact_tol) ** 2
+    reach2 = gap_reach2(offsets, p.r_u, p.r_o)
     for e in range(pos.shape[0]):
         euclid = _dist(pos[e, 0, 0], pos[e, 0, 1], goal[e, 0], goal[e, 1])
         if not geodesic:
@@ -506,7 +513,8 @@ def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, offsets, p, out)
                 combined = combined or slot_of[e, m - 1] >= 0
             for m in range(n):
                 docked = combined if m == 0 else slot_of[e, m - 1] >= 0
-                if docked and in_narrow_gap(pos[e, m, 0], pos[e, m, 1], obstacles[e], offsets, p.r_u, p.r_o):
+                if docked and in_narrow_gap(pos[e, m, 0], pos[e, m, 1], obstacles[e], offsets, p.r_u, p.r_o,
+                                            reach2):
                     out[e, m] -= p.gap_penalty
                     if m > 0 and p.leader_pays:
                         out[e, 0] -= p.gap_penalty
