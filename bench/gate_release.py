@@ -25,7 +25,7 @@ import pandas as pd
 
 from rruav_bench.io import atomic_write_text
 from rruav_bench.sim import SimConfig, heldout_seeds
-from rruav_bench.sim.crossing import recorded_stages, wall_distances
+from rruav_bench.sim.crossing import crossing_times, recorded_stages, wall_distances
 
 #: the gap-width bins of the summary (surface to surface, arena units)
 GAP_BINS = (0.0, 0.16, 0.20, 0.24, 0.30)
@@ -39,11 +39,9 @@ def release_table(tr: dict[str, np.ndarray], r_o: float) -> pd.DataFrame:
         length = int(tr["length"][i])
         pos, slot, obstacles = tr["pos"][i, : length + 1], tr["slot_of"][i, : length + 1], tr["obstacles"][i]
         dist = wall_distances(pos, obstacles)
-        whole = (slot >= 0).all(axis=1)
-        across = np.flatnonzero(dist[:, 0] < 0.0)
-        t_c = int(across[0]) if len(across) else length
-        released = np.flatnonzero(whole[:t_c] & ~whole[1 : t_c + 1]) + 1
-        t_r = int(released[-1]) if len(released) else -1
+        t_c, t_r = crossing_times(dist, (slot >= 0).all(axis=1))
+        t_c = length if t_c is None else t_c
+        t_r = -1 if t_r is None else t_r
         nearest = np.argsort(np.linalg.norm(obstacles - pos[t_c, 0], axis=1))[:2]
         rows.append({
             "episode": i, "layout_seed": int(tr["layout_seed"][i]), "t_cross": t_c, "t_release": t_r,

@@ -56,18 +56,28 @@ def split_rejoin_stages(dist: np.ndarray, assembled: np.ndarray, near: float = N
         raise ValueError(f"split_rejoin_stages: dist (T+1, N) and assembled (T+1,), got "
                          f"{dist.shape} and {assembled.shape}")
     out = dict.fromkeys(STAGES, False)
-    across = np.flatnonzero(dist[:, 0] < 0.0)
-    if not len(across):
+    t_c, t_r = crossing_times(dist, assembled)
+    if t_c is None:
         return out
-    t_c = int(across[0])
     out["wall_crossed"] = True
     out["assembled_before_wall"] = bool((assembled[:t_c] & (dist[:t_c] > 0.0).all(axis=1)).any())
-    released = np.flatnonzero(assembled[:t_c] & ~assembled[1 : t_c + 1]) + 1
-    if len(released):
-        t_r = int(released[-1])
+    if t_r is not None:
         out["released_at_wall"] = bool((dist[t_r - 1] > 0.0).all()) and bool(dist[t_r, 0] <= near)
     out["rejoined_after_wall"] = bool((assembled[t_c:] & (dist[t_c:] < 0.0).all(axis=1)).any())
     return out
+
+
+def crossing_times(dist: np.ndarray, assembled: np.ndarray) -> tuple[int | None, int | None]:
+    """The event's two steps of one episode (arguments as :func:`split_rejoin_stages`):
+    ``t_c``, the leader's first step on the goal side, and ``t_r``, the last release
+    at or before it (fully assembled at ``t_r − 1``, not at ``t_r``); ``None`` where
+    the leader never crosses, or the combination is never released before it does."""
+    across = np.flatnonzero(np.asarray(dist)[:, 0] < 0.0)
+    if not len(across):
+        return None, None
+    t_c = int(across[0])
+    released = np.flatnonzero(assembled[:t_c] & ~assembled[1 : t_c + 1]) + 1
+    return t_c, (int(released[-1]) if len(released) else None)
 
 
 def split_rejoin_from_sides(dist: np.ndarray, assembled: np.ndarray, near: float = NEAR_WALL) -> bool:

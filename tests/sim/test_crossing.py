@@ -10,7 +10,14 @@ import pytest
 
 from rruav_bench.algos.planner import Planner
 from rruav_bench.sim import SimConfig, State, heldout_seeds, observations, slot_offsets, task_config
-from rruav_bench.sim.crossing import STAGES, CrossingTracker, recorded_stages, split_rejoin, wall_distances
+from rruav_bench.sim.crossing import (
+    STAGES,
+    CrossingTracker,
+    crossing_times,
+    recorded_stages,
+    split_rejoin,
+    wall_distances,
+)
 from rruav_bench.sim.observations import ObsLayout
 from rruav_bench.suite.evaluation import evaluate, record_episodes
 
@@ -85,6 +92,14 @@ def test_the_stages_say_which_condition_fails(steps, expected):
         st = State(pos=p[None], obstacles=WALL[None], goal=np.array([[0.8, 0.0]]), slot_of=s[None])
         tracker.observe(*observations(st, SimConfig()))
     assert tracker.finish_stages(np.array([0])).tolist() == [[*map(float, expected), float(all(expected))]]
+
+
+@pytest.mark.parametrize(("steps", "expected"), [(SPLIT_AND_REJOIN, (5, 4)), (NO_SPLIT, (3, None)),
+                                                 (SPLIT_FAR, (3, 2)), (NEVER_CROSSES, (None, None))],
+                         ids=["splits-and-rejoins", "no-split", "splits-far", "never-crosses"])
+def test_crossing_times_are_the_first_step_across_and_the_last_release_before_it(steps, expected):
+    pos, slots = trajectory(steps)
+    assert crossing_times(wall_distances(pos, WALL), (slots >= 0).all(axis=1)) == expected
 
 
 def test_assembled_before_the_wall_needs_every_module_on_the_start_side():
