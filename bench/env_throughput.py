@@ -11,7 +11,8 @@ environment; agent-steps = env-steps x agents; every environment here has 5 agen
    environment counts, when ``vmas`` is installed (the ``bench`` extra);
 4. PettingZoo MPE2 ``simple_spread_v3`` (N=5, continuous actions, parallel API,
    1 environment), when ``mpe2`` is installed;
-5. the ratios named by the project's goals: ``Sim@1024 / VMAS@1024`` (goal >= 10x) and
+5. the ratios named by the project's goals: ``Sim@1024 / VMAS@1024`` (goal >= 10x; >= 20x with
+   ``--sim`` levers on) and
    ``rruav_nav_v0 / simple_spread`` in env-steps/s (goal >= 3x), plus Sim/VMAS at every
    environment count.
 
@@ -80,6 +81,9 @@ SIM_TASK = "paper"
 VMAS_SCENARIO = "navigation"
 RATIO_ENVS = 1024
 SIM_VMAS_GOAL = 10.0
+#: the goal with learning levers on (``--sim``): the issue on the paper's task keeps the
+#: Sim at >= 20x VMAS with every new model lever on
+SIM_VMAS_LEVERS_GOAL = 20.0
 PZ_MPE_GOAL = 3.0
 
 SIM = "Sim (paper)"
@@ -416,7 +420,7 @@ def ratios(results: Sequence[Result], env_counts: Sequence[int]) -> list[Ratio]:
         Ratio(
             f"Sim@{RATIO_ENVS} / VMAS@{RATIO_ENVS} (agent-steps/s)",
             ratio(find(results, SIM, RATIO_ENVS), find(results, VMAS, RATIO_ENVS)),
-            SIM_VMAS_GOAL,
+            SIM_VMAS_LEVERS_GOAL if SimRunner.overrides else SIM_VMAS_GOAL,
         ),
         Ratio(
             "rruav_nav_v0 / simple_spread (env-steps/s, 1 env)",

@@ -7,7 +7,7 @@ from .layouts import TASKS, Layout, heldout_seeds, make_layout, task_config, tas
 from .metrics import agent_names, metric_names
 from .observations import ObsLayout, observations
 from .rewards import RewardTerms, reward_terms, rewards
-from .simulator import Sim
+from .simulator import NonFiniteActions, Sim
 from .state import State
 from .step import StepEvents, step
 
@@ -15,6 +15,7 @@ __all__ = [
     "FORMATIONS",
     "TASKS",
     "Layout",
+    "NonFiniteActions",
     "ObsLayout",
     "RewardTerms",
     "Sim",

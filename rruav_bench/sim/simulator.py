@@ -27,6 +27,11 @@ _RUN_ARRAYS = ("layout_seed", "_acc", "_ret", "_tail", "_cmd", "_old", "_or", "_
                "_needs_reset")
 
 
+class NonFiniteActions(ValueError):
+    """:meth:`Sim.step` was given a NaN or inf action (a diverged policy); the
+    message names the first env and agent."""
+
+
 class Sim:
     """A batch of ``num_envs`` R-UAV environments of one task.
 
@@ -335,7 +340,7 @@ class Sim:
         finite = np.isfinite(a)
         if not finite.all():
             e, m, _ = np.argwhere(~finite)[0]
-            raise ValueError(
+            raise NonFiniteActions(
                 f"Sim.step: actions contain NaN or inf (first at env {e}, agent {self.agents[m]!r})"
             )
         return np.ascontiguousarray(a)

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from rruav_bench.sim import Sim, layouts, metric_names, task_config
+from rruav_bench.sim import NonFiniteActions, Sim, layouts, metric_names, task_config
 
 MOVE = (1.0, 0.0)
 
@@ -184,8 +184,10 @@ def test_same_seed_same_run(leader_switch):
 def test_bad_actions(bad, match):
     sim = Sim(task="open")
     sim.reset()
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(ValueError, match=match) as err:
         sim.step(bad)
+    # a diverged policy's actions have their own class, which a runner can catch and record
+    assert isinstance(err.value, NonFiniteActions) is ("NaN" in match or "aux_3" in match)
 
 
 @pytest.mark.parametrize(
