@@ -7,13 +7,13 @@ kernel as :class:`~rruav_bench.sim.simulator.Sim`.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import geodesic, kernels
 from .config import SimConfig
+from .formation import slot_offsets
 from .state import State
 
 
@@ -75,12 +75,6 @@ def extra_terms(cfg: SimConfig) -> bool:
             or cfg.slot_distance != "euclidean" or cfg.gap_penalty > 0)
 
 
-@functools.lru_cache(maxsize=32)
-def _offsets(cfg: SimConfig) -> np.ndarray:
-    """The slot offsets ``(N-1, 2)`` the gap penalty measures the formation with."""
-    return np.ascontiguousarray(kernels.model_arrays(cfg)[0], dtype=np.float64)
-
-
 def uses_fields(cfg: SimConfig) -> bool:
     """Whether the model needs each layout's goal field (:func:`goal_fields`)."""
     return cfg.goal_distance == "geodesic" or cfg.observe_path or cfg.slot_distance != "euclidean"
@@ -104,7 +98,7 @@ def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, g
     out = np.empty((len(pos), cfg.n_modules))
     kernels.extras_batch(np.ascontiguousarray(pos, dtype=np.float64), np.ascontiguousarray(slot_of),
                          np.ascontiguousarray(obstacles, dtype=np.float64), np.ascontiguousarray(goal),
-                         used, geodesic, _offsets(cfg),
+                         used, geodesic, slot_offsets(cfg.formation, cfg.module_radius),
                          kernels.kernel_params(cfg) if params is None else params, out)
     if cfg.slot_distance == "path_bound":
         path_dr, straight_dr = slot_path_dr(pos, obstacles, goal, cfg, fields)
