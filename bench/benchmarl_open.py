@@ -13,6 +13,9 @@ the deadline (BenchMARL then prints "Experiment failed and is closing
 gracefully": that is the deadline, not a failure). The deadline is checked once per
 iteration (6 000 frames and, for MADDPG, 1 000 optimizer steps), so a run
 overshoots its budget by up to one iteration: about half a minute on 2 cores.
+A policy that emits NaN actions ends its run there; it is recorded as ``diverged``
+with no score. The JSON is written after each algorithm, and a rerun with the same
+``--out`` and settings skips the algorithms it already holds.
 
     python bench/benchmarl_open.py [--minutes 20] [--algorithms maddpg mappo ippo] [--seed 0]
         [--episodes 100] [--out result.json] [--logs DIR]
@@ -40,10 +43,12 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from rruav_bench.envs.benchmarl_task import RruavClass, RruavTask
 from rruav_bench.io import atomic_write_text
-from rruav_bench.sim import heldout_seeds
+from rruav_bench.sim import NonFiniteActions, heldout_seeds
 from rruav_bench.suite.evaluation import evaluate
 
 ALGORITHMS = {"maddpg": MaddpgConfig, "mappo": MappoConfig, "ippo": IppoConfig}
+#: the evaluation's columns (episode means) recorded per algorithm
+SCORES = ("reached", "formation_ratio_tail", "splits", "success", "return")
 
 
 class Deadline(Exception):
@@ -81,8 +86,10 @@ class BenchmarlPolicy:
 
 
 def train(task: RruavClass, algorithm: str, minutes: float, seed: int,
-          logs: Path) -> tuple[Experiment, dict[str, float]]:
-    """BenchMARL's ``algorithm`` (its default configuration) on ``task`` for ``minutes``."""
+          logs: Path) -> tuple[Experiment, dict[str, float | str]]:
+    """BenchMARL's ``algorithm`` (its default configuration) on ``task`` for ``minutes``.
+    The counts have ``diverged`` (the error) where its policy emitted a NaN or inf
+    action before the deadline: such a run ends there and has no score."""
     cfg = ExperimentConfig.get_from_yaml()
     cfg.max_n_frames, cfg.max_n_iters = 10**12, None  # the wall clock ends it
     cfg.evaluation, cfg.render, cfg.loggers, cfg.create_json = False, False, ["csv"], False
@@ -92,12 +99,27 @@ def train(task: RruavClass, algorithm: str, minutes: float, seed: int,
                      model_config=MlpConfig.get_from_yaml(), critic_model_config=MlpConfig.get_from_yaml(),
                      seed=seed, config=cfg, callbacks=[StopAt(time.perf_counter() + 60 * minutes)])
     t0 = time.perf_counter()
+    diverged = {}
     try:
         exp.run()
     except Deadline:  # BenchMARL has closed the experiment (it prints "Experiment failed and is closing")
         pass
+    except NonFiniteActions as err:  # a diverged policy: recorded, not a crash of the bench
+        diverged = {"diverged": str(err)}
     return exp, {"minutes": (time.perf_counter() - t0) / 60, "frames": int(exp.total_frames),
-                 "iterations": int(exp.n_iters_performed)}
+                 "iterations": int(exp.n_iters_performed), **diverged}
+
+
+def load_done(out: str | None, header: dict) -> dict[str, dict]:
+    """The algorithms an earlier run with the same ``header`` already wrote to ``out``
+    (the bench writes after each one, so a crash loses only the one in progress)."""
+    if not out or not Path(out).exists():
+        return {}
+    old = json.loads(Path(out).read_text())
+    if {k: old.get(k) for k in header} != header:
+        raise SystemExit(f"{out} holds a run with other settings "
+                         f"({ {k: old.get(k) for k in header} }); give another --out")
+    return old["results"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -110,22 +132,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--logs", help="BenchMARL's CSV logs here (default: a temporary folder)")
     args = ap.parse_args(argv)
     logs = Path(args.logs) if args.logs else Path(tempfile.mkdtemp(prefix="benchmarl_open-"))
+    logs.mkdir(parents=True, exist_ok=True)  # BenchMARL makes its run folder inside, not the folder
     seeds = heldout_seeds("open", args.episodes)
     task = RruavTask.OPEN.get_from_yaml()
-    results = {}
+    header = {"task": "open", "seed": args.seed, "episodes": args.episodes, "minutes_each": args.minutes}
+    results = load_done(args.out, header)
     for algorithm in args.algorithms:
+        if algorithm in results:
+            print(f"{algorithm}: already in {args.out}, skipped", flush=True)
+            continue
         print(f"{algorithm}: training {args.minutes:g} minutes on open", flush=True)
-        exp, counts = train(task, algorithm, args.minutes, args.seed, logs)
-        ev = evaluate(BenchmarlPolicy(exp), task.sim_config, "open", seeds).mean(numeric_only=True)
-        scores = ("reached", "formation_ratio_tail", "splits", "success", "return")
-        results[algorithm] = r = {**counts, **{k: float(ev[k]) for k in scores}}
+        exp, r = train(task, algorithm, args.minutes, args.seed, logs)
         print(f"{algorithm}: {r['minutes']:.1f} min, {r['frames']:,} frames, {r['iterations']} iterations",
               flush=True)
-        for _, _, line in verdicts(r, TARGETS["open"]):
-            print(f"  {line}", flush=True)
-    if args.out:
-        atomic_write_text(args.out, json.dumps({"task": "open", "seed": args.seed, "episodes": args.episodes,
-                                                "minutes_each": args.minutes, "results": results}, indent=1))
+        if "diverged" in r:
+            print(f"  diverged, no score: {r['diverged']}", flush=True)
+        else:
+            ev = evaluate(BenchmarlPolicy(exp), task.sim_config, "open", seeds).mean(numeric_only=True)
+            r.update({k: float(ev[k]) for k in SCORES})
+            for _, _, line in verdicts(r, TARGETS["open"]):
+                print(f"  {line}", flush=True)
+        results[algorithm] = r
+        if args.out:
+            atomic_write_text(args.out, json.dumps({**header, "results": results}, indent=1))
     return 0
 
 
