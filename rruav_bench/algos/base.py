@@ -52,12 +52,25 @@ class MethodConfig:
     #: configuration without it stands for (the behaviour before the field existed),
     #: so that older ``config.json`` files still read and still match their run
     absent_means: ClassVar[Mapping[str, Any]] = {}
+    #: fields removed since configurations were first written, each with the value
+    #: that switched it off and the last commit that had it (docs/learning.md), so
+    #: that older files that left it off still read and still match their run
+    removed: ClassVar[Mapping[str, tuple[Any, str]]] = {}
 
     @classmethod
     def upgrade(cls, data: Any) -> Any:
         """``data`` with the fields of :attr:`absent_means` it lacks filled in
-        (:func:`~rruav_bench.sim.config.fill_absent`)."""
-        return fill_absent(data, cls.absent_means)
+        (:func:`~rruav_bench.sim.config.fill_absent`) and the :attr:`removed` ones
+        dropped; a removed option that is on is refused with the commit that had it."""
+        data = fill_absent(data, cls.absent_means)
+        if not isinstance(data, Mapping):
+            return data
+        for name, (off, commit) in cls.removed.items():
+            if name in data and data[name] != off:
+                raise ValueError(
+                    f"{cls.__name__}.{name}: {data[name]!r} is an option removed after commit {commit} "
+                    f"(docs/learning.md); only {off!r} (off) still reads: check out {commit} to rerun it")
+        return {k: v for k, v in data.items() if k not in cls.removed}
 
     @classmethod
     def from_dict(cls: type[C], data: Mapping[str, Any], where: str = "") -> C:

@@ -55,7 +55,6 @@ from stable_baselines3.common.utils import (
     get_device,
     polyak_update,
     set_random_seed,
-    update_learning_rate,
 )
 
 from rruav_bench import __version__
@@ -73,12 +72,15 @@ class MaddpgConfig(MethodConfig):
 
     centralized_critic: ClassVar[bool] = True
     absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
-        "obs_flags": False, "action_l2_leader": 0.0, "actor_smoothing": 0.0, "n_step": 1,
-        "lr_final_fraction": 1.0, "docked_target": "zero",
-        "action_smoothness": 0.0, "obs_zoom": 0.0, "noise_per_env": "same",
+        "obs_flags": False, "actor_smoothing": 0.0, "n_step": 1, "action_smoothness": 0.0,
         "actor_average_tau": 0.0, "demo_episodes": 0, "demo_fraction": 0.25, "demo_bc": 0.0,
         "demo_q_filter": True, "demo_pretrain_updates": 0, "obs_sort_obstacles": False,
         "release_explore": 0.0, "release_explore_radius": 0.3, "shield_margin": None}
+    removed: ClassVar[dict[str, tuple[Any, str]]] = {  # measured no gain on `open` (docs/learning.md)
+        "lr_final_fraction": (1.0, "5fcfe2e"), "noise_per_env": ("same", "5fcfe2e"),
+        "action_l2": (0.0, "5fcfe2e"), "action_l2_aux": (0.0, "5fcfe2e"),
+        "action_l2_leader": (0.0, "5fcfe2e"), "docked_target": ("zero", "5fcfe2e"),
+        "obs_zoom": (0.0, "5fcfe2e")}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -88,12 +90,6 @@ class MaddpgConfig(MethodConfig):
     """Adam learning rate of the actors (paper: 0.01)."""
     lr_critic: float = 1e-3
     """Adam learning rate of the critics (paper: 0.01)."""
-    lr_final_fraction: float = 1.0
-    """Both learning rates at the end of training, as a fraction of their start
-    (a linear decay over the schedule, SB3's ``LinearSchedule``; 1: constant,
-    the paper). The deterministic policy at the deadline is one sample of a
-    noisy process; a decaying step lets it settle (to a tenth: no gain,
-    docs/learning.md, attempt 27)."""
     gamma: float = 0.97
     """Discount factor (paper: 0.97)."""
     n_step: int = 1
@@ -130,13 +126,6 @@ class MaddpgConfig(MethodConfig):
     """Std of the Gaussian exploration noise added to the actors' actions."""
     noise_sigma_final: float | None = None
     """Noise std at the end of training (linear decay); ``None``: constant."""
-    noise_per_env: Literal["same", "linear"] = "same"
-    """How the noise std varies over the simulator's environments: ``same``, or
-    ``linear``, environment e's std ``σ · 2e / (E − 1)``: from 0 (the deterministic
-    policy) to 2σ, the same mean (per-actor exploration as in Ape-X, Horgan et al.
-    2018). The evaluated policy is deterministic, and where noise kicks a module
-    out of a rest point beside a slot, the deterministic one stays there and no
-    transition shows it (measured no better, docs/learning.md, attempt 39)."""
     release_explore: float = 0.0
     """Probability per training step that a docked aux with a cylinder within
     ``release_explore_radius`` sends a uniformly random unit command instead of its
@@ -166,30 +155,13 @@ class MaddpgConfig(MethodConfig):
     value just beyond the capture radius that a point gradient does not see: a
     deterministic aux can rest just outside a slot (docs/learning.md; 0: off, the
     paper's DDPG gradient)."""
-    action_l2: float = 0.0
-    """Weight of a mean squared-action penalty in the actor loss (a policy-side
-    preference for small commands where the critic is flat; 0: off, the paper)."""
-    action_l2_aux: float = 0.0
-    """The same penalty on the aux actors only. A docked, obeying aux executes the
-    leader's command whatever it commands itself, so its critic is flat in its own
-    action until the command strays past the release threshold; the penalty
-    keeps it near zero there, which always obeys (0: off, the paper)."""
-    action_l2_leader: float = 0.0
-    """The same penalty on the leader only. The leader's reward has no term for the
-    assembly, so at the goal its critic is flat and its command jitters, and an
-    aux can only dock while its command is within the docking threshold of the
-    leader's; a small penalty makes a leader at the goal hover (0: off, the paper)."""
     action_l2_docked: float = 0.0
-    """The same penalty on docked aux only (an aux whose observation puts it exactly
-    on a slot): where its critic is flat, without slowing the undocked ones down
-    (0: off, the paper)."""
-    docked_target: Literal["zero", "leader"] = "zero"
-    """What ``action_l2_docked`` pulls a docked aux's command towards: ``zero``, or
-    ``leader``, the leader actor's command for the same state (not differentiated
-    through). A zero command obeys any leader command of norm up to the release
-    threshold (1.3), but a full-speed diagonal leader command has norm √2 and
-    releases it; the leader's own command always obeys. Measured worse than
-    ``zero`` (docs/learning.md, attempt 28)."""
+    """Weight of a mean squared-command penalty in the actor loss on docked aux only
+    (an aux whose observation puts it exactly on a slot). A docked, obeying aux
+    executes the leader's command whatever it commands itself, so its critic is flat
+    in its own action until the command strays past the release threshold; the
+    penalty keeps it near zero there, which obeys any leader command of norm up to
+    that threshold, without slowing the undocked ones down (0: off, the paper)."""
     action_smoothness: float = 0.0
     """Weight of a temporal-smoothness penalty in the actor loss, the mean
     ``|μ_i(o_i) − μ_i(o_i')|²`` between a transition's two observations (CAPS,
@@ -235,15 +207,6 @@ class MaddpgConfig(MethodConfig):
     network cannot read an exact zero off a distance; without them an aux does
     not see which slots are still free (docs/learning.md; False: the paper's
     observation)."""
-    obs_zoom: float = 0.0
-    """Append to every agent's observation, inside the learner, its targets seen
-    through a zoom of this radius: ``tanh((A_i − R_f) / obs_zoom)`` for each slot
-    f of an aux, ``tanh((A_lead − T) / obs_zoom)`` for the leader (zero-padded).
-    No new information, but at 0.1 the last tenth of an approach spans the whole
-    input range. An aux docks only inside the 0.04 capture radius and with a
-    command within 0.447 of the leader's; a deterministic aux that cannot resolve
-    the slot that finely comes to rest beside it, commanding nothing (measured
-    worse, docs/learning.md, attempt 38; 0: off, the paper's observation)."""
     obs_sort_obstacles: bool = False
     """Reorder, inside the learner, each agent's cylinder vectors ``A_self − B_k`` by
     distance, nearest first. No new information (the paper's observation lists
@@ -262,7 +225,6 @@ class MaddpgConfig(MethodConfig):
                       "one or more positive sizes")
         for name in ("lr_actor", "lr_critic"):
             self._require(name, 0 < getattr(self, name) <= 1, "(0, 1]")
-        self._require("lr_final_fraction", 0 <= self.lr_final_fraction <= 1, "[0, 1]")
         self._require("gamma", 0 <= self.gamma <= 1, "[0, 1]")
         self._require("n_step", self.n_step >= 1, "[1, inf)")
         self._require("tau", 0 < self.tau <= 1, "(0, 1]")
@@ -275,12 +237,8 @@ class MaddpgConfig(MethodConfig):
                       "None or [0, inf)")
         self._require("max_grad_norm", self.max_grad_norm > 0, "(0, inf)")
         self._require("actor_smoothing", self.actor_smoothing >= 0, "[0, inf)")
-        self._require("action_l2", self.action_l2 >= 0, "[0, inf)")
-        self._require("action_l2_aux", self.action_l2_aux >= 0, "[0, inf)")
         self._require("action_l2_docked", self.action_l2_docked >= 0, "[0, inf)")
-        self._require("action_l2_leader", self.action_l2_leader >= 0, "[0, inf)")
         self._require("action_smoothness", self.action_smoothness >= 0, "[0, inf)")
-        self._require("obs_zoom", self.obs_zoom >= 0, "[0, inf)")
         self._require("demo_episodes", self.demo_episodes >= 0, "[0, inf)")
         self._require("demo_fraction", 0 < self.demo_fraction < 1, "(0, 1)")
         self._require("demo_bc", self.demo_bc >= 0, "[0, inf)")
@@ -345,10 +303,9 @@ class Maddpg:
         self._slot_offsets = slot_offsets(sim_cfg.formation, sim_cfg.module_radius)
         self.raw_dim = max(lay.leader_dim, lay.aux_dim)  # the env's observation, padded
         self.n_flags = n if cfg.obs_flags else 0
-        self.n_zoom = 2 * (n - 1) if cfg.obs_zoom else 0
-        self.obs_dim = self.raw_dim + self.n_flags + self.n_zoom
+        self.obs_dim = self.raw_dim + self.n_flags
         groups = [0] + [1 if cfg.share_aux_params else i for i in range(1, n)]
-        # what a "state" critic sees: the leader's observation (and its flags and zoom)
+        # what a "state" critic sees: the leader's observation (and its flags)
         self._state_cols = torch.tensor([*range(lay.leader_dim), *range(self.raw_dim, self.obs_dim)])
         self.state_dim = len(self._state_cols)
         if not cfg.centralized:
@@ -387,9 +344,6 @@ class Maddpg:
             own_cols = seen_dim + 2 * torch.arange(n)[:, None] + torch.arange(2)
             id_cols = (seen_dim + 2 * n + torch.arange(n)).expand(n, -1)
             self._own_cols, self._id_cols = own_cols.to(self.device), id_cols.to(self.device)
-        e = cfg.num_envs
-        spread = 2.0 * np.arange(e) / max(e - 1, 1) if cfg.noise_per_env == "linear" and e > 1 else np.ones(e)
-        self._env_noise = spread[:, None, None]  # (E, 1, 1) factors of the noise std
         self.num_timesteps = 0
         self.n_updates = 0
         self._obs: np.ndarray | None = None  # the observations the next step acts on (None: reset first)
@@ -401,8 +355,7 @@ class Maddpg:
     def pad(self, obs: Obs) -> np.ndarray:
         """Batched Sim observations → ``(E, N, d)`` float32, leader zero-padded (the
         cylinders sorted by distance with ``obs_sort_obstacles``), then the magnet
-        flags when ``obs_flags`` is on, then the zoomed targets when ``obs_zoom`` is
-        (leader: the goal, zero-padded; aux: the slots)."""
+        flags when ``obs_flags`` is on."""
         lead, aux = obs
         out = np.zeros((lead.shape[0], self.n_agents, self.obs_dim), dtype=np.float32)
         out[:, 0, : lead.shape[1]] = lead
@@ -415,10 +368,6 @@ class Maddpg:
             out[:, :, cols] = np.take_along_axis(vec, order[..., None], axis=2).reshape(*out.shape[:2], 2 * k)
         if self.n_flags:
             out[:, :, self.raw_dim : self.raw_dim + self.n_flags] = self.magnet_flags(lead, aux)
-        if self.n_zoom:
-            zoom, lay = self.raw_dim + self.n_flags, self._layout
-            out[:, 0, zoom : zoom + 2] = np.tanh(lead[:, lay.goal] / self.cfg.obs_zoom)
-            out[:, 1:, zoom:] = np.tanh(aux[:, :, lay.slots] / self.cfg.obs_zoom)
         return out
 
     def magnet_flags(self, lead: np.ndarray, aux: np.ndarray) -> np.ndarray:
@@ -502,11 +451,6 @@ class Maddpg:
             return self.cfg.noise_sigma
         return LinearSchedule(self.cfg.noise_sigma, end, 1.0)(1.0 - progress)
 
-    def _set_learning_rates(self, progress: float) -> None:
-        scale = LinearSchedule(1.0, self.cfg.lr_final_fraction, 1.0)(1.0 - progress)
-        update_learning_rate(self.actor_opt, self.cfg.lr_actor * scale)
-        update_learning_rate(self.critic_opt, self.cfg.lr_critic * scale)
-
     # ------------------------------------------------------------------------------
     # learning
     # ------------------------------------------------------------------------------
@@ -545,7 +489,7 @@ class Maddpg:
             if self.num_timesteps < cfg.learning_starts:
                 actions = self.rng.uniform(-1.0, 1.0, (sim.num_envs, n, 2))
             else:
-                sigma = self._noise_sigma(progress) * self._env_noise
+                sigma = self._noise_sigma(progress)
                 actions = self._act(obs) + self.rng.normal(0.0, 1.0, (sim.num_envs, n, 2)) * sigma
                 if cfg.release_explore:
                     self._explore_release(obs, actions)
@@ -564,8 +508,6 @@ class Maddpg:
             step = self.num_timesteps // sim.num_envs  # simulator steps since the start, across calls
 
             if self.buffer.size >= max(warm, 1) and step % cfg.train_freq == 0:
-                if cfg.lr_final_fraction != 1.0:
-                    self._set_learning_rates(progress)
                 for _ in range(cfg.gradient_steps):
                     self.train_step()
             if callback is not None and callback(self) is False:
@@ -674,12 +616,6 @@ class Maddpg:
             actor_loss = actor_loss + cfg.demo_bc * self.demo_clone_loss(
                 mu[:, -n_demo:], act[-n_demo:].transpose(0, 1), q.detach()[:, -n_demo:, 0],
                 q_mu.detach()[:, -n_demo:, 0])
-        if cfg.action_l2:
-            actor_loss = actor_loss + cfg.action_l2 * mu.pow(2).sum(-1).mean(-1).sum()
-        if cfg.action_l2_aux:
-            actor_loss = actor_loss + cfg.action_l2_aux * mu[1:].pow(2).sum(-1).mean(-1).sum()
-        if cfg.action_l2_leader:
-            actor_loss = actor_loss + cfg.action_l2_leader * mu[0].pow(2).sum(-1).mean()
         if cfg.action_l2_docked:
             actor_loss = actor_loss + cfg.action_l2_docked * self.docked_penalty(mu, obs_a)
         if cfg.action_smoothness:
@@ -740,8 +676,7 @@ class Maddpg:
         """``action_l2_docked``'s term from the actors' commands ``(N, B, 2)`` and
         observations ``(N, B, d)``: per aux the batch mean of ``|μ_i − target|²``
         over its docked samples (0 elsewhere), summed over the aux."""
-        target = mu[:1].detach() if self.cfg.docked_target == "leader" else 0.0
-        return ((mu[1:] - target).pow(2).sum(-1) * self.docked(obs_a[1:])).mean(-1).sum()
+        return (mu[1:].pow(2).sum(-1) * self.docked(obs_a[1:])).mean(-1).sum()
 
     def docked(self, aux_obs: torch.Tensor) -> torch.Tensor:
         """Which aux are docked, from their (padded) observations ``(..., d)``: an
@@ -861,11 +796,11 @@ class Maddpg:
             raise ValueError(f"{path}: not a MADDPG checkpoint (format {meta.get('format')!r})")
         if task is not None and task != meta["task"]:
             raise ValueError(f"{path}: checkpoint is for task {meta['task']!r}, not {task!r}")
-        saved_sim = SimConfig.from_dict(meta["sim"])
+        saved_sim = SimConfig.from_dict(SimConfig.upgrade(meta["sim"]))
         if sim_cfg is not None and sim_cfg.n_modules != saved_sim.n_modules:
             raise ValueError(f"{path}: checkpoint has {saved_sim.n_modules} agents, the env has "
                              f"{sim_cfg.n_modules}")
-        cfg_dict = dict(meta["maddpg"])
+        cfg_dict = dict(MaddpgConfig.upgrade(meta["maddpg"]))  # written before a field came or went
         if device is not None:
             cfg_dict["device"] = device
         model = cls(MaddpgConfig.from_dict(cfg_dict), sim_cfg or saved_sim, meta["task"], seed=meta["seed"])

@@ -68,13 +68,9 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
 @pytest.mark.parametrize(
     "variant",
     [dict(share_aux_params=True), dict(centralized=False), dict(actor_output="none"),
-     dict(critic_input="state"), dict(action_l2=0.1), dict(action_l2_aux=0.01), dict(action_l2_docked=0.02),
-     dict(action_l2_docked=0.02, docked_target="leader"),
-     dict(action_l2_leader=0.005), dict(actor_smoothing=0.2), dict(n_step=3),
-     dict(lr_final_fraction=0.1), dict(action_smoothness=0.02),
-     dict(noise_sigma_final=0.0), dict(obs_flags=True), dict(obs_flags=True, critic_input="state"),
-     dict(obs_zoom=0.1), dict(obs_zoom=0.1, obs_flags=True, critic_input="state"),
-     dict(noise_per_env="linear"), dict(actor_average_tau=0.01),
+     dict(critic_input="state"), dict(action_l2_docked=0.02), dict(actor_smoothing=0.2), dict(n_step=3),
+     dict(action_smoothness=0.02), dict(noise_sigma_final=0.0), dict(obs_flags=True),
+     dict(obs_flags=True, critic_input="state"), dict(actor_average_tau=0.01),
      dict(demo_episodes=2, demo_bc=1.0, demo_pretrain_updates=3), dict(demo_episodes=2, demo_q_filter=False),
      dict(obs_sort_obstacles=True)],
 )
@@ -103,7 +99,7 @@ def test_vanilla_maddpg_is_the_same_learner_on_the_switch_off_env():
         ({"actor_output": "sigmoid"}, r"MaddpgConfig\.actor_output: 'sigmoid' is not allowed"),
         ({"device": "tpu"}, r"MaddpgConfig\.device"),
         ({"tau": float("nan")}, r"MaddpgConfig\.tau: expected a finite number"),
-        ({"docked_target": "aux"}, r"MaddpgConfig\.docked_target: 'aux' is not allowed"),
+        ({"critic_input": "joint"}, r"MaddpgConfig\.critic_input: 'joint' is not allowed"),
         ({"n_step": 0}, r"MaddpgConfig\.n_step: 0 is out of range; allowed: \[1, inf\)"),
         ({"actor_average_tau": 2}, r"MaddpgConfig\.actor_average_tau: 2 is out of range; allowed: \[0, 1\]"),
         ({"demo_fraction": 1.0}, r"MaddpgConfig\.demo_fraction: 1\.0 is out of range; allowed: \(0, 1\)"),
@@ -115,6 +111,25 @@ def test_bad_config(bad, match):
         MaddpgConfig.from_dict(bad)
 
 
+def test_a_removed_option_reads_when_off_and_is_refused_when_on(tmp_path):
+    """``MaddpgConfig.removed``: a configuration written while ``obs_zoom`` and the
+    others existed still reads with them off (and matches this version's), and one
+    that used one names the commit to check out."""
+    recorded = {**SMALL.to_dict(), "obs_zoom": 0.0, "noise_per_env": "same", "lr_final_fraction": 1.0}
+    assert MaddpgConfig.from_dict(MaddpgConfig.upgrade(recorded)) == SMALL
+    with pytest.raises(ValueError, match=r"unknown key\(s\) 'lr_final_fraction', 'noise_per_env', 'obs_"):
+        MaddpgConfig.from_dict(recorded)  # what upgrade is for
+    with pytest.raises(ValueError, match=r"MaddpgConfig\.obs_zoom: 0\.1 is an option removed after commit "
+                                         r"5fcfe2e .*check out 5fcfe2e"):
+        MaddpgConfig.upgrade({**recorded, "obs_zoom": 0.1})
+    # a model saved with the removed keys (as every model.json before the removal) loads
+    Maddpg(SMALL, SIM, "open", seed=0).save(tmp_path / "old")
+    meta = json.loads((tmp_path / "old" / "model.json").read_text())
+    meta["maddpg"].update(docked_target="zero", action_l2=0.0, action_l2_aux=0.0, action_l2_leader=0.0)
+    (tmp_path / "old" / "model.json").write_text(json.dumps(meta))
+    assert Maddpg.load(tmp_path / "old").cfg == SMALL
+
+
 def test_wall_clock_budget_stops_training_and_drives_the_schedule():
     cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "learning_starts": 64, "noise_sigma_final": 0.0})
     m = Maddpg(cfg, SIM, "open", seed=0)
@@ -124,19 +139,6 @@ def test_wall_clock_budget_stops_training_and_drives_the_schedule():
     assert m._progress(10**12, elapsed=0.75, max_seconds=1.0) == 0.75
     assert m._progress(10**12, elapsed=0.75, max_seconds=None) < 1e-6
     assert m._noise_sigma(m._progress(10**12, 1.0, 1.0)) == 0.0 and m._noise_sigma(0.0) == cfg.noise_sigma
-
-
-def test_learning_rates_decay_linearly_over_the_schedule():
-    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "learning_starts": 64, "lr_final_fraction": 0.1,
-                                  "lr_actor": 1e-3, "lr_critic": 2e-3})
-    m = Maddpg(cfg, SIM, "open", seed=0).learn(320, schedule_timesteps=640)
-    # the last round of updates ran at progress (320 - 16) / 640: 1 - 0.9 * 0.475
-    scale = 1 - 0.9 * (320 - 16) / 640
-    assert m.actor_opt.param_groups[0]["lr"] == pytest.approx(1e-3 * scale)
-    assert m.critic_opt.param_groups[0]["lr"] == pytest.approx(2e-3 * scale)
-    constant = Maddpg(SMALL, SIM, "open", seed=0)
-    constant.learn(2000)
-    assert constant.actor_opt.param_groups[0]["lr"] == SMALL.lr_actor
 
 
 def test_docked_aux_are_read_from_their_observations():
@@ -163,8 +165,7 @@ def test_docked_aux_are_read_from_their_observations():
 
 
 def test_docked_penalty_by_hand():
-    """``action_l2_docked``: the squared command of docked aux, towards zero or
-    towards the leader's command (``docked_target``), nothing for undocked aux."""
+    """``action_l2_docked``: the squared command of docked aux, nothing for undocked aux."""
     import torch
 
     from rruav_bench.sim import Sim
@@ -184,9 +185,6 @@ def test_docked_penalty_by_hand():
     mu[1] = torch.tensor([[1.0, 0.0], [0.0, 0.0]])  # the docked aux
     mu[2:] = 0.9  # undocked aux: never penalised
     assert model.docked_penalty(mu, obs_a).item() == pytest.approx((1.0 + 0.0) / 2)
-    leader = Maddpg(MaddpgConfig(hidden=(8,), num_envs=2, buffer_size=100, docked_target="leader"),
-                    cfg, "open")
-    assert leader.docked_penalty(mu, obs_a).item() == pytest.approx((1.0 + 0.25) / 2)
 
 
 @pytest.mark.parametrize("task", ["open", "gate"])
@@ -216,60 +214,6 @@ def test_magnet_flags_are_the_simulators_magnet_state(task):
         assert not flags[:, 0, n - 1].any()
         occupied_seen += occupied.sum()
     assert 0 < occupied_seen < 150 * sim.num_envs * (n - 1)  # both states were checked
-
-
-def test_linear_noise_per_env_runs_from_the_deterministic_policy_to_twice_sigma():
-    """``noise_per_env`` linear: environment e's exploration noise has std
-    ``σ · 2e / (E − 1)``; environment 0 acts with the deterministic policy."""
-    cfg = MaddpgConfig(hidden=(8,), num_envs=5, buffer_size=4000, learning_starts=0, noise_sigma=0.3,
-                       noise_per_env="linear", actor_output="none")
-    m = Maddpg(cfg, task_config("open", max_steps=50), "open", seed=4)
-    m.train_step = lambda: {}  # a fixed actor: the stored actions are its outputs plus the noise
-    m.learn(5 * 400)
-    b = m.buffer
-    with torch.no_grad():
-        mu = m.actor(torch.from_numpy(b.obs[: b.size]).transpose(0, 1)).transpose(0, 1).numpy()
-    noise = b.actions[: b.size] - mu
-    std = np.array([noise[b.env[: b.size] == e].std() for e in range(5)])
-    assert np.abs(noise[b.env[: b.size] == 0]).max() < 1e-6
-    np.testing.assert_allclose(std[1:], 0.3 * 2 * np.arange(1, 5) / 4, rtol=0.06)
-
-
-@pytest.mark.parametrize("flags", [False, True])
-def test_zoomed_targets_follow_the_raw_observation_and_the_flags(flags):
-    """``obs_zoom``: after the raw observation (and the flags), the leader sees
-    ``tanh((A_lead − T) / r)`` then zeros, each aux ``tanh((A_i − R_f) / r)`` per
-    slot; a docked aux reads exactly 0 for its own slot."""
-    from rruav_bench.sim import Sim
-    from rruav_bench.sim.heuristic import HomingPolicy
-
-    cfg = task_config("open")
-    n, r = cfg.n_modules, 0.1
-    model = Maddpg(MaddpgConfig(hidden=(8,), num_envs=2, buffer_size=100, obs_flags=flags, obs_zoom=r),
-                   cfg, "open")
-    start = model.raw_dim + (n if flags else 0)
-    assert model.obs_dim == start + 2 * (n - 1)
-    sim = Sim(cfg, "open", num_envs=4, seed=5)
-    policy = HomingPolicy(cfg, 0)
-    obs, _ = sim.reset()
-    docked_seen = 0
-    for _ in range(150):
-        obs, *_ = sim.step(policy.act(obs))
-        x = model.pad(obs)
-        st = sim.state
-        goal = np.tanh((st.pos[:, 0] - st.goal) / r)
-        np.testing.assert_allclose(x[:, 0, start : start + 2], goal, atol=1e-5)
-        assert not x[:, 0, start + 2 :].any()
-        slots = st.pos[:, :1, None, :] + model._slot_offsets[None, None]  # (E, 1, N-1, 2)
-        want = np.tanh((st.pos[:, 1:, None, :] - slots) / r).reshape(sim.num_envs, n - 1, -1)
-        np.testing.assert_allclose(x[:, 1:, start:], want, atol=1e-4)
-        if flags:
-            np.testing.assert_array_equal(x[:, :, model.raw_dim : start], model.magnet_flags(*obs))
-        for e, i in zip(*np.nonzero(st.slot_of >= 0), strict=True):
-            f = st.slot_of[e, i]
-            assert not x[e, 1 + i, start + 2 * f : start + 2 * f + 2].any()
-            docked_seen += 1
-    assert docked_seen > 0
 
 
 @pytest.mark.parametrize("extra", [{"actor_smoothing": 0.2}, {"n_step": 3, "action_smoothness": 0.02},

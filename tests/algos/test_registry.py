@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from rruav_bench.algos import registry
+from rruav_bench.algos.maddpg import MaddpgConfig
 from rruav_bench.algos.registry import METHODS, PROFILES, build, get_method, load_profile
 from rruav_bench.sim import SimConfig, heldout_seeds
 from rruav_bench.suite.evaluation import evaluate
@@ -140,7 +141,7 @@ def test_the_split_profiles_are_the_recorded_settings(profile, attempt):
 
     recorded = json.loads((registry.BASELINES_DIR.parent / "results/learning_gate" / attempt).read_text())
     cfg, _ = load_profile("dmaddpg", profile)
-    assert json.loads(json.dumps(cfg.to_dict())) == recorded["config"]
+    assert cfg == MaddpgConfig.from_dict(MaddpgConfig.upgrade(recorded["config"]))  # options removed since
     sim = METHODS["dmaddpg"].sim_config("gate", **registry.profile_sim("dmaddpg", profile))
     assert sim == SimConfig.from_dict(SimConfig.upgrade(recorded["sim_config"]))
 
@@ -152,7 +153,7 @@ def test_the_levers_profile_is_the_recorded_setting():
     recorded = json.loads((registry.BASELINES_DIR.parent / "results/learning_gate/attempt_g10_seed0.json")
                           .read_text())
     cfg, _ = load_profile("dmaddpg", "levers")
-    assert json.loads(json.dumps(cfg.to_dict())) == recorded["config"]
+    assert cfg == MaddpgConfig.from_dict(MaddpgConfig.upgrade(recorded["config"]))  # options removed since
     sim = METHODS["dmaddpg"].sim_config("gate", **registry.profile_sim("dmaddpg", "levers"))
     assert sim == SimConfig.from_dict(SimConfig.upgrade(recorded["sim_config"]))
 
