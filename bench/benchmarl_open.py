@@ -116,9 +116,9 @@ def load_done(out: str | None, header: dict) -> dict[str, dict]:
     if not out or not Path(out).exists():
         return {}
     old = json.loads(Path(out).read_text())
-    if {k: old.get(k) for k in header} != header:
-        raise SystemExit(f"{out} holds a run with other settings "
-                         f"({ {k: old.get(k) for k in header} }); give another --out")
+    settings = {k: old.get(k) for k in header}
+    if settings != header:
+        raise SystemExit(f"{out} holds a run with other settings ({settings}); give another --out")
     return old["results"]
 
 

@@ -25,7 +25,7 @@ import pandas as pd
 
 from rruav_bench.io import atomic_write_text
 from rruav_bench.sim import SimConfig, heldout_seeds
-from rruav_bench.sim.crossing import crossing_times, recorded_stages, wall_distances
+from rruav_bench.sim.crossing import crossing_times, split_rejoin_stages, wall_distances
 
 #: the gap-width bins of the summary (surface to surface, arena units)
 GAP_BINS = (0.0, 0.16, 0.20, 0.24, 0.30)
@@ -38,8 +38,8 @@ def release_table(tr: dict[str, np.ndarray], r_o: float) -> pd.DataFrame:
     for i in range(len(tr["length"])):
         length = int(tr["length"][i])
         pos, slot, obstacles = tr["pos"][i, : length + 1], tr["slot_of"][i, : length + 1], tr["obstacles"][i]
-        dist = wall_distances(pos, obstacles)
-        t_c, t_r = crossing_times(dist, (slot >= 0).all(axis=1))
+        dist, whole = wall_distances(pos, obstacles), (slot >= 0).all(axis=1)
+        t_c, t_r = crossing_times(dist, whole)
         t_c = length if t_c is None else t_c
         t_r = -1 if t_r is None else t_r
         nearest = np.argsort(np.linalg.norm(obstacles - pos[t_c, 0], axis=1))[:2]
@@ -48,7 +48,7 @@ def release_table(tr: dict[str, np.ndarray], r_o: float) -> pd.DataFrame:
             "leader_wall_at_release": float(dist[t_r, 0]) if t_r >= 0 else np.nan,
             "module_across_before_release": bool((dist[t_r - 1] <= 0.0).any()) if t_r > 0 else False,
             "gap": float(np.linalg.norm(obstacles[nearest[0]] - obstacles[nearest[1]]) - 2.0 * r_o),
-            **recorded_stages(pos, slot, obstacles, length),
+            **split_rejoin_stages(dist, whole),  # recorded_stages of the same steps, not measured again
         })
     return pd.DataFrame(rows)
 

@@ -77,10 +77,9 @@ class MaddpgConfig(MethodConfig):
         "demo_q_filter": True, "demo_pretrain_updates": 0, "obs_sort_obstacles": False,
         "release_explore": 0.0, "release_explore_radius": 0.3, "shield_margin": None}
     removed: ClassVar[dict[str, tuple[Any, str]]] = {  # measured no gain on `open` (docs/learning.md)
-        "lr_final_fraction": (1.0, "5fcfe2e"), "noise_per_env": ("same", "5fcfe2e"),
-        "action_l2": (0.0, "5fcfe2e"), "action_l2_aux": (0.0, "5fcfe2e"),
-        "action_l2_leader": (0.0, "5fcfe2e"), "docked_target": ("zero", "5fcfe2e"),
-        "obs_zoom": (0.0, "5fcfe2e")}
+        name: (off, "5fcfe2e") for name, off in {  # their value when off; the last commit that had them
+            "lr_final_fraction": 1.0, "noise_per_env": "same", "action_l2": 0.0, "action_l2_aux": 0.0,
+            "action_l2_leader": 0.0, "docked_target": "zero", "obs_zoom": 0.0}.items()}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
