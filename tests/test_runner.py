@@ -89,6 +89,26 @@ def test_interrupted_run_resumes_from_its_last_checkpoint(tmp_path):
     assert_same_weights(folder / "model", whole / "model")
 
 
+def test_a_kill_inside_the_last_discard_leaves_nothing_behind(tmp_path):
+    # killed after the last checkpoint was complete, while the one before it was being deleted:
+    # the resume has no checkpoint left to write, and still deletes the half-deleted folder
+    key = RunKey("smoke", "open", "dmaddpg", 0)
+    last = key.path(tmp_path) / CHECKPOINTS / "step_3000"
+
+    def stop_after_last_checkpoint(fraction, message):
+        if (last / "complete").is_file():
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        run(key, tmp_path, SUITE, report=stop_after_last_checkpoint)
+    half_deleted = last.with_name(".discard-step_2000")
+    half_deleted.mkdir()
+    (half_deleted / "actor_0.pt").write_bytes(b"part")
+    messages: list[str] = []
+    assert run(key, tmp_path, SUITE, report=lambda f, m: messages.append(m))["finished"]
+    assert messages[0] == "resumed at 3,000"
+    assert [p.name for p in last.parent.iterdir()] == ["step_3000"]
+
 def assert_same_weights(a, b):
     import torch
 

@@ -299,6 +299,7 @@ def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: i
            report: Report, logger: Any = None) -> Any:
     ckpt_root = run_dir / CHECKPOINTS
     rows: list[dict[str, float]] = []
+    _sweep_discarded(ckpt_root)  # a kill midway through a discard, even after the last checkpoint
     latest = _latest_checkpoint(ckpt_root)
     if latest is not None:
         model = type(model).load_checkpoint(latest, task=key.task, sim_cfg=sim_cfg)
@@ -439,7 +440,12 @@ def _discard(path: Path) -> None:
         trash = path.with_name(f"{DISCARDED}{path.name}")
         shutil.rmtree(trash, ignore_errors=True)
         os.replace(path, trash)
-    for trash in path.parent.glob(f"{DISCARDED}*"):
+    _sweep_discarded(path.parent)
+
+
+def _sweep_discarded(root: Path) -> None:
+    """Delete the discarded checkpoint folders under ``root`` (a kill can interrupt a delete)."""
+    for trash in root.glob(f"{DISCARDED}*"):
         shutil.rmtree(trash, ignore_errors=True)
 
 
