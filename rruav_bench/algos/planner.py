@@ -78,7 +78,7 @@ or an aux moved farther than the capture radius (the docking snap) from that.
 Call ``predict`` once per env step.
 
 **Code.** This module holds the configuration and the batched policy; one env's plan
-and control is :class:`~rruav_bench.algos.planning.episode._Episode`, and the pieces
+and control is :class:`~rruav_bench.algos.planning.episode.Episode`, and the pieces
 it uses live in :mod:`rruav_bench.algos.planning` (observations in the goal frame,
 geometry, the grid and Dijkstra, the route and fields, the numba move kernels and
 command filter, the switch helpers).

@@ -115,7 +115,7 @@ class Episode:
 
     # --- planning -------------------------------------------------------------------
     def _field(self, stage: int) -> Field:
-        """The stage's per-slot cost-to-go fields (:func:`~.route._formation_fields`,
+        """The stage's per-slot cost-to-go fields (:func:`~.route.formation_fields`,
         computed once, on first use)."""
         if stage not in self.fields:
             rdv = self.route.points[self.route.rendezvous[stage]]
