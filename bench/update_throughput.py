@@ -4,7 +4,7 @@ What it measures, on this machine, in one run:
 
 1. The wall time of one full MADDPG update (every critic and every actor, eqs. 3-5) for
    N=5 agents on task ``paper`` (observations zero-padded to the aux size 54, centralized
-   critics over all observations and actions: ``MaddpgConfig(critic_input="observations")``,
+   critics over all observations and actions, ``MaddpgConfig``'s default,
    critic input 5*54 + 5*2 = 280), two ways:
 
    - *batched*: :meth:`rruav_bench.algos.maddpg.Maddpg.train_step`, whose actors and
@@ -112,7 +112,7 @@ class Size:
         return MaddpgConfig(
             hidden=self.hidden, batch_size=self.batch, actor_output=self.actor_output,
             lr_actor=self.lr, lr_critic=self.lr, buffer_size=BUFFER_FILL, learning_starts=0,
-            num_envs=1, torch_threads=0, critic_input="observations",
+            num_envs=1, torch_threads=0,
         )
 
 
@@ -144,7 +144,8 @@ def fill_buffer(buffer: MultiAgentReplayBuffer, n_agents: int, obs_dim: int, lea
 def make_batched(size: Size, seed: int = SEED) -> Maddpg:
     """A :class:`Maddpg` of ``size`` whose buffer holds :data:`BUFFER_FILL` random transitions."""
     model = Maddpg(size.config(), task_config(TASK, n_modules=N_MODULES), TASK, seed=seed)
-    fill_buffer(model.buffer, model.n_agents, model.obs_dim, model.state_dim, BUFFER_FILL, seed)
+    leader_dim = model.sim.obs_layout.leader_dim
+    fill_buffer(model.buffer, model.n_agents, model.obs_dim, leader_dim, BUFFER_FILL, seed)
     return model
 
 
@@ -161,8 +162,8 @@ class LoopMaddpg:
     def __init__(self, model: Maddpg) -> None:
         cfg, n = model.cfg, model.n_agents
         self.cfg, self.n_agents, self.buffer, self.device = cfg, n, model.buffer, model.device
-        if not cfg.centralized or cfg.critic_input != "observations" or cfg.share_aux_params:
-            raise ValueError("LoopMaddpg mirrors centralized critics over all observations only")
+        if not cfg.centralized:
+            raise ValueError("LoopMaddpg mirrors centralized critics only")
 
         def copies(net: BatchedMLP) -> list[nn.Sequential]:
             return [net.agent_module(i).to(model.device) for i in range(n)]

@@ -24,8 +24,7 @@ Design:
 - Critics: one per agent, ``Q_i(x, a_1..a_N)`` with ``x`` all padded
   observations, also one :class:`BatchedMLP` (``centralized=False`` gives each
   critic only its own observation and action: the independent-critic
-  ablation). With ``share_aux_params`` all aux share one actor and one critic
-  (the critic then also sees a one-hot agent id). The centralized critics'
+  ablation). The centralized critics'
   input is the same for all of them, so it is built once and broadcast along
   the agent axis; in the actor loss critic i's own action columns are patched
   with ``μ_i`` (``BatchedMLP.forward``), instead of a joint action per critic.
@@ -63,7 +62,7 @@ from rruav_bench.algos.buffers import MultiAgentReplayBuffer
 from rruav_bench.algos.networks import BatchedMLP
 from rruav_bench.algos.shield import shield_actions
 from rruav_bench.io import atomic_write, atomic_write_text, read_npz
-from rruav_bench.sim import Sim, SimConfig, slot_offsets
+from rruav_bench.sim import Sim, SimConfig
 
 
 @dataclass(frozen=True)
@@ -72,14 +71,16 @@ class MaddpgConfig(MethodConfig):
 
     centralized_critic: ClassVar[bool] = True
     absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
-        "obs_flags": False, "actor_smoothing": 0.0, "n_step": 1, "action_smoothness": 0.0,
+        "actor_smoothing": 0.0, "n_step": 1, "action_smoothness": 0.0,
         "actor_average_tau": 0.0, "demo_episodes": 0, "demo_fraction": 0.25, "demo_bc": 0.0,
         "demo_q_filter": True, "demo_pretrain_updates": 0, "obs_sort_obstacles": False,
         "release_explore": 0.0, "release_explore_radius": 0.3, "shield_margin": None}
     removed: ClassVar[dict[str, tuple[Any, str]]] = {  # measured no gain on `open` (docs/learning.md)
         name: (off, "5fcfe2e") for name, off in {  # their value when off; the last commit that had them
             "lr_final_fraction": 1.0, "noise_per_env": "same", "action_l2": 0.0, "action_l2_aux": 0.0,
-            "action_l2_leader": 0.0, "docked_target": "zero", "obs_zoom": 0.0}.items()}
+            "action_l2_leader": 0.0, "docked_target": "zero", "obs_zoom": 0.0}.items()} | {
+        name: (off, "5118067") for name, off in {
+            "critic_input": "observations", "share_aux_params": False, "obs_flags": False}.items()}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -191,21 +192,6 @@ class MaddpgConfig(MethodConfig):
     first environment step, once per run."""
     centralized: bool = True
     """Centralized critics (all observations and actions); ``False``: own only."""
-    critic_input: Literal["observations", "state"] = "observations"
-    """What a centralized critic sees besides the joint action: every agent's
-    observation (the paper's x) or ``state``, the leader's observation alone —
-    it already holds every module's position and velocity, the obstacles and
-    the goal relative to the leader, at a fifth of the size."""
-    share_aux_params: bool = False
-    """One actor and one critic for all aux agents."""
-    obs_flags: bool = False
-    """Append to every agent's observation, inside the learner, the magnet state
-    its observation already implies (docking snaps a module exactly onto its
-    slot): one flag per slot, 1 where a module sits on it, and one flag, 1 where
-    the agent itself is docked (the leader's is 0). No new information, but a
-    network cannot read an exact zero off a distance; without them an aux does
-    not see which slots are still free (docs/learning.md; False: the paper's
-    observation)."""
     obs_sort_obstacles: bool = False
     """Reorder, inside the learner, each agent's cylinder vectors ``A_self − B_k`` by
     distance, nearest first. No new information (the paper's observation lists
@@ -255,8 +241,6 @@ Callback = Callable[["Maddpg"], bool | None]
 
 #: an aux this close to a slot in its observation is docked there (docking snaps it exactly)
 DOCKED_EPS = 1e-6
-#: a module this close to a slot, from a difference of two float32 observation columns, sits on it
-OCCUPIED_EPS = 1e-5
 #: the logger writes its means every this many gradient updates (and at the end of each learn)
 LOG_EVERY_UPDATES = 1000
 #: per-episode metrics (DESIGN §6) whose means since the last write are logged as rollout/<name>
@@ -298,22 +282,9 @@ class Maddpg:
         lay = self.sim.obs_layout
         n = self.n_agents = sim_cfg.n_modules
         self._layout = lay
-        self._module_cols = np.r_[tuple(lay.module_rel(j) for j in range(n))]  # the A_self - A_j columns
-        self._slot_offsets = slot_offsets(sim_cfg.formation, sim_cfg.module_radius)
-        self.raw_dim = max(lay.leader_dim, lay.aux_dim)  # the env's observation, padded
-        self.n_flags = n if cfg.obs_flags else 0
-        self.obs_dim = self.raw_dim + self.n_flags
-        groups = [0] + [1 if cfg.share_aux_params else i for i in range(1, n)]
-        # what a "state" critic sees: the leader's observation (and its flags)
-        self._state_cols = torch.tensor([*range(lay.leader_dim), *range(self.raw_dim, self.obs_dim)])
-        self.state_dim = len(self._state_cols)
-        if not cfg.centralized:
-            critic_in = self.obs_dim + 2
-        else:
-            seen_dim = self.state_dim if cfg.critic_input == "state" else n * self.obs_dim
-            critic_in = seen_dim + 2 * n
-        if cfg.share_aux_params:
-            critic_in += n  # one-hot agent id
+        self.obs_dim = max(lay.leader_dim, lay.aux_dim)  # the env's observation, padded
+        groups = list(range(n))  # one actor and one critic per agent
+        critic_in = self.obs_dim + 2 if not cfg.centralized else n * (self.obs_dim + 2)
         mk = dict(generator=gen)
         self.actor = BatchedMLP(groups, self.obs_dim, cfg.hidden, 2, cfg.actor_output, **mk).to(self.device)
         self.critic = BatchedMLP(groups, critic_in, cfg.hidden, 1, "none", **mk).to(self.device)
@@ -338,11 +309,9 @@ class Maddpg:
         # the actor-loss perturbation's own stream (actor_smoothing), in the checkpoint
         self._torch_gen = torch.Generator(device=self.device).manual_seed(self.seed + 3)
         self._slot_cols = lay.slots  # an aux's A_i - R_f columns (the padding leaves them in place)
-        self._agent_id = torch.eye(n, device=self.device)
-        if cfg.centralized:  # where critic i reads agent i's action and its one-hot id
-            own_cols = seen_dim + 2 * torch.arange(n)[:, None] + torch.arange(2)
-            id_cols = (seen_dim + 2 * n + torch.arange(n)).expand(n, -1)
-            self._own_cols, self._id_cols = own_cols.to(self.device), id_cols.to(self.device)
+        # where centralized critic i reads agent i's action
+        own_cols = n * self.obs_dim + 2 * torch.arange(n)[:, None] + torch.arange(2)
+        self._own_cols = own_cols.to(self.device)
         self.num_timesteps = 0
         self.n_updates = 0
         self._obs: np.ndarray | None = None  # the observations the next step acts on (None: reset first)
@@ -353,8 +322,7 @@ class Maddpg:
     # ------------------------------------------------------------------------------
     def pad(self, obs: Obs) -> np.ndarray:
         """Batched Sim observations → ``(E, N, d)`` float32, leader zero-padded (the
-        cylinders sorted by distance with ``obs_sort_obstacles``), then the magnet
-        flags when ``obs_flags`` is on."""
+        cylinders sorted by distance with ``obs_sort_obstacles``)."""
         lead, aux = obs
         out = np.zeros((lead.shape[0], self.n_agents, self.obs_dim), dtype=np.float32)
         out[:, 0, : lead.shape[1]] = lead
@@ -365,26 +333,7 @@ class Maddpg:
             vec = out[:, :, cols].reshape(*out.shape[:2], k, 2)
             order = np.argsort((vec * vec).sum(-1), axis=-1, kind="stable")
             out[:, :, cols] = np.take_along_axis(vec, order[..., None], axis=2).reshape(*out.shape[:2], 2 * k)
-        if self.n_flags:
-            out[:, :, self.raw_dim : self.raw_dim + self.n_flags] = self.magnet_flags(lead, aux)
         return out
-
-    def magnet_flags(self, lead: np.ndarray, aux: np.ndarray) -> np.ndarray:
-        """``(E, N, N)`` float32 flags read off the observations: per agent, slot
-        ``f`` occupied (columns ``0..N-2``) and the agent itself docked (last)."""
-        lay, n, mods = self._layout, self.n_agents, self._module_cols
-        rel_lead = lead[:, mods].reshape(-1, n, 2)[:, 1:]  # A_lead - A_j of every aux j
-        # leader: aux j sits on slot f when A_j - A_lead == offset_f
-        gap = np.linalg.norm(rel_lead[:, :, None, :] + self._slot_offsets[None, None], axis=-1)
-        flags = np.zeros((lead.shape[0], n, n), dtype=np.float32)
-        flags[:, 0, : n - 1] = (gap < OCCUPIED_EPS).any(axis=1)
-        # aux i: slot f holds module j when (A_i - R_f) - (A_i - A_j) = A_j - R_f == 0
-        to_slot = aux[:, :, lay.slots].reshape(*aux.shape[:2], n - 1, 2)
-        to_mod = aux[:, :, mods].reshape(*aux.shape[:2], n, 2)
-        gap = np.linalg.norm(to_slot[:, :, :, None, :] - to_mod[:, :, None, :, :], axis=-1)
-        flags[:, 1:, : n - 1] = (gap < OCCUPIED_EPS).any(axis=-1)
-        flags[:, 1:, n - 1] = self._self_docked(aux)
-        return flags
 
     def _self_docked(self, aux: np.ndarray) -> np.ndarray:
         """``(E, N-1)`` bool: each aux docked, read off its observation (exactly on a
@@ -689,33 +638,14 @@ class Maddpg:
         the joint action ``(B, N, 2)``; given ``mu (N, B, 2)``, critic i evaluates
         agent i's action ``mu[i]`` in place of ``act[:, i]`` (the actor loss).
 
-        A centralized critic's input ``[seen, joint action, (one-hot id)]`` is the
-        same for every critic but for agent i's own action (and id), so it is built
-        once and each critic's own columns enter as a patch
-        (:meth:`BatchedMLP.forward`)."""
-        n, b = self.n_agents, obs.shape[0]
-        ids = self._agent_id[:, None, :].expand(-1, b, -1)
+        A centralized critic's input ``[all observations, joint action]`` is the
+        same for every critic but for agent i's own action, so it is built once and
+        each critic's own action columns enter as a patch (:meth:`BatchedMLP.forward`)."""
+        b = obs.shape[0]
         if not self.cfg.centralized:  # own observation and own action
-            own = [obs.transpose(0, 1), act.transpose(0, 1) if mu is None else mu]
-            if self.cfg.share_aux_params:
-                own.append(ids)
-            return critic(torch.cat(own, dim=-1))
-        seen = obs[:, 0, self._state_cols] if self.cfg.critic_input == "state" else obs.reshape(b, -1)
-        parts = [seen, act.reshape(b, -1)]
-        cols, values = [], []
-        if mu is not None:
-            cols.append(self._own_cols)
-            values.append(mu)
-        if self.cfg.share_aux_params:  # the id columns are 0 in the shared input
-            parts.append(seen.new_zeros(b, n))
-            cols.append(self._id_cols)
-            values.append(ids)
-        x = torch.cat(parts, dim=-1)
-        if not cols:
-            return critic(x)
-        if len(cols) == 1:
-            return critic(x, (cols[0], values[0]))
-        return critic(x, (torch.cat(cols, dim=1), torch.cat(values, dim=-1)))
+            return critic(torch.cat([obs.transpose(0, 1), act.transpose(0, 1) if mu is None else mu], dim=-1))
+        x = torch.cat([obs.reshape(b, -1), act.reshape(b, -1)], dim=-1)
+        return critic(x) if mu is None else critic(x, (self._own_cols, mu))
 
     # ------------------------------------------------------------------------------
     # bookkeeping

@@ -3,7 +3,7 @@
 Each layer of every agent is one ``torch.baddbmm``: input ``(A, B, in)`` →
 output ``(A, B, out)``, instead of a Python loop over A separate networks.
 Agents may share parameters through ``groups``: agent ``a`` uses parameter
-group ``groups[a]`` (e.g. leader → 0, every aux → 1 with ``share_aux_params``).
+group ``groups[a]`` (e.g. leader → 0, every aux → 1; MADDPG gives each agent its own).
 
 All weights and biases of a network live in one parameter ``flat`` of shape
 ``(G, P)``, a row per group; the layers are views of it. So Adam, the

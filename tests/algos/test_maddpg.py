@@ -67,10 +67,9 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
 
 @pytest.mark.parametrize(
     "variant",
-    [dict(share_aux_params=True), dict(centralized=False), dict(actor_output="none"),
-     dict(critic_input="state"), dict(action_l2_docked=0.02), dict(actor_smoothing=0.2), dict(n_step=3),
-     dict(action_smoothness=0.02), dict(noise_sigma_final=0.0), dict(obs_flags=True),
-     dict(obs_flags=True, critic_input="state"), dict(actor_average_tau=0.01),
+    [dict(centralized=False), dict(actor_output="none"), dict(action_l2_docked=0.02),
+     dict(actor_smoothing=0.2), dict(n_step=3), dict(action_smoothness=0.02), dict(noise_sigma_final=0.0),
+     dict(actor_average_tau=0.01),
      dict(demo_episodes=2, demo_bc=1.0, demo_pretrain_updates=3), dict(demo_episodes=2, demo_q_filter=False),
      dict(obs_sort_obstacles=True)],
 )
@@ -99,7 +98,6 @@ def test_vanilla_maddpg_is_the_same_learner_on_the_switch_off_env():
         ({"actor_output": "sigmoid"}, r"MaddpgConfig\.actor_output: 'sigmoid' is not allowed"),
         ({"device": "tpu"}, r"MaddpgConfig\.device"),
         ({"tau": float("nan")}, r"MaddpgConfig\.tau: expected a finite number"),
-        ({"critic_input": "joint"}, r"MaddpgConfig\.critic_input: 'joint' is not allowed"),
         ({"n_step": 0}, r"MaddpgConfig\.n_step: 0 is out of range; allowed: \[1, inf\)"),
         ({"actor_average_tau": 2}, r"MaddpgConfig\.actor_average_tau: 2 is out of range; allowed: \[0, 1\]"),
         ({"demo_fraction": 1.0}, r"MaddpgConfig\.demo_fraction: 1\.0 is out of range; allowed: \(0, 1\)"),
@@ -115,13 +113,17 @@ def test_a_removed_option_reads_when_off_and_is_refused_when_on(tmp_path):
     """``MaddpgConfig.removed``: a configuration written while ``obs_zoom`` and the
     others existed still reads with them off (and matches this version's), and one
     that used one names the commit to check out."""
-    recorded = {**SMALL.to_dict(), "obs_zoom": 0.0, "noise_per_env": "same", "lr_final_fraction": 1.0}
+    recorded = {**SMALL.to_dict(), "obs_zoom": 0.0, "noise_per_env": "same", "lr_final_fraction": 1.0,
+                "critic_input": "observations", "share_aux_params": False, "obs_flags": False}
     assert MaddpgConfig.from_dict(MaddpgConfig.upgrade(recorded)) == SMALL
-    with pytest.raises(ValueError, match=r"unknown key\(s\) 'lr_final_fraction', 'noise_per_env', 'obs_"):
+    with pytest.raises(ValueError, match=r"unknown key\(s\) 'critic_input', 'lr_final_fraction', 'noise_"):
         MaddpgConfig.from_dict(recorded)  # what upgrade is for
     with pytest.raises(ValueError, match=r"MaddpgConfig\.obs_zoom: 0\.1 is an option removed after commit "
                                          r"5fcfe2e .*check out 5fcfe2e"):
         MaddpgConfig.upgrade({**recorded, "obs_zoom": 0.1})
+    with pytest.raises(ValueError, match=r"MaddpgConfig\.share_aux_params: True is an option removed after "
+                                         r"commit 5118067"):
+        MaddpgConfig.upgrade({**recorded, "share_aux_params": True})
     # a model saved with the removed keys (as every model.json before the removal) loads
     Maddpg(SMALL, SIM, "open", seed=0).save(tmp_path / "old")
     meta = json.loads((tmp_path / "old" / "model.json").read_text())
@@ -187,35 +189,6 @@ def test_docked_penalty_by_hand():
     assert model.docked_penalty(mu, obs_a).item() == pytest.approx((1.0 + 0.0) / 2)
 
 
-@pytest.mark.parametrize("task", ["open", "gate"])
-def test_magnet_flags_are_the_simulators_magnet_state(task):
-    """``obs_flags``: every agent's slot-occupied flags and the aux's own docked flag,
-    read off the observations, equal the simulator's ``slot_of`` on every step."""
-    from rruav_bench.sim import Sim
-    from rruav_bench.sim.heuristic import HomingPolicy
-
-    cfg = task_config(task)
-    model = Maddpg(MaddpgConfig(hidden=(8,), num_envs=2, buffer_size=100, obs_flags=True), cfg, task)
-    n = cfg.n_modules
-    assert model.obs_dim == model.raw_dim + n
-    sim = Sim(cfg, task, num_envs=8, seed=3)
-    policy = HomingPolicy(cfg, 0)
-    obs, _ = sim.reset()
-    occupied_seen = 0
-    for _ in range(150):
-        obs, *_ = sim.step(policy.act(obs))
-        flags = model.pad(obs)[:, :, model.raw_dim :]
-        slot_of = sim.state.slot_of
-        occupied = np.zeros((sim.num_envs, n - 1), dtype=bool)
-        for e, f in zip(*np.nonzero(slot_of >= 0), strict=True):
-            occupied[e, slot_of[e, f]] = True
-        np.testing.assert_array_equal(flags[:, :, : n - 1], np.repeat(occupied[:, None], n, axis=1))
-        np.testing.assert_array_equal(flags[:, 1:, n - 1], slot_of >= 0)
-        assert not flags[:, 0, n - 1].any()
-        occupied_seen += occupied.sum()
-    assert 0 < occupied_seen < 150 * sim.num_envs * (n - 1)  # both states were checked
-
-
 @pytest.mark.parametrize("extra", [{"actor_smoothing": 0.2}, {"n_step": 3, "action_smoothness": 0.02},
                                    {"actor_average_tau": 0.01}, {"demo_episodes": 2, "demo_bc": 1.0}])
 def test_a_checkpoint_resumes_the_actor_smoothing_stream(tmp_path, extra):
@@ -236,12 +209,10 @@ def test_a_checkpoint_resumes_the_actor_smoothing_stream(tmp_path, extra):
             assert torch.equal(a, b), name
 
 
-@pytest.mark.parametrize("extra", [{}, {"share_aux_params": True}, {"critic_input": "state"},
-                                   {"critic_input": "state", "share_aux_params": True},
-                                   {"centralized": False}, {"centralized": False, "share_aux_params": True}])
+@pytest.mark.parametrize("extra", [{}, {"centralized": False}])
 def test_each_critic_sees_the_input_of_eq_3(extra):
     """``_q`` against critic inputs built by hand: a centralized critic i sees
-    ``[all observations (or the state), a_1..a_N, (its one-hot id)]``, in the actor
+    ``[all observations, a_1..a_N]``, in the actor
     loss with ``μ_i`` in place of ``a_i``; an independent one its own observation
     and action. Outputs and the gradient to ``μ`` agree."""
     import torch
@@ -259,13 +230,9 @@ def test_each_critic_sees_the_input_of_eq_3(extra):
             if replace:
                 joint[:, i] = mu[i]
             if model.cfg.centralized:
-                state = model.cfg.critic_input == "state"
-                seen = obs[:, 0, model._state_cols] if state else obs.reshape(b, -1)
-                parts = [seen, joint.reshape(b, -1)]
+                parts = [obs.reshape(b, -1), joint.reshape(b, -1)]
             else:
                 parts = [obs[:, i], joint[:, i]]
-            if model.cfg.share_aux_params:
-                parts.append(torch.eye(n)[i].expand(b, -1))
             rows.append(torch.cat(parts, dim=-1))
         ref = model.critic(torch.stack(rows))
         out = model._q(model.critic, obs, act, mu if replace else None)
