@@ -24,10 +24,10 @@ Design:
 - Critics: one per agent, ``Q_i(x, a_1..a_N)`` with ``x`` all padded
   observations, also one :class:`BatchedMLP` (``centralized=False`` gives each
   critic only its own observation and action: the independent-critic
-  ablation). The centralized critics'
-  input is the same for all of them, so it is built once and broadcast along
-  the agent axis; in the actor loss critic i's own action columns are patched
-  with ``μ_i`` (``BatchedMLP.forward``), instead of a joint action per critic.
+  ablation). The centralized critics' input is the same for all of them, so it
+  is built once and broadcast along the agent axis; in the actor loss critic
+  i's own action columns are patched with ``μ_i`` (``BatchedMLP.forward``),
+  instead of a joint action per critic.
 - Each critic learns its own agent's reward; the replay buffer stores the
   actions the actors produced, not what the switch executed (DESIGN §1).
 - Truncation at the step limit bootstraps from the real final observation.
