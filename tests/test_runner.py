@@ -109,6 +109,7 @@ def test_a_kill_inside_the_last_discard_leaves_nothing_behind(tmp_path):
     assert messages[0] == "resumed at 3,000"
     assert [p.name for p in last.parent.iterdir()] == ["step_3000"]
 
+
 def assert_same_weights(a, b):
     import torch
 

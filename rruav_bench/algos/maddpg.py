@@ -65,6 +65,12 @@ from rruav_bench.io import atomic_write, atomic_write_text, read_npz
 from rruav_bench.sim import Sim, SimConfig
 
 
+def _removed_after(commit: str, **off: Any) -> dict[str, tuple[Any, str]]:
+    """:attr:`MaddpgConfig.removed` entries: each option's value when off, and
+    ``commit``, the last that had them."""
+    return {name: (value, commit) for name, value in off.items()}
+
+
 @dataclass(frozen=True)
 class MaddpgConfig(MethodConfig):
     """Hyper-parameters of MADDPG (the paper's Table I values are the ``paper`` profile)."""
@@ -76,11 +82,9 @@ class MaddpgConfig(MethodConfig):
         "demo_q_filter": True, "demo_pretrain_updates": 0, "obs_sort_obstacles": False,
         "release_explore": 0.0, "release_explore_radius": 0.3, "shield_margin": None}
     removed: ClassVar[dict[str, tuple[Any, str]]] = {  # measured no gain on `open` (docs/learning.md)
-        name: (off, "5fcfe2e") for name, off in {  # their value when off; the last commit that had them
-            "lr_final_fraction": 1.0, "noise_per_env": "same", "action_l2": 0.0, "action_l2_aux": 0.0,
-            "action_l2_leader": 0.0, "docked_target": "zero", "obs_zoom": 0.0}.items()} | {
-        name: (off, "5118067") for name, off in {
-            "critic_input": "observations", "share_aux_params": False, "obs_flags": False}.items()}
+        **_removed_after("5fcfe2e", lr_final_fraction=1.0, noise_per_env="same", action_l2=0.0,
+                         action_l2_aux=0.0, action_l2_leader=0.0, docked_target="zero", obs_zoom=0.0),
+        **_removed_after("5118067", critic_input="observations", share_aux_params=False, obs_flags=False)}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -284,7 +288,7 @@ class Maddpg:
         self._layout = lay
         self.obs_dim = max(lay.leader_dim, lay.aux_dim)  # the env's observation, padded
         groups = list(range(n))  # one actor and one critic per agent
-        critic_in = self.obs_dim + 2 if not cfg.centralized else n * (self.obs_dim + 2)
+        critic_in = n * (self.obs_dim + 2) if cfg.centralized else self.obs_dim + 2  # observation + action
         mk = dict(generator=gen)
         self.actor = BatchedMLP(groups, self.obs_dim, cfg.hidden, 2, cfg.actor_output, **mk).to(self.device)
         self.critic = BatchedMLP(groups, critic_in, cfg.hidden, 1, "none", **mk).to(self.device)
