@@ -25,6 +25,9 @@ free aux's commands are filtered there too, a weaker guarantee.
 
 from __future__ import annotations
 
+import math
+
+import numba as nb
 import numpy as np
 
 from ..sim import kernels
@@ -40,26 +43,36 @@ PASSES = 3
 FAR = 1e3
 
 
+@nb.njit(cache=True)
 def _cut(move: np.ndarray, rel: np.ndarray, reach: float) -> np.ndarray:
     """``move (B, 2)`` of modules at ``rel (B, M, K, 2)`` (module minus cylinder, for M
     members and K cylinders) with every component toward a cylinder it would come
-    within ``reach`` of removed."""
-    move = move.copy()
-    for _ in range(PASSES):
+    within ``reach`` of removed: a new array. One row at a time, the cylinders in
+    order, so a later cut sees the earlier ones (numba: the shield runs at every
+    training step, and as numpy over the batch it cost a sixth of one)."""
+    out = move.copy()
+    for b in range(out.shape[0]):
+        mx, my = out[b, 0], out[b, 1]
+        for _ in range(PASSES):
+            for m in range(rel.shape[1]):
+                for k in range(rel.shape[2]):
+                    rx, ry = rel[b, m, k, 0], rel[b, m, k, 1]
+                    d = max(math.sqrt(rx * rx + ry * ry), 1e-12)
+                    nx, ny = rx / d, ry / d
+                    inward = mx * nx + my * ny
+                    ax, ay = rx + mx, ry + my
+                    if math.sqrt(ax * ax + ay * ay) < reach and inward < 0.0:
+                        mx -= inward * nx
+                        my -= inward * ny
+        # what the passes left inward (a module wedged between cylinders) stops
         for m in range(rel.shape[1]):
             for k in range(rel.shape[2]):
-                r = rel[:, m, k]
-                dist = np.linalg.norm(r, axis=-1)
-                n = r / np.maximum(dist, 1e-12)[:, None]
-                inward = (move * n).sum(-1)
-                after = np.linalg.norm(r + move, axis=-1)
-                hit = (after < reach) & (inward < 0.0)
-                move[hit] -= inward[hit, None] * n[hit]
-    # what the passes left inward (a module wedged between cylinders) stops
-    after = np.linalg.norm(rel + move[:, None, None], axis=-1)
-    inward = (move[:, None, None] * rel).sum(-1)
-    move[((after < reach) & (inward < -1e-12)).any(axis=(1, 2))] = 0.0
-    return move
+                rx, ry = rel[b, m, k, 0], rel[b, m, k, 1]
+                ax, ay = rx + mx, ry + my
+                if math.sqrt(ax * ax + ay * ay) < reach and mx * rx + my * ry < -1e-12:
+                    mx, my = 0.0, 0.0
+        out[b, 0], out[b, 1] = mx, my
+    return out
 
 
 def shield_actions(obs: tuple[np.ndarray, np.ndarray], actions: np.ndarray, cfg: SimConfig,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rruav_bench.algos.shield import shield_actions
+from rruav_bench.algos.shield import FAR, PASSES, _cut, shield_actions
 from rruav_bench.sim import ObsLayout, Sim, SimConfig, observations, task_config
 from rruav_bench.sim.heuristic import HomingPolicy
 from tests.conftest import make_state
@@ -63,6 +63,44 @@ def test_a_margin_keeps_the_modules_off_the_cylinders():
     # that dips inward is cut to keep the distance
     got = shielded([(-0.5, -0.5), (0.0, 0.0)], (0.11, 0.0), [(0, 0), (0.3, 0.9)], margin=0.02)
     assert got[1] == pytest.approx([0.0, 0.9])
+
+
+def _cut_over_the_batch(move, rel, reach):
+    """The cut as numpy over the batch, one cylinder at a time (what the numba kernel
+    replaced): the reference the kernel must equal to the last bit."""
+    move = move.copy()
+    for _ in range(PASSES):
+        for m in range(rel.shape[1]):
+            for k in range(rel.shape[2]):
+                r = rel[:, m, k]
+                n = r / np.maximum(np.linalg.norm(r, axis=-1), 1e-12)[:, None]
+                inward = (move * n).sum(-1)
+                hit = (np.linalg.norm(r + move, axis=-1) < reach) & (inward < 0.0)
+                move[hit] -= inward[hit, None] * n[hit]
+    after = np.linalg.norm(rel + move[:, None, None], axis=-1)
+    inward = (move[:, None, None] * rel).sum(-1)
+    move[((after < reach) & (inward < -1e-12)).any(axis=(1, 2))] = 0.0
+    return move
+
+
+def test_the_cut_kernel_equals_the_batch_formulation_bit_for_bit():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        b, m, k = rng.integers(1, 40), rng.integers(1, 6), rng.integers(1, 13)
+        rel = rng.uniform(-0.3, 0.3, (b, m, k, 2))
+        rel[rng.random((b, m, k)) < 0.3] = FAR  # non-members
+        move = rng.uniform(-0.05, 0.05, (b, 2))
+        reach = float(rng.uniform(0.1, 0.25))
+        assert np.array_equal(_cut(move, rel, reach), _cut_over_the_batch(move, rel, reach))
+
+
+def test_a_move_into_two_cylinders_is_cut_to_nothing():
+    # cylinders 0.105 east and 0.105 north of a free aux: a north-east move is cut
+    # along the first to north, then along the second to nothing; a move south-west
+    # is left alone
+    rel = -np.array([[[[0.105, 0.0], [0.0, 0.105]]]])
+    assert _cut(np.array([[0.03, 0.03]]), rel, 0.1).tolist() == [[0.0, 0.0]]
+    assert _cut(np.array([[-0.03, -0.02]]), rel, 0.1).tolist() == [[-0.03, -0.02]]
 
 
 @pytest.mark.parametrize("task", ["gate", "paper"])
