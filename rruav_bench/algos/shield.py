@@ -44,7 +44,7 @@ FAR = 1e3
 
 
 @nb.njit(cache=True)
-def _cut(move: np.ndarray, rel: np.ndarray, reach: float) -> np.ndarray:
+def cut_moves(move: np.ndarray, rel: np.ndarray, reach: float) -> np.ndarray:
     """``move (B, 2)`` of modules at ``rel (B, M, K, 2)`` (module minus cylinder, for M
     members and K cylinders) with every component toward a cylinder it would come
     within ``reach`` of removed: a new array. One row at a time, the cylinders in
@@ -96,7 +96,7 @@ def shield_actions(obs: tuple[np.ndarray, np.ndarray], actions: np.ndarray, cfg:
     rel = mods[:, :, None] - cyl[:, None]  # (E, N, K, 2)
     rel = np.where(members[:, :, None, None], rel, FAR)  # non-members never hit
     step = cfg.leader_step
-    out[:, 0] = _cut(out[:, 0] * step, rel, reach) / step
+    out[:, 0] = cut_moves(out[:, 0] * step, rel, reach) / step
     # each free aux in its own frame: cylinder k at -(A_i - B_k); and each docked aux
     # whose command the switch will not obey (released, it flies on its own)
     own = aux[..., layout.obstacles].reshape(e, n - 1, 1, k, 2)
@@ -108,6 +108,6 @@ def shield_actions(obs: tuple[np.ndarray, np.ndarray], actions: np.ndarray, cfg:
         free[docked] = ~kept
     if free.any():
         moves = out[:, 1:][free] * cfg.aux_step
-        out[:, 1:][free] = _cut(moves, own[free], reach) / cfg.aux_step
+        out[:, 1:][free] = cut_moves(moves, own[free], reach) / cfg.aux_step
     return out
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rruav_bench.algos.shield import FAR, PASSES, _cut, shield_actions
+from rruav_bench.algos.shield import FAR, PASSES, cut_moves, shield_actions
 from rruav_bench.sim import ObsLayout, Sim, SimConfig, observations, task_config
 from rruav_bench.sim.heuristic import HomingPolicy
 from tests.conftest import make_state
@@ -91,7 +91,7 @@ def test_the_cut_kernel_equals_the_batch_formulation_bit_for_bit():
         rel[rng.random((b, m, k)) < 0.3] = FAR  # non-members
         move = rng.uniform(-0.05, 0.05, (b, 2))
         reach = float(rng.uniform(0.1, 0.25))
-        assert np.array_equal(_cut(move, rel, reach), _cut_over_the_batch(move, rel, reach))
+        assert np.array_equal(cut_moves(move, rel, reach), _cut_over_the_batch(move, rel, reach))
 
 
 def test_a_move_into_two_cylinders_is_cut_to_nothing():
@@ -99,8 +99,8 @@ def test_a_move_into_two_cylinders_is_cut_to_nothing():
     # along the first to north, then along the second to nothing; a move south-west
     # is left alone
     rel = -np.array([[[[0.105, 0.0], [0.0, 0.105]]]])
-    assert _cut(np.array([[0.03, 0.03]]), rel, 0.1).tolist() == [[0.0, 0.0]]
-    assert _cut(np.array([[-0.03, -0.02]]), rel, 0.1).tolist() == [[-0.03, -0.02]]
+    assert cut_moves(np.array([[0.03, 0.03]]), rel, 0.1).tolist() == [[0.0, 0.0]]
+    assert cut_moves(np.array([[-0.03, -0.02]]), rel, 0.1).tolist() == [[-0.03, -0.02]]
 
 
 @pytest.mark.parametrize("task", ["gate", "paper"])
