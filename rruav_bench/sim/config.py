@@ -39,7 +39,7 @@ class SimConfig:
         "goal_distance": "euclidean", "aux_goal_weight": 0.0, "contact_penalty": 0.0,
         "contact_slide": False, "observe_path": False, "slot_distance": "euclidean",
         "leader_dr_weight": 0.0, "start_assembled": 0.0, "lone_leader_speed_ratio": None,
-        "gap_penalty": 0.0}
+        "gap_penalty": 0.0, "gap_penalty_scope": "docked"}
 
     # --- vehicle -------------------------------------------------------------
     n_modules: int = field(default=5, metadata=_rng(2, None))
@@ -110,6 +110,11 @@ class SimConfig:
     of their centres, strictly between the centres and within ``r_u`` of that line.
     The combination is to come apart before a gap it cannot pass, not in it
     (docs/model.md); 0: the paper's terms only."""
+    gap_penalty_scope: str = field(default="docked", metadata=_choice("docked", "whole"))
+    """Which combinations pay ``gap_penalty``: ``docked``, any (the leader with one
+    aux docked at least); ``whole``, only the whole formation (every aux docked), so
+    that releasing a single aux before the throat already avoids it and a partial
+    combination crossing a gap it fits never pays (docs/model.md)."""
     aux_goal_weight: float = field(default=0.0, metadata=_rng(0.0, None))
     """Every aux also pays ``λ1 · aux_goal_weight`` times the leader's goal distance
     (as ``goal_distance`` measures it): the team's progress in each aux's reward,

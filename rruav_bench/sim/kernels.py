@@ -93,6 +93,7 @@ class KernelParams(NamedTuple):
     contact_penalty: float
     leader_dr_weight: float
     gap_penalty: float
+    gap_whole: bool
 
 
 def kernel_params(cfg: SimConfig) -> KernelParams:
@@ -139,6 +140,7 @@ def kernel_params(cfg: SimConfig) -> KernelParams:
         leader_dr_weight=float(cfg.leader_dr_weight),
         contact_penalty=float(cfg.contact_penalty),
         gap_penalty=float(cfg.gap_penalty),
+        gap_whole=cfg.gap_penalty_scope == "whole",
     )
 
 
@@ -509,10 +511,15 @@ def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, offsets, p, out)
                         out[e, 0] -= p.contact_penalty
         if p.gap_penalty > 0.0:
             combined = False
+            whole = True
             for m in range(1, n):
                 combined = combined or slot_of[e, m - 1] >= 0
+                whole = whole and slot_of[e, m - 1] >= 0
             for m in range(n):
-                docked = combined if m == 0 else slot_of[e, m - 1] >= 0
+                if p.gap_whole:  # only the whole formation pays
+                    docked = whole
+                else:
+                    docked = combined if m == 0 else slot_of[e, m - 1] >= 0
                 if docked and in_narrow_gap(pos[e, m, 0], pos[e, m, 1], obstacles[e], offsets, p.r_u, p.r_o,
                                             reach2):
                     out[e, m] -= p.gap_penalty

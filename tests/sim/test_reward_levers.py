@@ -128,6 +128,29 @@ def test_the_gap_penalty_by_hand():
     assert SimConfig.paper_literal().gap_penalty == 0.0
 
 
+def test_the_gap_penalty_of_the_whole_formation_only():
+    # the gate of the test above; the "+" around the leader at (-0.1, 0), its E arm
+    # (aux_0) in the throat, the other three arms outside it
+    gate = [(0.0, -0.125), (0.0, 0.125)]
+    plus = [(-0.1, 0.0), (0.0, 0.0), (-0.1, 0.1), (-0.2, 0.0), (-0.1, -0.1)]
+    whole = SimConfig(gap_penalty=0.5, gap_penalty_scope="whole")
+
+    def delta(slot_of, cfg=whole):
+        st = make_state(plus, obstacles=gate, slot_of=slot_of)
+        return rewards(st, cfg)[0] - rewards(st, SimConfig())[0]
+
+    # whole: aux_0 pays and the leader pays for it, as under the default scope
+    assert delta([0, 1, 2, 3]) == pytest.approx([-0.5, -0.5, 0, 0, 0])
+    assert delta([0, 1, 2, 3], SimConfig(gap_penalty=0.5)) == pytest.approx([-0.5, -0.5, 0, 0, 0])
+    # one side arm released: no longer whole, nobody pays (the default scope still charges)
+    assert delta([0, 1, 2, -1]) == pytest.approx([0, 0, 0, 0, 0])
+    assert delta([0, 1, 2, -1], SimConfig(gap_penalty=0.5)) == pytest.approx([-0.5, -0.5, 0, 0, 0])
+    assert SimConfig().gap_penalty_scope == "docked"
+    assert SimConfig.upgrade({"gap_penalty": 0.3})["gap_penalty_scope"] == "docked"
+    with pytest.raises(ValueError, match=r"gap_penalty_scope.*docked.*whole"):
+        SimConfig(gap_penalty_scope="all")
+
+
 @pytest.mark.parametrize("task, slots",
                          [("gate", "euclidean"), ("gate", "path_bound"), ("open", "path_bound")])
 def test_the_simulator_pays_what_the_pure_rewards_say(task, slots):
