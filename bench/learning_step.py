@@ -84,7 +84,7 @@ def main() -> int:
     model._shield = timed(spent, "shield", model._shield)
     model._act = timed(spent, "acting", model._act)
     model.sim.step = timed(spent, "simulator", model.sim.step)
-    n0, t0 = model.num_timesteps, time.perf_counter()
+    n0, u0, t0 = model.num_timesteps, model.n_updates, time.perf_counter()
     model.learn(n0 + args.steps * per_step)
     total = time.perf_counter() - t0
     steps = (model.num_timesteps - n0) // per_step
@@ -97,7 +97,7 @@ def main() -> int:
                    f"{cfg.batch_size}, hidden {list(cfg.hidden)}, torch threads {cfg.torch_threads}, "
                    f"shield margin {cfg.shield_margin}",
                    f"- {steps} timed steps ({steps * per_step:,d} transitions, "
-                   f"{steps * cfg.gradient_steps:,d} updates) after a warm-up of {n0:,d} transitions",
+                   f"{model.n_updates - u0:,d} updates) after a warm-up of {n0:,d} transitions",
                    f"- {versions(('torch', 'numpy', 'numba'))}"])
     report()
     report("| part | ms per step | share of the step |")
