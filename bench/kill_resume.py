@@ -65,7 +65,8 @@ def main() -> int:
             print(f"  trial {i}: {p}")
         inside_writes = [k for t in trials for k in t.kills if k.startswith("write")]
         print(f"  {len(inside_writes)} kills inside a file write, "
-              f"{sum('checkpoints/' in k for k in inside_writes)} of them a checkpoint's")
+              f"{sum('checkpoints/' in k for k in inside_writes)} of them a checkpoint's; "
+              f"{sum(t.held for t in trials)} kills after a delay found the run held before run.json")
         failed |= bool(problems) or len(compared) < len(trials)
     print("FAILED" if failed else "OK: every killed run resumed to the uninterrupted result")
     return 1 if failed else 0

@@ -37,6 +37,16 @@ def test_ten_of_ten_killed_runs_resume_to_the_uninterrupted_result(reference, tm
     assert all(t.finished for t in trials) and all(t.files_checked > 0 for t in trials)
 
 
+def test_a_kill_planned_after_the_run_would_end_lands_before_its_last_write(reference, tmp_path):
+    """The race the hold closes: a delay longer than the whole run. The run stops
+    before ``run.json``, is killed there, and resumes to the uninterrupted result."""
+    root, _, seconds = reference
+    t = chaos.trial(KEY, tmp_path, SUITE, root, [("time", 1000.0 * seconds)])
+    assert t.kills == [f"time {1000.0 * seconds:.2f} s (held before run.json)"]
+    assert (t.held, t.missed, t.resumes) == (1, 0, 1)
+    assert t.problems == [] and t.finished
+
+
 def test_the_integrity_check_finds_a_truncated_file(reference, tmp_path):
     root, _, _ = reference
     run_dir = KEY.path(root)

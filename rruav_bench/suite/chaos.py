@@ -13,7 +13,12 @@ A kill lands either after a random delay (``"time"``) or inside the n-th
 atomic file write (``"write"``): the child then announces each write as it
 starts (temporary file created, nothing written) and when its content is
 written (not yet fsynced and moved) and lingers there a moment, like a slow
-disk, so that the kill hits a half-done write for sure.
+disk, so that the kill hits a half-done write for sure. A run to be killed
+after a delay is held before its last write (``run.json``, which marks it
+finished): the delays come from the reference run's duration, and a run faster
+than the reference would otherwise finish before a late kill. A run found held
+is killed there at once — a crash point like any other, after everything but the
+record that the run is done — and :attr:`Trial.held` counts those kills.
 
 Children are forked from a ``forkserver`` that has imported the package once,
 so a trial costs the run's time, not the imports'.
@@ -35,10 +40,11 @@ from typing import Any
 import numpy as np
 
 from rruav_bench.io import read_npz
-from rruav_bench.suite.results import RunKey
+from rruav_bench.suite.results import DONE_FILE, RunKey
 from rruav_bench.suite.runner import DISCARDED
 
 EVENTS_FILE = "write_events.log"
+HELD = f" (held before {DONE_FILE})"
 #: files a finished run must have written byte-identically to the uninterrupted one
 COMPARED = ("progress.csv", "eval.csv", "trajectories.npz")
 
@@ -59,21 +65,26 @@ class Trial:
     """Anything truncated, unreadable, left over, or different from the reference."""
     finished: bool = False
     """The run reached ``run.json``."""
+    held: int = 0
+    """Kills after a delay that found the run held before its last write (``run.json``)
+    and landed there, before the planned moment (the run was faster than the reference)."""
 
 
 # --- the child ------------------------------------------------------------------------------
-def _child(key: RunKey, root: str, suite: dict[str, Any], events: str | None, linger: float) -> None:
+def _child(key: RunKey, root: str, suite: dict[str, Any], events: str | None, linger: float,
+           hold: str | None) -> None:
     from rruav_bench import io
     from rruav_bench.suite.runner import SuiteProfile, run
 
     if events is not None:
-        io.atomic_path = _announcing(io.atomic_path, Path(events), linger)  # type: ignore[assignment]
+        io.atomic_path = _announcing(io.atomic_path, Path(events), linger, hold)  # type: ignore[assignment]
     run(key, root, SuiteProfile.from_dict(suite))
 
 
-def _announcing(atomic_path: Any, events: Path, linger: float) -> Any:
+def _announcing(atomic_path: Any, events: Path, linger: float, hold: str | None = None) -> Any:
     """``atomic_path`` that logs ``begin``/``written`` of every write to ``events``
-    (one ``O_APPEND`` line each, so a kill never garbles the log) and lingers there."""
+    (one ``O_APPEND`` line each, so a kill never garbles the log) and lingers there;
+    before a write of a file named ``hold`` it logs ``hold`` and waits to be killed."""
 
     def note(kind: str, path: Path) -> None:
         fd = os.open(events, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
@@ -85,6 +96,10 @@ def _announcing(atomic_path: Any, events: Path, linger: float) -> Any:
 
     @contextmanager
     def wrapped(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
+        if hold is not None and Path(path).name == hold:
+            note("hold", Path(path))
+            while True:  # the parent kills it
+                time.sleep(1.0)
         with atomic_path(path, suffix) as tmp:
             note("begin", Path(path))
             yield tmp
@@ -100,9 +115,13 @@ def _context() -> Any:
 
 
 def start(key: RunKey, root: Path, suite: dict[str, Any], events: Path | None = None,
-          linger: float = 0.05) -> Any:
-    """Start the run in a child process (``events``: announce every file write there)."""
-    proc = _context().Process(target=_child, args=(key, str(root), suite, events and str(events), linger))
+          linger: float = 0.05, hold: str | None = None) -> Any:
+    """Start the run in a child process (``events``: announce every file write there;
+    ``hold``: the name of a file before whose write the child stops until it is killed)."""
+    if hold is not None and events is None:
+        raise ValueError("hold needs events: the parent learns from them that the child is held")
+    proc = _context().Process(target=_child,
+                              args=(key, str(root), suite, events and str(events), linger, hold))
     proc.start()
     return proc
 
@@ -143,10 +162,14 @@ def trial(key: RunKey, root: Path, suite: dict[str, Any], reference: Path, kills
     run_dir = key.path(root)
     for i, (mode, at) in enumerate(kills):
         events = root / f"{EVENTS_FILE}.{i}"
-        proc = start(key, root, suite, events, linger if mode == "write" else 0.0)
+        if mode == "time":  # held before run.json: a run faster than planned does not finish first
+            proc = start(key, root, suite, events, 0.0, hold=DONE_FILE)
+        else:
+            proc = start(key, root, suite, events, linger)
         out.resumes += i > 0
         landed = _wait_and_kill(proc, mode, at, events)
-        if landed is None:  # a resumed run has less left to do: it may finish first
+        out.held += landed is not None and landed.endswith(HELD)
+        if landed is None:  # a resumed run has fewer writes left than the plan's: it finishes first
             out.missed += 1
             if proc.exitcode != 0:
                 out.problems.append(f"kill {i} ({mode} {at}): the run failed first (exit {proc.exitcode})")
@@ -170,14 +193,19 @@ def trial(key: RunKey, root: Path, suite: dict[str, Any], reference: Path, kills
 def _wait_and_kill(proc: Any, mode: str, at: float, events: Path) -> str | None:
     """Kill ``proc`` at the moment ``mode``/``at`` names (seconds after its first
     write, or its ``at``-th write event); where it landed, or ``None``
-    when the process ended first."""
+    when the process ended first. A child held before its last write is killed at
+    once: it would only sleep there until the planned moment."""
     t0 = None  # the clock starts at the run's first write (config.json), not at the fork
     while proc.is_alive():
         if t0 is None and events.is_file():
             t0 = time.perf_counter()
-        if mode == "time" and t0 is not None and time.perf_counter() - t0 >= at:
-            where = f"time {time.perf_counter() - t0:.2f} s"
-            break
+        if mode == "time" and t0 is not None:
+            if time.perf_counter() - t0 >= at:
+                where = f"time {time.perf_counter() - t0:.2f} s"
+                break
+            if _held(events):
+                where = f"time {at:.2f} s{HELD}"
+                break
         if mode == "write" and events.is_file():
             lines = events.read_text().splitlines()
             if len(lines) >= at:
@@ -190,6 +218,12 @@ def _wait_and_kill(proc: Any, mode: str, at: float, events: Path) -> str | None:
     os.kill(proc.pid, signal.SIGKILL)
     proc.join()
     return where
+
+
+def _held(events: Path) -> bool:
+    """The child has announced that it is held (the last line of its events)."""
+    lines = events.read_text().splitlines()
+    return bool(lines) and lines[-1].startswith("hold ")
 
 
 # --- checks ---------------------------------------------------------------------------------
@@ -280,9 +314,10 @@ def _same(a: Any, b: Any) -> bool:
 
 def plan_kills(rng: np.random.Generator, trials: int, kills_per_trial: int, writes: int,
                seconds: float) -> list[list[tuple[str, float]]]:
-    """Random kill moments: alternate trials kill inside a random file write and
-    after a random delay (within the reference run's writes and duration, so
-    that every kill lands before the run ends)."""
+    """Random kill moments: alternate trials kill inside a random file write (one of
+    the reference run's write events) and after a random delay (10-90 % of the
+    reference run's duration; :func:`trial` holds such a run before its last write,
+    so the kill lands even where the run is faster than the reference)."""
     plans = []
     for t in range(trials):
         plan: list[tuple[str, float]] = []
