@@ -39,7 +39,7 @@ class SimConfig:
         "goal_distance": "euclidean", "aux_goal_weight": 0.0, "contact_penalty": 0.0,
         "contact_slide": False, "observe_path": False, "slot_distance": "euclidean",
         "leader_dr_weight": 0.0, "start_assembled": 0.0, "lone_leader_speed_ratio": None,
-        "gap_penalty": 0.0, "gap_penalty_scope": "docked"}
+        "gap_penalty": 0.0, "gap_penalty_scope": "docked", "apart_penalty": 0.0}
 
     # --- vehicle -------------------------------------------------------------
     n_modules: int = field(default=5, metadata=_rng(2, None))
@@ -115,6 +115,12 @@ class SimConfig:
     aux docked at least); ``whole``, only the whole formation (every aux docked), so
     that releasing a single aux before the throat already avoids it and a partial
     combination crossing a gap it fits never pays (docs/model.md)."""
+    apart_penalty: float = field(default=0.0, metadata=_rng(0.0, None))
+    """Every agent, the leader included, pays this much per step while the formation
+    is not whole (some aux undocked): the paper's vehicle flies "in a combined form"
+    (IV.B), and a step apart costs the team the same wherever it is, so assembling
+    before the wall, coming apart only to pass it and assembling again at once pay
+    (docs/model.md). 0: the paper's terms only."""
     aux_goal_weight: float = field(default=0.0, metadata=_rng(0.0, None))
     """Every aux also pays ``λ1 · aux_goal_weight`` times the leader's goal distance
     (as ``goal_distance`` measures it): the team's progress in each aux's reward,

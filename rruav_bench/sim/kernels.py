@@ -94,6 +94,7 @@ class KernelParams(NamedTuple):
     leader_dr_weight: float
     gap_penalty: float
     gap_whole: bool
+    apart_penalty: float
 
 
 def kernel_params(cfg: SimConfig) -> KernelParams:
@@ -141,6 +142,7 @@ def kernel_params(cfg: SimConfig) -> KernelParams:
         contact_penalty=float(cfg.contact_penalty),
         gap_penalty=float(cfg.gap_penalty),
         gap_whole=cfg.gap_penalty_scope == "whole",
+        apart_penalty=float(cfg.apart_penalty),
     )
 
 
@@ -482,7 +484,7 @@ def in_narrow_gap(x, y, obstacles, offsets, r_u, r_o, reach2):
 @nb.njit(**_JIT)
 def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, offsets, p, out):
     """The reward levers the step does not pay (``SimConfig.goal_distance``,
-    ``aux_goal_weight``, ``contact_penalty``, ``gap_penalty``) into ``out (E, N)``,
+    ``aux_goal_weight``, ``contact_penalty``, ``gap_penalty``, ``apart_penalty``) into ``out (E, N)``,
     given the leader's goal distance ``used (E,)`` as measured when ``geodesic``
     (else the Euclidean one is computed here and written to ``used``) and the slot
     ``offsets (N-1, 2)``."""
@@ -525,6 +527,12 @@ def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, offsets, p, out)
                     out[e, m] -= p.gap_penalty
                     if m > 0 and p.leader_pays:
                         out[e, 0] -= p.gap_penalty
+        if p.apart_penalty > 0.0:
+            for m in range(1, n):
+                if slot_of[e, m - 1] < 0:  # not whole: every agent pays
+                    for a in range(n):
+                        out[e, a] -= p.apart_penalty
+                    break
 
 
 @nb.njit(**_JIT)

@@ -68,11 +68,11 @@ def _compute(state: State, cfg: SimConfig) -> tuple[np.ndarray, RewardTerms]:
 
 def extra_terms(cfg: SimConfig) -> bool:
     """Whether ``goal_distance``, ``aux_goal_weight``, ``slot_distance``,
-    ``contact_penalty`` or ``gap_penalty`` change the kernel's rewards
+    ``contact_penalty``, ``gap_penalty`` or ``apart_penalty`` change the kernel's rewards
     (:func:`reward_extras`; the kernel pays ``leader_dr_weight`` with the straight dr
     itself)."""
     return (cfg.goal_distance != "euclidean" or cfg.aux_goal_weight > 0 or cfg.contact_penalty > 0
-            or cfg.slot_distance != "euclidean" or cfg.gap_penalty > 0)
+            or cfg.slot_distance != "euclidean" or cfg.gap_penalty > 0 or cfg.apart_penalty > 0)
 
 
 def uses_fields(cfg: SimConfig) -> bool:
@@ -85,11 +85,11 @@ def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, g
                   params: kernels.KernelParams | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(extra (E, N), goal_dist (E,))``: what ``goal_distance``, ``aux_goal_weight``,
     ``slot_distance`` (for the aux's and, with ``leader_dr_weight``, the leader's dr)
-    ``contact_penalty`` and ``gap_penalty`` add to the kernel's rewards (which pay the Euclidean
-    goal distance and the straight dr),
-    and the leader's goal distance as ``goal_distance`` measures it (``fields``:
-    the layouts' :func:`goal_fields`, built here when not given; ``params``:
-    ``kernel_params(cfg)`` when the caller has it). One fused kernel,
+    ``contact_penalty``, ``gap_penalty`` and ``apart_penalty`` add to the kernel's rewards
+    (which pay the Euclidean goal distance and the straight dr), and the leader's goal
+    distance as ``goal_distance`` measures it (``fields``: the layouts'
+    :func:`goal_fields`, built here when not given; ``params``: ``kernel_params(cfg)``
+    when the caller has it). One fused kernel,
     :func:`~rruav_bench.sim.kernels.extras_batch`."""
     geodesic = cfg.goal_distance == "geodesic"
     if uses_fields(cfg) and fields is None:

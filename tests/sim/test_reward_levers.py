@@ -1,7 +1,7 @@
 """The reward levers of the learning work: the geodesic goal distance
 (``goal_distance="geodesic"``) against paths computed by hand, the team goal term
 (``aux_goal_weight``), the contact penalty (``contact_penalty``) and the gap
-penalty (``gap_penalty``) by hand."""
+penalty (``gap_penalty``) and the apart penalty (``apart_penalty``) by hand."""
 
 from __future__ import annotations
 
@@ -151,11 +151,36 @@ def test_the_gap_penalty_of_the_whole_formation_only():
         SimConfig(gap_penalty_scope="all")
 
 
+def test_the_apart_penalty_by_hand():
+    # the "+" around the leader at the origin, no cylinder near it
+    plus = [(0.0, 0.0), (0.1, 0.0), (0.0, 0.1), (-0.1, 0.0), (0.0, -0.1)]
+    far = [(0.9, 0.9)]
+    apart = SimConfig(apart_penalty=0.25)
+
+    def delta(slot_of, cfg=apart):
+        st = make_state(plus, obstacles=far, slot_of=slot_of)
+        return rewards(st, cfg)[0] - rewards(st, SimConfig())[0]
+
+    # whole: nobody pays
+    assert delta([0, 1, 2, 3]) == pytest.approx([0, 0, 0, 0, 0])
+    # one aux out of its slot, or every one: each of the five agents pays once per step
+    assert delta([0, 1, 2, -1]) == pytest.approx([-0.25] * 5)
+    assert delta([-1, -1, -1, -1]) == pytest.approx([-0.25] * 5)
+    # on top of the other levers, not instead of them
+    both = SimConfig(apart_penalty=0.25, contact_penalty=0.5)
+    assert delta([0, 1, 2, -1], both) == pytest.approx(delta([0, 1, 2, -1], SimConfig(contact_penalty=0.5))
+                                                       - 0.25)
+    assert SimConfig().apart_penalty == SimConfig.paper_literal().apart_penalty == 0.0
+    assert SimConfig.upgrade({})["apart_penalty"] == 0.0
+    with pytest.raises(ValueError, match="apart_penalty"):
+        SimConfig(apart_penalty=-0.1)
+
+
 @pytest.mark.parametrize("task, slots",
                          [("gate", "euclidean"), ("gate", "path_bound"), ("open", "path_bound")])
 def test_the_simulator_pays_what_the_pure_rewards_say(task, slots):
     cfg = task_config(task, goal_distance="geodesic", aux_goal_weight=0.5, contact_penalty=0.2,
-                      slot_distance=slots, leader_dr_weight=0.7, gap_penalty=0.3)
+                      slot_distance=slots, leader_dr_weight=0.7, gap_penalty=0.3, apart_penalty=0.05)
     sim = Sim(cfg, task=task, num_envs=3, seed=4)
     sim.reset()
     rng = np.random.default_rng(0)
