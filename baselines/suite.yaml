@@ -50,3 +50,11 @@ split_dr:         # the methods on split_dr's model levers (baselines/<method>.y
   eval_episodes: 100
   trajectory_episodes: 2
   checkpoint_every: 50000
+
+apart:            # the methods on apart's model levers (baselines/<method>.yaml[apart])
+  tasks: [gate, paper]
+  methods: [dmaddpg, maddpg, iddpg, planner]
+  seeds: [0, 1, 2]
+  eval_episodes: 100
+  trajectory_episodes: 2
+  checkpoint_every: 50000

@@ -131,10 +131,22 @@ def test_the_split_dr_profile_is_split_with_the_leader_paid_for_dr():
             assert load_profile(method, "split_dr") == load_profile(method, "split")
 
 
+def test_the_apart_profile_is_split_dr_with_the_gap_and_apart_penalties():
+    from rruav_bench.algos.registry import profile_sim
+
+    for method in METHODS:
+        levers = {"start_assembled": 0.5, "gap_penalty": 0.1, "gap_penalty_scope": "whole",
+                  "apart_penalty": 0.05}
+        assert profile_sim(method, "apart") == {**profile_sim(method, "split_dr"), **levers}
+        if method != "planner":
+            assert load_profile(method, "apart") == load_profile(method, "split_dr")
+
+
 @pytest.mark.parametrize("profile, attempt", [
     ("split", "attempt_g15_60min_seed0.json"),     # G15, the run the profile is named for
     ("split_dr", "attempt_g16_60min_seed1.json"),  # G16: --profile split --sim leader_dr_weight=1
     ("split_dr", "attempt_g16_60min_seed2.json"),  # --profile split_dr itself
+    ("apart", "attempt_g22_60min_seed2.json"),     # G22, the run the profile is named for
 ])
 def test_the_split_profiles_are_the_recorded_settings(profile, attempt):
     import json
