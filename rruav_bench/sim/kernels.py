@@ -511,12 +511,12 @@ def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, offsets, p, out)
                     out[e, m] -= p.contact_penalty
                     if m > 0 and p.leader_pays and slot_of[e, m - 1] >= 0:
                         out[e, 0] -= p.contact_penalty
+        combined = False  # some aux docked (the leader heads a combination)
+        whole = True  # every aux docked
+        for m in range(1, n):
+            combined = combined or slot_of[e, m - 1] >= 0
+            whole = whole and slot_of[e, m - 1] >= 0
         if p.gap_penalty > 0.0:
-            combined = False
-            whole = True
-            for m in range(1, n):
-                combined = combined or slot_of[e, m - 1] >= 0
-                whole = whole and slot_of[e, m - 1] >= 0
             for m in range(n):
                 if p.gap_whole:  # only the whole formation pays
                     docked = whole
@@ -527,12 +527,9 @@ def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, offsets, p, out)
                     out[e, m] -= p.gap_penalty
                     if m > 0 and p.leader_pays:
                         out[e, 0] -= p.gap_penalty
-        if p.apart_penalty > 0.0:
-            for m in range(1, n):
-                if slot_of[e, m - 1] < 0:  # not whole: every agent pays
-                    for a in range(n):
-                        out[e, a] -= p.apart_penalty
-                    break
+        if p.apart_penalty > 0.0 and not whole:  # every agent pays
+            for m in range(n):
+                out[e, m] -= p.apart_penalty
 
 
 @nb.njit(**_JIT)
