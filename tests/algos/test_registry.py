@@ -147,6 +147,7 @@ def test_the_apart_profile_is_split_dr_with_the_gap_and_apart_penalties():
     ("split_dr", "attempt_g16_60min_seed1.json"),  # G16: --profile split --sim leader_dr_weight=1
     ("split_dr", "attempt_g16_60min_seed2.json"),  # --profile split_dr itself
     ("apart", "attempt_g22_60min_seed2.json"),     # G22, the run the profile is named for
+    ("apart", "attempt_g23_60min_seed0.json"),     # --profile apart itself
 ])
 def test_the_split_profiles_are_the_recorded_settings(profile, attempt):
     import json
