@@ -27,7 +27,7 @@ def test_the_default_grid_has_every_cell_the_issue_asks_for():
     assert groups["levers"] == ["levers_on", "revert_geodesic", "revert_team_goal", "revert_contact_penalty",
                                 "revert_contact_slide", "revert_observe_path", "revert_slot_distance",
                                 "revert_leader_dr", "revert_lone_speed", "revert_start_assembled",
-                                "revert_gap_penalty"]
+                                "revert_gap_penalty", "revert_gap_scope", "revert_apart_penalty"]
 
 
 def test_cells_override_the_one_learner_and_env():
@@ -55,15 +55,25 @@ def test_cells_override_the_one_learner_and_env():
     assert by_cell["levers_on"].sim_config.leader_dr_weight == 1.0
     assert by_cell["revert_leader_dr"].sim_config.leader_dr_weight == 0.0
     assert by_cell["levers_on"].sim_config.lone_leader_speed_ratio == 0.35
-    assert by_cell["levers_on"].sim_config.start_assembled == 0.25
+    assert by_cell["levers_on"].sim_config.start_assembled == 0.5
     assert by_cell["revert_lone_speed"].sim_config.lone_leader_speed_ratio is None
-    assert by_cell["revert_lone_speed"].sim_config.start_assembled == 0.25
+    assert by_cell["revert_lone_speed"].sim_config.start_assembled == 0.5
     assert by_cell["revert_start_assembled"].sim_config.start_assembled == 0.0
-    assert by_cell["levers_on"].sim_config.gap_penalty == 0.3
-    assert by_cell["revert_start_assembled"].sim_config.gap_penalty == 0.3
+    assert by_cell["levers_on"].sim_config.gap_penalty == 0.1
+    assert by_cell["revert_start_assembled"].sim_config.gap_penalty == 0.1
     assert by_cell["revert_gap_penalty"].sim_config.gap_penalty == 0.0
-    assert by_cell["revert_gap_penalty"].sim_config.start_assembled == 0.25
-    assert len(runs) == (41 - 3) * 2 and all(rc.n_timesteps == 60_000 for rc in runs)
+    assert by_cell["revert_gap_penalty"].sim_config.start_assembled == 0.5
+    assert by_cell["levers_on"].sim_config.gap_penalty_scope == "whole"
+    assert by_cell["revert_gap_scope"].sim_config.gap_penalty_scope == "docked"
+    assert by_cell["revert_gap_scope"].sim_config.gap_penalty == 0.1
+    assert by_cell["levers_on"].sim_config.apart_penalty == 0.05
+    assert by_cell["revert_apart_penalty"].sim_config.apart_penalty == 0.0
+    assert by_cell["revert_apart_penalty"].sim_config.gap_penalty_scope == "whole"
+    # the `levers` group's all-on cell is the `apart` profile's model
+    from rruav_bench.algos.registry import profile_sim
+    assert {k: getattr(by_cell["levers_on"].sim_config, k) for k in profile_sim("dmaddpg", "apart")} \
+        == profile_sim("dmaddpg", "apart")
+    assert len(runs) == (43 - 3) * 2 and all(rc.n_timesteps == 60_000 for rc in runs)
 
 
 def write(tmp_path, doc) -> str:

@@ -121,12 +121,18 @@ def get_method(name: str) -> MethodSpec:
 
 
 class _StrictLoader(yaml.SafeLoader):
-    """YAML without duplicate keys."""
+    """YAML without duplicate keys; a merge key (``<<: *anchor``) is allowed and
+    the mapping's own keys win over the merged ones."""
+
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
 
 
 def _mapping_no_duplicates(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False):
     seen = set()
     for key_node, _ in node.value:
+        if key_node.tag == _MERGE_TAG:  # resolved by construct_mapping
+            continue
         key = loader.construct_object(key_node, deep=deep)
         if key in seen:
             raise ValueError(f"duplicate key {key!r} at line {key_node.start_mark.line + 1}")

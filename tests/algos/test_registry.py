@@ -86,6 +86,15 @@ def test_bad_hyperparameter_files(tmp_path, text, match):
         load_profile("dmaddpg", "smoke", baselines=tmp_path)
 
 
+def test_a_merge_key_reads_and_the_own_keys_win(tmp_path):
+    path = tmp_path / "grid.yaml"
+    path.write_text("base: &b {w_pr: 1.0, k: 0.9}\ncell: {<<: *b, k: 0.5}\n")
+    assert registry.read_yaml(path) == {"base": {"w_pr": 1.0, "k": 0.9}, "cell": {"w_pr": 1.0, "k": 0.5}}
+    path.write_text("base: &b {k: 0.9}\ncell: {<<: *b, k: 0.5, k: 0.6}\n")
+    with pytest.raises(ValueError, match=r"grid\.yaml: duplicate key 'k' at line 2"):
+        registry.read_yaml(path)
+
+
 def test_baselines_dir_is_the_repository_folder():
     assert (registry.BASELINES_DIR / "dmaddpg.yaml").is_file()
 
