@@ -22,9 +22,9 @@ It trains with the task's ``BEST`` learner and model setting (:data:`BEST`,
 :data:`BEST_SIM`; docs/learning.md says what each measured), unless ``--base
 defaults`` starts from ``MaddpgConfig``'s defaults (the paper's one-step DDPG
 losses) and the task's default model, or ``--profile NAME`` from a profile of
-``baselines/dmaddpg.yaml`` (``levers``: the learning work's final setting on
-`gate` and `paper`, with its ``sim`` block); ``--set`` and ``--sim`` override
-any of them.
+``baselines/dmaddpg.yaml`` with its ``sim`` block (``release``: the learning
+work's setting on `gate`, G24; ``apart``: on `paper`, P7; docs/learning.md);
+``--set`` and ``--sim`` override any of them.
 ``bench/learning_open.py`` is this bench on `open`.
 """
 
@@ -296,9 +296,11 @@ def redraw(save: str | Path, png: str | Path) -> None:
     """Fig. 6 of a saved run (``--save`` with ``--figure``): its recorded episode
     (``trajectories.npz``), its model (``model.json``'s ``sim``) and the title."""
     save = Path(save)
-    sim_cfg = SimConfig.from_dict(SimConfig.upgrade(json.loads((save / "model.json").read_text())["sim"]))
+    model = json.loads((save / "model.json").read_text())
+    sim_cfg = SimConfig.from_dict(SimConfig.upgrade(model["sim"]))
     title = json.loads((save / FIGURE_TITLE).read_text())
-    fig6_figure(read_npz(save / "trajectories.npz"), sim_cfg, png, title["what"], title["run"])
+    fig6_figure(read_npz(save / "trajectories.npz"), sim_cfg, png, title["what"], title["run"],
+                wall=model["task"] == "gate")
     print(f"wrote {png}")
 
 

@@ -29,6 +29,7 @@ import pandas as pd
 
 from rruav_bench.io import atomic_write
 from rruav_bench.sim.config import SimConfig
+from rruav_bench.sim.crossing import wall_events
 from rruav_bench.sim.layouts import TASKS
 from rruav_bench.sim.metrics import agent_names
 from rruav_bench.suite.results import (
@@ -252,21 +253,31 @@ def _episode_cfg(root: Path, key: RunKey) -> tuple[dict[str, np.ndarray], SimCon
 
 def _fig6_one(root: Path, key: RunKey, path: Path, dpi: int) -> Path:
     traj, cfg = _episode_cfg(root, key)
-    return fig6_figure(traj, cfg, path, f"{key.method} on {key.task}", f"seed {key.seed}", dpi)
+    return fig6_figure(traj, cfg, path, f"{key.method} on {key.task}", f"seed {key.seed}", dpi,
+                       wall=key.task == "gate")
 
 
 def fig6_figure(traj: dict[str, np.ndarray], cfg: SimConfig, path: str | Path, what: str, run: str,
-                dpi: int = DEFAULT_DPI, episode: int = 0) -> Path:
+                dpi: int = DEFAULT_DPI, episode: int = 0, wall: bool = False) -> Path:
     """Fig. 6 of one recorded episode (``trajectories.npz``'s arrays, ``episode`` of
     them): the four panels of :func:`fig6_events`; ``what`` and ``run`` name the
-    method, task and run in the title."""
+    method, task and run in the title. ``wall`` (a `gate` episode): where the
+    episode splits and rejoins at the wall, the panels are that event's steps
+    (:func:`~rruav_bench.sim.crossing.wall_events`: the assembly released at the
+    wall, the release, the reassembly behind it) rather than the first split."""
     from rruav_bench.envs.render import draw_scene
 
     if len(traj["length"]) <= episode:
         raise ValueError(f"trajectories hold {len(traj['length'])} episode(s), not episode {episode}")
     length = int(traj["length"][episode])
-    found = detect_events(traj["slot_of"][episode], length)
-    steps = fig6_events(traj["slot_of"][episode], length)
+    found: dict[str, int | None]
+    at_wall = wall_events(traj["pos"][episode], traj["slot_of"][episode], traj["obstacles"][episode],
+                          length) if wall else None
+    if at_wall is not None:
+        found, steps = dict(at_wall), at_wall
+    else:
+        found = detect_events(traj["slot_of"][episode], length)
+        steps = fig6_events(traj["slot_of"][episode], length)
     fig, axes = new_figure((12.0, 3.4), 1, 4)
     for ax, name, letter in zip(axes[0], FIG6_EVENTS, "abcd", strict=True):
         t = steps[name]

@@ -112,6 +112,29 @@ def recorded_stages(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray,
     return split_rejoin_stages(wall_distances(pos[:end], obstacles), assembled, near)
 
 
+def wall_events(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray,
+                length: int | None = None, near: float = NEAR_WALL) -> dict[str, int] | None:
+    """The steps of the event in one recorded episode (arguments as
+    :func:`split_rejoin`), or None where the episode does not split and rejoin:
+    ``start`` (0); ``assembled``, the first step of the full assembly that the
+    release at the wall ends; ``split``, that release (``t_r``); ``reassembled``, the
+    first step at or after the leader's crossing (``t_c``) fully assembled with every
+    module on the goal side. Fig. 6 of a `gate` episode shows these four, so that a
+    release and re-dock on the way to the wall is not drawn as the split."""
+    end = len(pos) if length is None else int(length) + 1
+    assembled = (np.asarray(slot_of)[:end] >= 0).all(axis=1)
+    dist = wall_distances(pos[:end], obstacles)
+    if not split_rejoin_from_sides(dist, assembled, near):
+        return None
+    t_c, t_r = crossing_times(dist, assembled)
+    assert t_c is not None and t_r is not None  # the event holds
+    first = t_r - 1
+    while first > 0 and assembled[first - 1]:
+        first -= 1
+    behind = np.flatnonzero(assembled[t_c:] & (dist[t_c:] < 0.0).all(axis=1))
+    return {"start": 0, "assembled": first, "split": t_r, "reassembled": t_c + int(behind[0])}
+
+
 def _signed(rel: np.ndarray, along: np.ndarray) -> np.ndarray:
     """Cross product ``along × rel / |along|`` over the last axis."""
     along = along / np.linalg.norm(along, axis=-1, keepdims=True)

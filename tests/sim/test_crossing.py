@@ -17,6 +17,7 @@ from rruav_bench.sim.crossing import (
     recorded_stages,
     split_rejoin,
     wall_distances,
+    wall_events,
 )
 from rruav_bench.sim.observations import ObsLayout
 from rruav_bench.suite.evaluation import evaluate, record_episodes
@@ -69,6 +70,26 @@ def test_split_rejoin_on_hand_built_trajectories(steps, expected):
         st = State(pos=p[None], obstacles=WALL[None], goal=np.array([[0.8, 0.0]]), slot_of=s[None])
         tracker.observe(*observations(st, cfg))
     assert tracker.finish(np.array([0])).tolist() == [float(expected)]
+
+
+#: a release and re-dock on the way (step 2, 0.4 from the wall), then the split at the wall
+REDOCKS_FIRST = [(-0.6, False), (-0.5, True), (-0.4, False), (-0.35, True), (-0.3, True), (-0.15, True),
+                 (-0.15, False), (0.2, False), (0.4, False), (0.4, True), (0.5, True)]
+
+
+def test_the_event_steps_are_the_release_at_the_wall_and_the_assembly_behind_it():
+    from rruav_bench.plots.figures import detect_events
+
+    pos, slots = trajectory(REDOCKS_FIRST)
+    assert split_rejoin(pos, slots, WALL)
+    assert wall_events(pos, slots, WALL) == {"start": 0, "assembled": 3, "split": 6, "reassembled": 9}
+    # the first split after the first assembly is the re-dock's, not the wall's
+    assert detect_events(slots, len(slots) - 1) == {"start": 0, "assembled": 1, "split": 2, "reassembled": 3}
+    pos, slots = trajectory(SPLIT_AND_REJOIN)
+    assert wall_events(pos, slots, WALL) == {"start": 0, "assembled": 1, "split": 4, "reassembled": 7}
+    assert wall_events(pos, slots, WALL, length=6) is None  # cut before it reassembles
+    for steps in (NO_SPLIT, NEVER_REJOINS, SPLIT_FAR):
+        assert wall_events(*trajectory(steps), WALL) is None
 
 
 NEVER_CROSSES = [(-0.6, False), (-0.5, True), (-0.3, True)]
