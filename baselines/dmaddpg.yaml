@@ -159,3 +159,34 @@ apart:            # split_dr with the gap penalty of the whole "+", half the tra
     gap_penalty: 0.1            # a docked module in a gap the "+" does not fit pays (docs/model.md 38)
     gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
     apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)
+
+release:          # apart with the gap penalty of the whole "+" at 0.3: the "+" releases before its front arm enters a gap it does not fit (docs/learning.md G24; bench/learning.py --profile release)
+  n_timesteps: 2600000       # about 60 minutes on 2 cores (G16 at 60 minutes)
+  # MaddpgConfig defaults (128-128 tanh actors, lr 1e-3, batch 512, 32 envs) and:
+  learning_starts: 20000
+  gamma: 0.99
+  n_step: 3
+  actor_smoothing: 0.2
+  action_l2_docked: 0.02
+  action_smoothness: 0.02
+  actor_average_tau: 0.001
+  torch_threads: 2
+  demo_episodes: 400          # the planner's demonstrations (BC + Q-filter): not the paper's method
+  demo_bc: 1.0
+  demo_pretrain_updates: 2000
+  obs_sort_obstacles: true
+  release_explore: 0.05
+  shield_margin: 0.005        # the cylinder shield (rruav_bench/algos/shield.py): not the paper's method
+  sim:                        # the model levers (docs/model.md 29-40), on the task's model
+    goal_distance: geodesic
+    aux_goal_weight: 1.0
+    contact_penalty: 0.3
+    contact_slide: true
+    observe_path: true
+    slot_distance: path_bound
+    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
+    start_assembled: 0.5        # half the training starts assembled (docs/model.md 36)
+    leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
+    gap_penalty: 0.3            # a docked module in a gap the "+" does not fit pays (docs/model.md 38)
+    gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
+    apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)

@@ -156,3 +156,34 @@ apart:            # split_dr with the gap penalty of the whole "+", half the tra
     gap_penalty: 0.1            # a docked module in a gap the "+" does not fit pays (docs/model.md 38)
     gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
     apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)
+
+release:          # apart with the gap penalty of the whole "+" at 0.3: the "+" releases before its front arm enters a gap it does not fit (docs/learning.md G24; bench/learning.py --profile release)
+  n_timesteps: 13000000       # 2.6 M joint transitions x 5 agents, as dmaddpg's split_dr
+  net_arch: [128, 128]
+  learning_rate: 0.001
+  gamma: 0.99
+  tau: 0.005
+  buffer_size: 1000000
+  batch_size: 512
+  learning_starts: 100000
+  train_freq: 1
+  gradient_steps: 1
+  noise_sigma: 0.1
+  num_envs: 32
+  route: direct               # the shield is refused on the SuperSuit route
+  device: cpu
+  demo_episodes: 400
+  shield_margin: 0.005
+  sim:                        # the model levers (docs/model.md 29-40), on the task's model
+    goal_distance: geodesic
+    aux_goal_weight: 1.0
+    contact_penalty: 0.3
+    contact_slide: true
+    observe_path: true
+    slot_distance: path_bound
+    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
+    start_assembled: 0.5        # half the training starts assembled (docs/model.md 36)
+    leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
+    gap_penalty: 0.3            # a docked module in a gap the "+" does not fit pays (docs/model.md 38)
+    gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
+    apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)

@@ -59,20 +59,20 @@ def test_cells_override_the_one_learner_and_env():
     assert by_cell["revert_lone_speed"].sim_config.lone_leader_speed_ratio is None
     assert by_cell["revert_lone_speed"].sim_config.start_assembled == 0.5
     assert by_cell["revert_start_assembled"].sim_config.start_assembled == 0.0
-    assert by_cell["levers_on"].sim_config.gap_penalty == 0.1
-    assert by_cell["revert_start_assembled"].sim_config.gap_penalty == 0.1
+    assert by_cell["levers_on"].sim_config.gap_penalty == 0.3
+    assert by_cell["revert_start_assembled"].sim_config.gap_penalty == 0.3
     assert by_cell["revert_gap_penalty"].sim_config.gap_penalty == 0.0
     assert by_cell["revert_gap_penalty"].sim_config.start_assembled == 0.5
     assert by_cell["levers_on"].sim_config.gap_penalty_scope == "whole"
     assert by_cell["revert_gap_scope"].sim_config.gap_penalty_scope == "docked"
-    assert by_cell["revert_gap_scope"].sim_config.gap_penalty == 0.1
+    assert by_cell["revert_gap_scope"].sim_config.gap_penalty == 0.3
     assert by_cell["levers_on"].sim_config.apart_penalty == 0.05
     assert by_cell["revert_apart_penalty"].sim_config.apart_penalty == 0.0
     assert by_cell["revert_apart_penalty"].sim_config.gap_penalty_scope == "whole"
-    # the `levers` group's all-on cell is the `apart` profile's model
+    # the `levers` group's all-on cell is the `release` profile's model
     from rruav_bench.algos.registry import profile_sim
-    assert {k: getattr(by_cell["levers_on"].sim_config, k) for k in profile_sim("dmaddpg", "apart")} \
-        == profile_sim("dmaddpg", "apart")
+    assert {k: getattr(by_cell["levers_on"].sim_config, k) for k in profile_sim("dmaddpg", "release")} \
+        == profile_sim("dmaddpg", "release")
     assert len(runs) == (43 - 3) * 2 and all(rc.n_timesteps == 60_000 for rc in runs)
 
 

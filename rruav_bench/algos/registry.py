@@ -20,7 +20,7 @@ import yaml
 from rruav_bench.algos.base import MethodConfig
 from rruav_bench.sim import SimConfig, task_config
 
-PROFILES: tuple[str, ...] = ("smoke", "quick", "paper", "levers", "split", "split_dr", "apart")
+PROFILES: tuple[str, ...] = ("smoke", "quick", "paper", "levers", "split", "split_dr", "apart", "release")
 #: where the hyper-parameter files live (the repository's ``baselines/``)
 BASELINES_DIR = Path(__file__).resolve().parents[2] / "baselines"
 #: the key of a profile that is not a hyper-parameter: the training budget

@@ -151,12 +151,23 @@ def test_the_apart_profile_is_split_dr_with_the_gap_and_apart_penalties():
             assert load_profile(method, "apart") == load_profile(method, "split_dr")
 
 
+def test_the_release_profile_is_apart_with_a_heavier_gap_penalty():
+    from rruav_bench.algos.registry import profile_sim
+
+    for method in METHODS:
+        assert profile_sim(method, "release") == {**profile_sim(method, "apart"), "gap_penalty": 0.3}
+        if method != "planner":
+            assert load_profile(method, "release") == load_profile(method, "apart")
+
+
 @pytest.mark.parametrize("profile, attempt", [
     ("split", "attempt_g15_60min_seed0.json"),     # G15, the run the profile is named for
     ("split_dr", "attempt_g16_60min_seed1.json"),  # G16: --profile split --sim leader_dr_weight=1
     ("split_dr", "attempt_g16_60min_seed2.json"),  # --profile split_dr itself
     ("apart", "attempt_g22_60min_seed2.json"),     # G22, the run the profile is named for
     ("apart", "attempt_g23_60min_seed0.json"),     # --profile apart itself
+    ("release", "attempt_g24_60min_seed0.json"),   # G24: --profile apart --sim gap_penalty=0.3
+    ("release", "attempt_g25_60min_seed1.json"),   # G25: the same on seed 1
 ])
 def test_the_split_profiles_are_the_recorded_settings(profile, attempt):
     import json
