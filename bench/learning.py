@@ -300,7 +300,7 @@ def redraw(save: str | Path, png: str | Path) -> None:
     sim_cfg = SimConfig.from_dict(SimConfig.upgrade(model["sim"]))
     title = json.loads((save / FIGURE_TITLE).read_text())
     fig6_figure(read_npz(save / "trajectories.npz"), sim_cfg, png, title["what"], title["run"],
-                wall=model["task"] == "gate")
+                task=model["task"])
     print(f"wrote {png}")
 
 

@@ -29,7 +29,7 @@ import pandas as pd
 
 from rruav_bench.io import atomic_write
 from rruav_bench.sim.config import SimConfig
-from rruav_bench.sim.crossing import wall_events
+from rruav_bench.sim.crossing import WALL_TASKS, wall_events
 from rruav_bench.sim.layouts import TASKS
 from rruav_bench.sim.metrics import agent_names
 from rruav_bench.suite.results import (
@@ -253,16 +253,16 @@ def _episode_cfg(root: Path, key: RunKey) -> tuple[dict[str, np.ndarray], SimCon
 
 def _fig6_one(root: Path, key: RunKey, path: Path, dpi: int) -> Path:
     traj, cfg = _episode_cfg(root, key)
-    return fig6_figure(traj, cfg, path, f"{key.method} on {key.task}", f"seed {key.seed}", dpi,
-                       wall=key.task == "gate")
+    return fig6_figure(traj, cfg, path, f"{key.method} on {key.task}", f"seed {key.seed}", dpi, task=key.task)
 
 
 def fig6_figure(traj: dict[str, np.ndarray], cfg: SimConfig, path: str | Path, what: str, run: str,
-                dpi: int = DEFAULT_DPI, episode: int = 0, wall: bool = False) -> Path:
+                dpi: int = DEFAULT_DPI, episode: int = 0, task: str | None = None) -> Path:
     """Fig. 6 of one recorded episode (``trajectories.npz``'s arrays, ``episode`` of
     them): the four panels of :func:`fig6_events`; ``what`` and ``run`` name the
-    method, task and run in the title. ``wall`` (a `gate` episode): where the
-    episode splits and rejoins at the wall, the panels are that event's steps
+    method, task and run in the title. On a ``task`` with a wall
+    (:data:`~rruav_bench.sim.crossing.WALL_TASKS`), where the episode splits and
+    rejoins at it, the panels are that event's steps
     (:func:`~rruav_bench.sim.crossing.wall_events`: the assembly released at the
     wall, the release, the reassembly behind it) rather than the first split."""
     from rruav_bench.envs.render import draw_scene
@@ -272,7 +272,7 @@ def fig6_figure(traj: dict[str, np.ndarray], cfg: SimConfig, path: str | Path, w
     length = int(traj["length"][episode])
     found: dict[str, int | None]
     at_wall = wall_events(traj["pos"][episode], traj["slot_of"][episode], traj["obstacles"][episode],
-                          length) if wall else None
+                          length) if task in WALL_TASKS else None
     if at_wall is not None:
         found, steps = dict(at_wall), at_wall
     else:

@@ -107,9 +107,15 @@ def split_rejoin(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, le
 def recorded_stages(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, length: int | None = None,
                     near: float = NEAR_WALL) -> dict[str, bool]:
     """:func:`split_rejoin_stages` of one recorded episode (arguments as :func:`split_rejoin`)."""
+    return split_rejoin_stages(*_recorded_sides(pos, slot_of, obstacles, length), near)
+
+
+def _recorded_sides(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray,
+                    length: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """The signed wall distances ``(T+1, N)`` and the fully-assembled flag ``(T+1,)``
+    of one recorded episode's first ``length + 1`` steps (default all)."""
     end = len(pos) if length is None else int(length) + 1
-    assembled = (np.asarray(slot_of)[:end] >= 0).all(axis=1)
-    return split_rejoin_stages(wall_distances(pos[:end], obstacles), assembled, near)
+    return wall_distances(pos[:end], obstacles), (np.asarray(slot_of)[:end] >= 0).all(axis=1)
 
 
 def wall_events(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray,
@@ -121,9 +127,7 @@ def wall_events(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray,
     first step at or after the leader's crossing (``t_c``) fully assembled with every
     module on the goal side. Fig. 6 of a `gate` episode shows these four, so that a
     release and re-dock on the way to the wall is not drawn as the split."""
-    end = len(pos) if length is None else int(length) + 1
-    assembled = (np.asarray(slot_of)[:end] >= 0).all(axis=1)
-    dist = wall_distances(pos[:end], obstacles)
+    dist, assembled = _recorded_sides(pos, slot_of, obstacles, length)
     if not split_rejoin_from_sides(dist, assembled, near):
         return None
     t_c, t_r = crossing_times(dist, assembled)
