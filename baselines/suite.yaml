@@ -1,7 +1,8 @@
 # The comparison suite (`rruav-bench reproduce --profile P`): which runs a
 # profile holds and how each is evaluated. The methods' own hyper-parameters
 # and training budgets are in baselines/<method>.yaml under the same profile
-# name. Keys are the fields of rruav_bench.suite.runner.SuiteProfile.
+# name, or under the block `method_profiles` names for each task. Keys are the
+# fields of rruav_bench.suite.runner.SuiteProfile.
 
 smoke:            # the plumbing end to end in a few minutes on 2 cores (not learning)
   tasks: [gate]
@@ -11,13 +12,14 @@ smoke:            # the plumbing end to end in a few minutes on 2 cores (not lea
   trajectory_episodes: 1
   checkpoint_every: 2000
 
-quick:            # four methods x 3 seeds on gate and paper, about an hour on 2 cores
+quick:            # four methods x 3 seeds on gate and paper at the learning work's settings (docs/learning.md): hours on 2 cores, see `--estimate`
   tasks: [gate, paper]
+  method_profiles: [release, apart]   # baselines/<method>.yaml's block per task: gate trains with `release`, paper with `apart`
   methods: [dmaddpg, maddpg, iddpg, planner]
   seeds: [0, 1, 2]
   eval_episodes: 100
   trajectory_episodes: 2
-  checkpoint_every: 50000
+  checkpoint_every: 200000    # about 5 minutes of a run here; each checkpoint writes the replay buffer (GBs)
 
 paper:            # the paper's schedule (hours per run on 2 cores: a GPU or a cluster)
   tasks: [gate, paper]

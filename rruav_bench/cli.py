@@ -215,11 +215,12 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from rruav_bench.algos.registry import build, get_method
+    from rruav_bench.algos.registry import get_method
     from rruav_bench.io import atomic_write_csv
     from rruav_bench.sim import SimConfig, heldout_seeds
     from rruav_bench.suite.evaluation import evaluate
-    from rruav_bench.suite.results import read_config
+    from rruav_bench.suite.results import CONFIG_FILE, read_config
+    from rruav_bench.suite.runconfig import read_run_config
     from rruav_bench.suite.runner import MODEL_DIR
 
     key = _key(args)
@@ -232,8 +233,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
         if not (run_dir / MODEL_DIR).is_dir():
             raise ValueError(f"{run_dir}: no trained model (train it first: `rruav-bench train ...`)")
         model = spec.loader(run_dir / MODEL_DIR, key.task, sim_cfg)
-    else:
-        model = build(key.method, key.task, key.profile, seed=key.seed)[0]
+    else:  # a scripted method: built from the run's own configuration, as it was run
+        rc = read_run_config(run_dir / CONFIG_FILE)[0]
+        model = spec.factory(rc.method_config, sim_cfg, key.task, key.seed)
     n = args.episodes or cfg["eval"]["episodes"]
     frame = evaluate(model, sim_cfg, key.task, heldout_seeds(key.task, n))
     print(f"{key}: {n} held-out layouts, deterministic policy")
@@ -267,13 +269,15 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     _check_results(args.results)
     suite = load_suite(args.profile)
     keys = [k for k in suite.keys(args.profile)
-            if (not args.methods or k.method in args.methods) and (not args.tasks or k.task in args.tasks)]
+            if (not args.methods or k.method in args.methods) and (not args.tasks or k.task in args.tasks)
+            and (not args.seeds or k.seed in args.seeds)]
     if not keys:
-        raise ValueError(f"--tasks/--methods: no run of profile {args.profile!r} (tasks: "
-                         f"{', '.join(suite.tasks)}; methods: {', '.join(suite.methods)})")
+        raise ValueError(f"--tasks/--methods/--seeds: no run of profile {args.profile!r} (tasks: "
+                         f"{', '.join(suite.tasks)}; methods: {', '.join(suite.methods)}; seeds: "
+                         f"{', '.join(map(str, suite.seeds))})")
     priors = None
     if args.estimate or args.profile not in QUICK_PROFILES:  # a long sweep: its ETA from the start
-        priors = _estimate(keys)
+        priors = _estimate(keys, suite)
         hours = sum(priors.values()) / args.jobs / 3600
         print(f"{args.profile}: about {hours:.1f} h of training at --jobs {args.jobs}; "
               "interrupt it at any time, rerunning resumes", file=sys.stderr)
@@ -340,7 +344,7 @@ QUICK_PROFILES = ("smoke",)
 per run: the probe would cost more than it saves)."""
 
 
-def _estimate(keys: list[Any]) -> dict[Any, float]:
+def _estimate(keys: list[Any], suite: Any) -> dict[Any, float]:
     """Each run's estimated training seconds on this machine (one short probe per
     (task, method), printed), for the sweep's ETA and ``--estimate``."""
     from rruav_bench.suite.runner import estimate_seconds
@@ -348,7 +352,7 @@ def _estimate(keys: list[Any]) -> dict[Any, float]:
     per: dict[tuple[str, str], float] = {}
     for key in keys:
         if (key.task, key.method) not in per:
-            per[key.task, key.method] = estimate_seconds(key)
+            per[key.task, key.method] = estimate_seconds(key, suite=suite)
             print(f"estimate: {key.task}/{key.method}: {per[key.task, key.method] / 3600:.2f} h per run "
                   "(training, from a short probe on this machine)", file=sys.stderr)
     return {key: per[key.task, key.method] for key in keys}
@@ -458,6 +462,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_suite_args(p)
     p.add_argument("--methods", nargs="*", choices=list(METHODS), help="only these methods")
     p.add_argument("--tasks", nargs="*", choices=list(TASKS), help="only these tasks")
+    p.add_argument("--seeds", nargs="*", type=int, help="only these of the profile's seeds (a long sweep "
+                   "in parts: docs/results.md)")
     p.add_argument("--estimate", action="store_true",
                    help="only estimate the training time on this machine (always done for paper)")
     _add_sweep_args(p, figs_folder="<profile>")

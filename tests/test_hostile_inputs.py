@@ -408,7 +408,10 @@ CASES = {
         "holds a run with a different configuration (eval.episodes: 7 there, 4 now)",
         run_folder(RunKey("smoke", "gate", "planner", 0), lambda c: c[EV].update(episodes=7))),
     "reproduce-selects-no-run": Case("reproduce --tasks open --results {R}",
-                                     "--tasks/--methods: no run of profile 'smoke' (tasks: gate; methods:"),
+                                     "--tasks/--methods/--seeds: no run of profile 'smoke' (tasks: gate; "
+                                     "methods:"),
+    "reproduce-selects-no-seed": Case("reproduce --seeds 3 --results {R}",
+                                      "methods: dmaddpg, maddpg, iddpg, planner; seeds: 0)"),
 }
 
 
@@ -487,6 +490,12 @@ YAML_CASES = {
                          "suite.yaml: line 2: found character '\\t'"),
     "suite-duplicate-key": ("suite.yaml", "smoke:\n  seeds: [0]\n  seeds: [1]\n",
                             "suite.yaml: duplicate key 'seeds' at line 3"),
+    "suite-method-profile-per-task": (
+        "suite.yaml", "smoke:\n  tasks: [gate, paper]\n  method_profiles: [release]\n",
+        "suite.yaml[smoke]: SuiteProfile.method_profiles: ('release',) is out of range; "
+        "allowed: empty, or one of smoke, quick"),
+    "suite-unknown-method-profile": ("suite.yaml", "smoke:\n  tasks: [gate]\n  method_profiles: [fast]\n",
+                                     "SuiteProfile.method_profiles: ('fast',) is out of range"),
     "suite-string-for-int": ("suite.yaml", "smoke:\n  eval_episodes: four\n",
                              "suite.yaml[smoke]: SuiteProfile.eval_episodes: expected an integer, "
                              "got 'four'"),

@@ -58,6 +58,10 @@ def test_rerun_skips_finished_runs_and_figs_needs_only_results(smoke, capsys):
     err = capsys.readouterr().err
     assert err.count("skip  smoke/gate/") == 4 and "sweep:" not in err
     assert (RunKey("smoke", "gate", "dmaddpg", 0).path(root / "results") / "eval.csv").read_bytes() == before
+    assert main(["reproduce", "--profile", "smoke", "--results", str(root / "results"), "--methods",
+                 "planner", "--seeds", "0", "--figs", str(root / "figs2"), "--jobs", "1"]) == 0  # a slice
+    err = capsys.readouterr().err
+    assert err.count("skip  ") == 1 and "skip  smoke/gate/planner/seed_0  (finished)" in err
     assert main(["figs", "--profile", "smoke", "--results", str(root / "results"),
                  "--figs", str(root / "figs3")]) == 0
     assert {p.name for p in (root / "figs3").iterdir()} == FIGURES

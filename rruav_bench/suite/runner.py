@@ -78,6 +78,11 @@ class SuiteProfile(RunSettings):
     """Tasks of :data:`rruav_bench.sim.TASKS`."""
     methods: tuple[str, ...] = ("dmaddpg", "maddpg", "iddpg", "planner")
     """Methods of the registry."""
+    method_profiles: tuple[str, ...] = ()
+    """The block of ``baselines/<method>.yaml`` each task's runs train with, one per
+    task in the order of ``tasks`` (``quick``: ``release`` on ``gate``, ``apart`` on
+    ``paper``, the learning work's settings); empty: the block of the suite
+    profile's own name. The results folder is the suite profile's either way."""
 
     def _check_ranges(self) -> None:
         self._require("tasks", len(self.tasks) > 0 and all(t in TASKS for t in self.tasks),
@@ -86,7 +91,20 @@ class SuiteProfile(RunSettings):
 
         self._require("methods", len(self.methods) > 0 and all(m in METHODS for m in self.methods),
                       f"a non-empty list of {', '.join(METHODS)}")
+        self._require("method_profiles", not self.method_profiles
+                      or (len(self.method_profiles) == len(self.tasks)
+                          and all(p in PROFILES for p in self.method_profiles)),
+                      f"empty, or one of {', '.join(PROFILES)} per task ({len(self.tasks)})")
         super()._check_ranges()
+
+    def method_profile(self, key: RunKey) -> str:
+        """The block of ``baselines/<method>.yaml`` the run ``key`` trains with."""
+        if not self.method_profiles:
+            return key.profile
+        if key.task not in self.tasks:
+            raise ValueError(f"task {key.task!r} is not in the suite profile {key.profile!r}; "
+                             f"allowed: {', '.join(self.tasks)}")
+        return self.method_profiles[self.tasks.index(key.task)]
 
     def keys(self, profile: str) -> list[RunKey]:
         """Every run of the profile, tasks x methods x seeds, in that order."""
@@ -117,8 +135,9 @@ def resolve_config(key: RunKey, suite: SuiteProfile) -> RunConfig:
     spec = get_method(key.method)
     if key.task not in TASKS:
         raise ValueError(f"unknown task {key.task!r}; allowed: {', '.join(TASKS)}")
-    cfg, budget = load_profile(key.method, key.profile)
-    return RunConfig(key, budget, cfg, spec.sim_config(key.task, **profile_sim(key.method, key.profile)),
+    block = suite.method_profile(key)
+    cfg, budget = load_profile(key.method, block)
+    return RunConfig(key, budget, cfg, spec.sim_config(key.task, **profile_sim(key.method, block)),
                      suite.eval_spec(key.task),
                      suite.checkpoint_every)
 
@@ -260,20 +279,28 @@ def _progress_columns(sim_cfg: SimConfig) -> list[str]:
 
 
 # --- how long a profile takes ------------------------------------------------------------------
-def estimate_seconds(key: RunKey, probe_seconds: float = 5.0) -> float:
+def estimate_seconds(key: RunKey, probe_seconds: float = 5.0, suite: SuiteProfile | None = None) -> float:
     """The training time of a run on this machine, from a short probe: the
-    method built with its profile's sizes (networks, batch, envs), learning from
-    the first batch on, trained until ``probe_seconds`` have passed (at least a
-    few updates), and the measured timesteps per second scaled to the budget.
-    Evaluation and checkpoints are not counted. 0 for the planner."""
+    method built with its profile's sizes (networks, batch, envs) and model,
+    learning from the first batch on, trained until ``probe_seconds`` have passed
+    (at least a few updates), and the measured timesteps per second scaled to the
+    budget. Evaluation, checkpoints and a warm start (collecting the demonstrations,
+    pre-training on them: a minute or two) are not counted. 0 for the planner.
+    ``suite``: the suite profile that names the method's block (default
+    ``key.profile``'s)."""
     spec = get_method(key.method)
-    cfg, budget = load_profile(key.method, key.profile)
     if not spec.learns:
         return 0.0
+    block = (suite or load_suite(key.profile)).method_profile(key)
+    cfg, budget = load_profile(key.method, block)
     fields = cfg.to_dict()
     batch = fields["batch_size"]
     probe_cfg = {"learning_starts": batch, "buffer_size": max(10 * batch, 10_000)}
-    model, _, _ = build(key.method, key.task, key.profile, seed=key.seed, overrides=probe_cfg)
+    if fields.get("demo_episodes"):  # a few demonstrations keep their share of each update's cost
+        probe_cfg["demo_episodes"] = min(fields["demo_episodes"], fields["num_envs"])
+    if fields.get("demo_pretrain_updates"):
+        probe_cfg["demo_pretrain_updates"] = 0
+    model, _, _ = build(key.method, key.task, block, seed=key.seed, overrides=probe_cfg)
     per_step = fields["num_envs"] * (model.n_agents if _is_sb3(model) else 1)  # timesteps per sim step
     learn_until(model, per_step * (batch // fields["num_envs"] + 2))  # warm-up: first batch, compiling
     t0, start = time.perf_counter(), model.num_timesteps

@@ -113,10 +113,33 @@ def test_the_levers_profile_trains_with_its_sim_block():
     sim = rc.sim_config
     assert sim.observe_path and sim.slot_distance == "path_bound" and sim.leader_switch is False
     assert rc.method_config.shield_margin == 0.005 and rc.method_config.demo_episodes == 400
-    quick = resolve_config(RunKey("quick", "gate", "dmaddpg", 0), load_suite("quick"))
-    assert quick.sim_config.observe_path is False
+    smoke = resolve_config(RunKey("smoke", "gate", "dmaddpg", 0), load_suite("smoke"))
+    assert smoke.sim_config.observe_path is False
     _, built, _ = build("iddpg", "open", "levers", sim_overrides={"contact_penalty": 0.1})
     assert built.goal_distance == "geodesic" and built.contact_penalty == 0.1  # the caller's overrides win
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+def test_the_quick_suite_trains_each_task_with_the_learning_works_setting(method):
+    """``quick`` names a block per task (``SuiteProfile.method_profiles``): ``gate``
+    trains with ``release`` (gap penalty 0.3), ``paper`` with ``apart`` (0.1); its
+    results stay under ``quick/``."""
+    from rruav_bench.algos.registry import profile_sim
+    from rruav_bench.suite.results import RunKey
+    from rruav_bench.suite.runner import load_suite, resolve_config
+
+    suite = load_suite("quick")
+    assert suite.tasks == ("gate", "paper") and suite.method_profiles == ("release", "apart")
+    for task, block, gap in (("gate", "release", 0.3), ("paper", "apart", 0.1)):
+        key = RunKey("quick", task, method, 2)
+        rc = resolve_config(key, suite)
+        cfg, budget = load_profile(method, block)
+        assert rc.key == key and rc.method_config == cfg and rc.n_timesteps == budget
+        assert rc.sim_config == get_method(method).sim_config(task, **profile_sim(method, block))
+        assert rc.sim_config.gap_penalty == gap and rc.sim_config.goal_distance == "geodesic"
+    with pytest.raises(ValueError) as info:
+        suite.method_profile(RunKey("quick", "open", method, 0))
+    assert str(info.value) == "task 'open' is not in the suite profile 'quick'; allowed: gate, paper"
 
 
 def test_the_split_profile_is_levers_with_the_split_levers():
@@ -168,6 +191,7 @@ def test_the_release_profile_is_apart_with_a_heavier_gap_penalty():
     ("apart", "attempt_g23_60min_seed0.json"),     # --profile apart itself
     ("release", "attempt_g24_60min_seed0.json"),   # G24: --profile apart --sim gap_penalty=0.3
     ("release", "attempt_g25_60min_seed1.json"),   # G25: the same on seed 1
+    ("release", "attempt_g26_60min_seed2.json"),   # G26: --profile release itself, seed 2
 ])
 def test_the_split_profiles_are_the_recorded_settings(profile, attempt):
     import json
