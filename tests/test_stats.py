@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from rruav_bench.suite.stats import aggregate, bootstrap_means, difference, two_level_interval
+from rruav_bench.suite.stats import aggregate, bootstrap_means, difference, markdown, two_level_interval
 
 
 def seeds_of(*values) -> list[np.ndarray]:
@@ -106,3 +106,16 @@ def test_iqm_is_rliables():
         per_seed = rng.normal(0.0, 1.0, n)
         ours = aggregate([np.array([v]) for v in per_seed])["iqm"]
         assert ours == pytest.approx(float(metrics.aggregate_iqm(per_seed[:, None])), abs=1e-12)
+
+
+def test_the_table_header_counts_each_methods_seeds_while_a_sweep_fills_in():
+    import pandas as pd
+
+    def summary(seeds: dict[str, int]) -> pd.DataFrame:
+        return pd.DataFrame([dict(task="gate", method=m, metric="success", mean=0.5, ci_low=0.5, ci_high=0.5,
+                                  n_seeds=n, per_seed=";".join(["0.5"] * n)) for m, n in seeds.items()])
+
+    header = markdown(summary({"planner": 3, "dmaddpg": 1})).splitlines()[0]
+    assert header == "### gate (seeds: dmaddpg 1, planner 3; mean [95 % two-level bootstrap interval])"
+    assert markdown(summary({"planner": 3, "dmaddpg": 3})).startswith("### gate (3 seeds; mean")
+    assert markdown(summary({"planner": 1})).startswith("### gate (1 seed; mean")

@@ -183,7 +183,7 @@ def markdown(summary: pd.DataFrame) -> str:
     parts = []
     for task, sub in summary.groupby("task", sort=True):
         n = int(sub["n_seeds"].max())
-        seeds = f"{n} seed{'s' if n != 1 else ''}"
+        seeds = _seeds_text(sub.groupby("method")["n_seeds"].max())
         parts.append(f"### {task} ({seeds}; mean [95 % two-level bootstrap interval])\n")
         table = {}
         for (method, metric), r in sub.set_index(["method", "metric"]).iterrows():
@@ -201,6 +201,15 @@ def markdown(summary: pd.DataFrame) -> str:
             parts.append("Per seed (the mean over each seed's layouts, seeds in order):\n\n"
                          f"{per.to_markdown()}\n")
     return "\n".join(parts)
+
+
+def _seeds_text(per_method: pd.Series) -> str:
+    """``3 seeds``, or each method's count where they differ (a sweep still filling in)."""
+    counts = {str(m): int(n) for m, n in per_method.items()}
+    if len(set(counts.values())) == 1:
+        n = next(iter(counts.values()))
+        return f"{n} seed{'s' if n != 1 else ''}"
+    return "seeds: " + ", ".join(f"{m} {n}" for m, n in sorted(counts.items()))
 
 
 def _seed_cell(values: object) -> str:
