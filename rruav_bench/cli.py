@@ -17,9 +17,13 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from rruav_bench.suite.results import RunKey
+    from rruav_bench.suite.runner import SuiteProfile
 
 POLICIES = ("homing", "random", "still")
 SEED_MAX = 2**31 - 1
@@ -217,26 +221,25 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_eval(args: argparse.Namespace) -> int:
     from rruav_bench.algos.registry import get_method
     from rruav_bench.io import atomic_write_csv
-    from rruav_bench.sim import SimConfig, heldout_seeds
+    from rruav_bench.sim import heldout_seeds
     from rruav_bench.suite.evaluation import evaluate
-    from rruav_bench.suite.results import CONFIG_FILE, read_config
+    from rruav_bench.suite.results import CONFIG_FILE, need_file
     from rruav_bench.suite.runconfig import read_run_config
     from rruav_bench.suite.runner import MODEL_DIR
 
     key = _key(args)
     _check_int("--episodes", args.episodes, 1)
     run_dir = key.path(args.results)
-    cfg = read_config(run_dir)
-    sim_cfg = SimConfig.from_dict(cfg["sim_config"])
+    rc = read_run_config(need_file(run_dir / CONFIG_FILE))[0]
+    sim_cfg = rc.sim_config
     spec = get_method(key.method)
     if spec.learns:
         if not (run_dir / MODEL_DIR).is_dir():
             raise ValueError(f"{run_dir}: no trained model (train it first: `rruav-bench train ...`)")
         model = spec.loader(run_dir / MODEL_DIR, key.task, sim_cfg)
     else:  # a scripted method: built from the run's own configuration, as it was run
-        rc = read_run_config(run_dir / CONFIG_FILE)[0]
         model = spec.factory(rc.method_config, sim_cfg, key.task, key.seed)
-    n = args.episodes or cfg["eval"]["episodes"]
+    n = args.episodes or rc.eval.episodes
     frame = evaluate(model, sim_cfg, key.task, heldout_seeds(key.task, n))
     print(f"{key}: {n} held-out layouts, deterministic policy")
     print(frame.drop(columns=["layout_seed"]).mean().to_string(float_format=lambda x: f"{x:9.3f}"))
@@ -247,7 +250,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _write_summary(results: Path, profile: str) -> None:
-    from rruav_bench.suite.stats import write_summary
+    from rruav_bench.suite.summary import write_summary
 
     csv, md = write_summary(results, profile)
     print(f"wrote {csv} and {md}")
@@ -344,7 +347,7 @@ QUICK_PROFILES = ("smoke",)
 per run: the probe would cost more than it saves)."""
 
 
-def _estimate(keys: list[Any], suite: Any) -> dict[Any, float]:
+def _estimate(keys: list[RunKey], suite: SuiteProfile) -> dict[RunKey, float]:
     """Each run's estimated training seconds on this machine (one short probe per
     (task, method), printed), for the sweep's ETA and ``--estimate``."""
     from rruav_bench.suite.runner import estimate_seconds

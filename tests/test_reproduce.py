@@ -41,7 +41,11 @@ def test_smoke_profile_writes_every_file_and_figure(smoke):
         assert json.loads((folder / "run.json").read_text())["finished"] is True
     summary = pd.read_csv(root / "results" / "smoke" / "summary.csv")
     assert set(summary["method"]) == set(suite.methods) and set(summary["task"]) == set(suite.tasks)
-    assert (root / "results" / "smoke" / "summary.md").read_text().startswith("### gate")
+    summary_md = (root / "results" / "smoke" / "summary.md").read_text()
+    assert summary_md.startswith("### gate") and "### The paper's claims" in summary_md
+    claims = pd.read_csv(root / "results" / "smoke" / "claims.csv")
+    assert set(claims["claim"]) == {"a", "b", "c", "d"}  # smoke has every method on gate
+    assert set(claims["verdict"]) <= {"shown", "not shown", "refuted"}
     assert {p.name for p in (root / "figs").iterdir()} == FIGURES
     for name in FIGURES:
         path = root / "figs" / name

@@ -29,6 +29,7 @@ CHECKPOINT_DIR = "checkpoint"
 SUMMARY_CSV = "summary.csv"
 SUMMARY_MD = "summary.md"
 DIFFERENCES_CSV = "differences.csv"
+CLAIMS_CSV = "claims.csv"
 FAILED_FILE = "failed.json"
 
 
@@ -74,7 +75,8 @@ def require_runs(root: str | Path, profile: str) -> list[RunKey]:
     return keys
 
 
-def _need(path: Path) -> Path:
+def need_file(path: Path) -> Path:
+    """``path``, or a ValueError naming it when it is not a file."""
     if not path.is_file():
         raise ValueError(f"{path}: missing (an unfinished or damaged run?)")
     return path
@@ -83,7 +85,7 @@ def _need(path: Path) -> Path:
 def read_config(run: Path) -> dict[str, Any]:
     """A run's ``config.json``."""
     try:
-        data = json.loads(_need(run / CONFIG_FILE).read_text())
+        data = json.loads(need_file(run / CONFIG_FILE).read_text())
     except json.JSONDecodeError as err:
         raise ValueError(f"{run / CONFIG_FILE}: not valid JSON ({err.msg})") from None
     except UnicodeDecodeError:
@@ -95,7 +97,7 @@ def read_config(run: Path) -> dict[str, Any]:
 
 def _csv(path: Path) -> pd.DataFrame:
     try:
-        return pd.read_csv(_need(path))
+        return pd.read_csv(need_file(path))
     except (ValueError, UnicodeDecodeError) as err:  # pandas' EmptyDataError and ParserError
         raise ValueError(f"{path}: cannot read ({str(err).strip().splitlines()[0]})") from None
 
@@ -112,7 +114,7 @@ def read_progress(run: Path) -> pd.DataFrame:
 
 def read_trajectories(run: Path) -> dict[str, np.ndarray]:
     """A run's ``trajectories.npz`` as a dict of arrays (no pickles)."""
-    path = _need(run / TRAJECTORIES_FILE)
+    path = need_file(run / TRAJECTORIES_FILE)
     try:
         return read_npz(path)
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
@@ -121,7 +123,7 @@ def read_trajectories(run: Path) -> dict[str, np.ndarray]:
 
 def read_done(run: Path) -> dict[str, Any]:
     """A run's ``run.json`` (present once it finished)."""
-    path = _need(run / DONE_FILE)
+    path = need_file(run / DONE_FILE)
     try:
         return json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
@@ -143,6 +145,7 @@ def read_failures(root: str | Path, profile: str) -> dict[str, str]:
 
 __all__ = [
     "CHECKPOINT_DIR",
+    "CLAIMS_CSV",
     "CONFIG_FILE",
     "DIFFERENCES_CSV",
     "DONE_FILE",
@@ -155,6 +158,7 @@ __all__ = [
     "TRAJECTORIES_FILE",
     "RunKey",
     "find_runs",
+    "need_file",
     "read_config",
     "read_done",
     "read_eval",

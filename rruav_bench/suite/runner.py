@@ -41,7 +41,6 @@ from rruav_bench.algos.maddpg import LOGGED_EPISODE_METRICS
 from rruav_bench.algos.registry import (
     BASELINES_DIR,
     PROFILES,
-    build,
     get_method,
     load_profile,
     profile_sim,
@@ -291,23 +290,23 @@ def estimate_seconds(key: RunKey, probe_seconds: float = 5.0, suite: SuiteProfil
     spec = get_method(key.method)
     if not spec.learns:
         return 0.0
-    block = (suite or load_suite(key.profile)).method_profile(key)
-    cfg, budget = load_profile(key.method, block)
-    fields = cfg.to_dict()
+    rc = resolve_config(key, suite or load_suite(key.profile))
+    fields = rc.method_config.to_dict()
     batch = fields["batch_size"]
     probe_cfg = {"learning_starts": batch, "buffer_size": max(10 * batch, 10_000)}
     if fields.get("demo_episodes"):  # a few demonstrations keep their share of each update's cost
         probe_cfg["demo_episodes"] = min(fields["demo_episodes"], fields["num_envs"])
     if fields.get("demo_pretrain_updates"):
         probe_cfg["demo_pretrain_updates"] = 0
-    model, _, _ = build(key.method, key.task, block, seed=key.seed, overrides=probe_cfg)
+    probe = dataclasses.replace(rc.method_config, **probe_cfg)
+    model = spec.factory(probe, rc.sim_config, key.task, key.seed)
     per_step = fields["num_envs"] * (model.n_agents if _is_sb3(model) else 1)  # timesteps per sim step
     learn_until(model, per_step * (batch // fields["num_envs"] + 2))  # warm-up: first batch, compiling
     t0, start = time.perf_counter(), model.num_timesteps
     while time.perf_counter() - t0 < probe_seconds or model.num_timesteps - start < 3 * per_step:
         learn_until(model, model.num_timesteps + per_step)
     rate = (model.num_timesteps - start) / (time.perf_counter() - t0)
-    return budget / rate
+    return rc.n_timesteps / rate
 
 
 # --- training with checkpoints ----------------------------------------------------------------

@@ -1,4 +1,5 @@
-"""Statistics over seeds: ``summary.csv``, ``differences.csv`` and ``summary.md`` of a profile.
+"""Statistics over seeds: the tables of ``summary.csv``, ``differences.csv`` and ``summary.md``
+(:mod:`rruav_bench.suite.summary` writes them).
 
 Each finished run contributes the metric's value on each of its held-out layouts
 (``eval.csv``). Per (task, method, metric) we report the per-seed means (the
@@ -27,15 +28,10 @@ import numpy as np
 import pandas as pd
 from scipy import stats as sps
 
-from rruav_bench.io import atomic_write_csv, atomic_write_text
 from rruav_bench.suite.results import (
-    DIFFERENCES_CSV,
-    SUMMARY_CSV,
-    SUMMARY_MD,
     TRAJECTORIES_FILE,
     read_config,
     read_eval,
-    read_failures,
     read_progress,
     read_trajectories,
     require_runs,
@@ -63,14 +59,17 @@ CONFIDENCE = 0.95
 
 
 def episodes(root: str | Path, profile: str) -> pd.DataFrame:
-    """One row per held-out episode of every finished run: ``task, method, seed`` and :data:`METRICS`."""
+    """One row per held-out episode of every finished run: ``task, method, seed``, :data:`METRICS`
+    and ``split_rejoin`` (NaN off ``gate`` and in runs written before it)."""
     frames = []
     for key in require_runs(root, profile):
         ev = read_eval(key.path(root))
         ev = ev.assign(obstacle_collision_rate=(ev["obstacle_collisions"] > 0).astype(float),
                        module_collision_rate=(ev["module_collisions"] > 0).astype(float))
-        frames.append(ev[list(METRICS)].assign(task=key.task, method=key.method, seed=key.seed))
-    return pd.concat(frames, ignore_index=True)[["task", "method", "seed", *METRICS]]
+        if "split_rejoin" not in ev:  # written before the column existed
+            ev = ev.assign(split_rejoin=np.nan)
+        frames.append(ev[[*METRICS, "split_rejoin"]].assign(task=key.task, method=key.method, seed=key.seed))
+    return pd.concat(frames, ignore_index=True)[["task", "method", "seed", *METRICS, "split_rejoin"]]
 
 
 def _finite(samples: Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -238,15 +237,20 @@ def differences_markdown(diffs: pd.DataFrame) -> str:
     return "\n".join(parts)
 
 
+def smoothing_window(n_episodes: int) -> int:
+    """The trailing moving average of :func:`convergence_episode`: 5 % of a curve's length, at least 1."""
+    return max(1, n_episodes // 20)
+
+
 def convergence_episode(returns: np.ndarray, share: float = 0.9, window: int | None = None) -> float:
     """The first training episode at which a return curve, smoothed by a trailing
-    moving average (``window``: 5 % of its length, at least 1), has covered
+    moving average (``window``: :func:`smoothing_window`), has covered
     ``share`` of its way from its first to its best smoothed value; NaN when it
     never improves."""
     x = np.asarray(returns, dtype=float)
     if len(x) < 2:
         return float("nan")
-    w = window or max(1, len(x) // 20)
+    w = window or smoothing_window(len(x))
     smooth = pd.Series(x).rolling(w, min_periods=1).mean().to_numpy()
     start, best = smooth[0], smooth.max()
     if best <= start:
@@ -255,7 +259,8 @@ def convergence_episode(returns: np.ndarray, share: float = 0.9, window: int | N
 
 
 def convergence(root: str | Path, profile: str) -> pd.DataFrame:
-    """Per learned run and agent: the episode its return converged (:func:`convergence_episode`)."""
+    """Per learned run and agent: the episode its return converged (:func:`convergence_episode`)
+    and the curve's smoothing window (``window``)."""
     rows = []
     for key in require_runs(root, profile):
         progress = read_progress(key.path(root))
@@ -264,8 +269,9 @@ def convergence(root: str | Path, profile: str) -> pd.DataFrame:
         for col in (c for c in progress.columns if c.startswith("return_")):
             rows.append({"task": key.task, "method": key.method, "seed": key.seed,
                          "agent": col.removeprefix("return_"),
-                         "episode": convergence_episode(progress[col].to_numpy())})
-    return pd.DataFrame(rows, columns=["task", "method", "seed", "agent", "episode"])
+                         "episode": convergence_episode(progress[col].to_numpy()),
+                         "window": smoothing_window(len(progress))})
+    return pd.DataFrame(rows, columns=["task", "method", "seed", "agent", "episode", "window"])
 
 
 def convergence_markdown(conv: pd.DataFrame) -> str:
@@ -334,22 +340,6 @@ def split_markdown(sites: pd.DataFrame) -> str:
             + table.to_markdown() + "\n")
 
 
-def write_summary(root: str | Path, profile: str) -> tuple[Path, Path]:
-    """Write ``results/<profile>/summary.csv``, ``differences.csv`` and ``summary.md``."""
-    eps = episodes(root, profile)
-    summary, diffs = summarize_episodes(eps, profile), differences(eps, profile)
-    base = Path(root) / profile
-    csv = atomic_write_csv(base / SUMMARY_CSV, summary)
-    atomic_write_csv(base / DIFFERENCES_CSV, diffs)
-    md = atomic_write_text(base / SUMMARY_MD,
-                           "\n".join(part for part in (markdown(summary), differences_markdown(diffs),
-                                                        convergence_markdown(convergence(root, profile)),
-                                                        split_markdown(split_sites(root, profile)),
-                                                        failures_markdown(read_failures(root, profile)))
-                                      if part))
-    return csv, md
-
-
 def failures_markdown(failed: dict[str, str]) -> str:
     """The runs whose last attempt failed (``failed.json``), so that no failure hides."""
     if not failed:
@@ -359,6 +349,7 @@ def failures_markdown(failed: dict[str, str]) -> str:
 
 
 __all__ = ["METRICS", "NEAR_OBSTACLE", "PAIRS", "TABLE", "aggregate", "bootstrap_means", "convergence",
-           "convergence_episode", "difference", "differences", "differences_markdown", "episodes",
-           "markdown", "split_sites", "summarize", "summarize_episodes", "two_level_interval",
-           "write_summary"]
+           "convergence_episode", "convergence_markdown", "difference", "differences", "differences_markdown",
+           "episodes", "failures_markdown", "markdown", "smoothing_window", "split_markdown", "split_sites",
+           "summarize",
+           "summarize_episodes", "two_level_interval"]

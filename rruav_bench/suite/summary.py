@@ -1,0 +1,40 @@
+"""A profile's summary files: ``summary.csv``, ``differences.csv``, ``claims.csv`` and ``summary.md``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rruav_bench.io import atomic_write_csv, atomic_write_text
+from rruav_bench.suite.claims import claims, claims_markdown
+from rruav_bench.suite.results import CLAIMS_CSV, DIFFERENCES_CSV, SUMMARY_CSV, SUMMARY_MD, read_failures
+from rruav_bench.suite.stats import (
+    convergence,
+    convergence_markdown,
+    differences,
+    differences_markdown,
+    episodes,
+    failures_markdown,
+    markdown,
+    split_markdown,
+    split_sites,
+    summarize_episodes,
+)
+
+
+def write_summary(root: str | Path, profile: str) -> tuple[Path, Path]:
+    """Write ``results/<profile>/summary.csv``, ``differences.csv``, ``claims.csv`` and
+    ``summary.md``; return the paths of the first and the last."""
+    eps = episodes(root, profile)
+    summary, diffs, table = summarize_episodes(eps, profile), differences(eps, profile), claims(root, profile)
+    base = Path(root) / profile
+    csv = atomic_write_csv(base / SUMMARY_CSV, summary)
+    atomic_write_csv(base / DIFFERENCES_CSV, diffs)
+    atomic_write_csv(base / CLAIMS_CSV, table)
+    parts = (markdown(summary), differences_markdown(diffs), claims_markdown(table),
+             convergence_markdown(convergence(root, profile)), split_markdown(split_sites(root, profile)),
+             failures_markdown(read_failures(root, profile)))
+    md = atomic_write_text(base / SUMMARY_MD, "\n".join(part for part in parts if part))
+    return csv, md
+
+
+__all__ = ["write_summary"]
