@@ -4,11 +4,22 @@ differences' verdicts, and the IQM against rliable's."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from scipy import stats as sps
 
-from rruav_bench.suite.stats import aggregate, bootstrap_means, difference, markdown, two_level_interval
+from rruav_bench.suite.results import CONFIG_FILE, DONE_FILE, RunKey
+from rruav_bench.suite.stats import (
+    aggregate,
+    bootstrap_means,
+    difference,
+    markdown,
+    two_level_interval,
+    wall_markdown,
+    wall_times,
+)
 
 
 def seeds_of(*values) -> list[np.ndarray]:
@@ -119,3 +130,20 @@ def test_the_table_header_counts_each_methods_seeds_while_a_sweep_fills_in():
     assert header == "### gate (seeds: dmaddpg 1, planner 3; mean [95 % two-level bootstrap interval])"
     assert markdown(summary({"planner": 3, "dmaddpg": 3})).startswith("### gate (3 seeds; mean")
     assert markdown(summary({"planner": 1})).startswith("### gate (1 seed; mean")
+
+
+def test_the_wall_time_sums_each_finished_runs_run_json(tmp_path):
+    for task, method, seed, wall in (("gate", "dmaddpg", 0, 3000.0), ("gate", "dmaddpg", 1, 2400.0),
+                                     ("paper", "planner", 0, 12.0), ("paper", "iddpg", 0, None)):
+        run = RunKey("p", task, method, seed).path(tmp_path)
+        run.mkdir(parents=True)
+        (run / CONFIG_FILE).write_text("{}")
+        if wall is not None:  # the IDDPG run is unfinished: no run.json, not counted
+            (run / DONE_FILE).write_text(json.dumps({"train_seconds": wall - 10, "wall_seconds": wall}))
+    times = wall_times(tmp_path, "p")
+    assert list(times["wall_seconds"]) == [3000.0, 2400.0, 12.0] and times["train_seconds"].iloc[0] == 2990.0
+    text = wall_markdown(times)
+    assert "| gate   | dmaddpg  |      2 |                   90   |      45   |" in text
+    assert "All 3 runs, summed: 1.50 h" in text  # (3000 + 2400 + 12) s
+    assert wall_markdown(times.iloc[:0]) == ""
+

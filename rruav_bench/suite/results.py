@@ -130,8 +130,6 @@ def read_done(run: Path) -> dict[str, Any]:
         raise ValueError(f"{path}: not valid JSON ({err})") from None
 
 
-
-
 def read_failures(root: str | Path, profile: str) -> dict[str, str]:
     """``run -> error`` of ``results/<profile>/failed.json``: the runs whose last
     attempt in a sweep failed (empty when none did)."""

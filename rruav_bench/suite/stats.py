@@ -31,6 +31,7 @@ from scipy import stats as sps
 from rruav_bench.suite.results import (
     TRAJECTORIES_FILE,
     read_config,
+    read_done,
     read_eval,
     read_progress,
     read_trajectories,
@@ -340,6 +341,34 @@ def split_markdown(sites: pd.DataFrame) -> str:
             + table.to_markdown() + "\n")
 
 
+def wall_times(root: str | Path, profile: str) -> pd.DataFrame:
+    """Per finished run: ``train_seconds`` and ``wall_seconds`` (training, evaluation and
+    writing) of its ``run.json``."""
+    rows = []
+    for key in require_runs(root, profile):
+        done = read_done(key.path(root))
+        rows.append({"task": key.task, "method": key.method, "seed": key.seed,
+                     "train_seconds": float(done.get("train_seconds", np.nan)),
+                     "wall_seconds": float(done.get("wall_seconds", np.nan))})
+    return pd.DataFrame(rows, columns=["task", "method", "seed", "train_seconds", "wall_seconds"])
+
+
+def wall_markdown(times: pd.DataFrame) -> str:
+    """Per (task, method): the runs and their summed wall time; the sum over every run, which
+    is the sweep's time on one machine at ``--jobs 1`` however many sittings it took."""
+    if times.empty:
+        return ""
+    g = times.groupby(["task", "method"], sort=True)
+    table = pd.DataFrame({"runs": g["seed"].count(),
+                          "wall minutes, summed": (g["wall_seconds"].sum() / 60).round(1),
+                          "per run": (g["wall_seconds"].mean() / 60).round(1)}).reset_index()
+    total = times["wall_seconds"].sum() / 3600
+    return ("### Wall time (run.json: training, evaluation and writing; each run on the host that ran it)\n\n"
+            + table.to_markdown(index=False)
+            + f"\n\nAll {len(times)} runs, summed: {total:.2f} h "
+            "(the sweep's time where they ran one at a time).\n")
+
+
 def failures_markdown(failed: dict[str, str]) -> str:
     """The runs whose last attempt failed (``failed.json``), so that no failure hides."""
     if not failed:
@@ -352,4 +381,4 @@ __all__ = ["METRICS", "NEAR_OBSTACLE", "PAIRS", "TABLE", "aggregate", "bootstrap
            "convergence_episode", "convergence_markdown", "difference", "differences", "differences_markdown",
            "episodes", "failures_markdown", "markdown", "smoothing_window", "split_markdown", "split_sites",
            "summarize",
-           "summarize_episodes", "two_level_interval"]
+           "summarize_episodes", "two_level_interval", "wall_markdown", "wall_times"]

@@ -18,6 +18,8 @@ from rruav_bench.suite.stats import (
     split_markdown,
     split_sites,
     summarize_episodes,
+    wall_markdown,
+    wall_times,
 )
 
 
@@ -32,7 +34,7 @@ def write_summary(root: str | Path, profile: str) -> tuple[Path, Path]:
     atomic_write_csv(base / CLAIMS_CSV, table)
     parts = (markdown(summary), differences_markdown(diffs), claims_markdown(table),
              convergence_markdown(convergence(root, profile)), split_markdown(split_sites(root, profile)),
-             failures_markdown(read_failures(root, profile)))
+             wall_markdown(wall_times(root, profile)), failures_markdown(read_failures(root, profile)))
     md = atomic_write_text(base / SUMMARY_MD, "\n".join(part for part in parts if part))
     return csv, md
 
