@@ -167,8 +167,8 @@ def trial(key: RunKey, root: Path, suite: dict[str, Any], reference: Path, kills
         else:
             proc = start(key, root, suite, events, linger)
         out.resumes += i > 0
-        landed = _wait_and_kill(proc, mode, at, events)
-        out.held += landed is not None and landed.endswith(HELD)
+        landed, held = _wait_and_kill(proc, mode, at, events)
+        out.held += held
         if landed is None:  # a resumed run has fewer writes left than the plan's: it finishes first
             out.missed += 1
             if proc.exitcode != 0:
@@ -190,12 +190,13 @@ def trial(key: RunKey, root: Path, suite: dict[str, Any], reference: Path, kills
     return out
 
 
-def _wait_and_kill(proc: Any, mode: str, at: float, events: Path) -> str | None:
+def _wait_and_kill(proc: Any, mode: str, at: float, events: Path) -> tuple[str | None, bool]:
     """Kill ``proc`` at the moment ``mode``/``at`` names (seconds after its first
-    write, or its ``at``-th write event); where it landed, or ``None``
-    when the process ended first. A child held before its last write is killed at
-    once: it would only sleep there until the planned moment."""
+    write, or its ``at``-th write event): ``(where it landed, whether the child was
+    held)``, where ``None`` when the process ended first. A child held before its last
+    write is killed at once: it would only sleep there until the planned moment."""
     t0 = None  # the clock starts at the run's first write (config.json), not at the fork
+    held = False
     while proc.is_alive():
         if t0 is None and events.is_file():
             t0 = time.perf_counter()
@@ -204,7 +205,7 @@ def _wait_and_kill(proc: Any, mode: str, at: float, events: Path) -> str | None:
                 where = f"time {time.perf_counter() - t0:.2f} s"
                 break
             if _held(events):
-                where = f"time {at:.2f} s{HELD}"
+                where, held = f"time {at:.2f} s{HELD}", True
                 break
         if mode == "write" and events.is_file():
             lines = events.read_text().splitlines()
@@ -214,10 +215,10 @@ def _wait_and_kill(proc: Any, mode: str, at: float, events: Path) -> str | None:
         time.sleep(0.002)
     else:
         proc.join()
-        return None
+        return None, False
     os.kill(proc.pid, signal.SIGKILL)
     proc.join()
-    return where
+    return where, held
 
 
 def _held(events: Path) -> bool:
