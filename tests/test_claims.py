@@ -43,12 +43,19 @@ def test_split_and_rejoin_counts_the_successes_only():
     half = eps_of("gate", "maddpg", [{"success": [1] * 40, "split_rejoin": [1, 0] * 20}] * 3)
     never = eps_of("gate", "iddpg", [{"success": [0, 0], "split_rejoin": [0, 0]}])
     other = eps_of("paper", "dmaddpg", [{"success": [1], "split_rejoin": [np.nan]}])  # no wall there
-    rows = {r["method"]: r for r in split_rejoin_claims(pd.concat([good, half, never, other]))}
-    assert set(rows) == {"dmaddpg", "maddpg", "iddpg"}
+    # 60 of 60 successes split and rejoin, on three seeds: shown
+    many = eps_of("gate", "planner", [{"success": [1] * 20, "split_rejoin": [1] * 20}] * 3)
+    rows = {r["method"]: r for r in split_rejoin_claims(pd.concat([good, half, never, other, many]))}
+    assert set(rows) == {"dmaddpg", "maddpg", "iddpg", "planner"}
+    # 6 of 6: the bootstrap says [1, 1]; the exact binomial interval of 6 of 6 reaches 0.025^(1/6)
     dm = rows["dmaddpg"]
-    assert (dm["value"], dm["ci_low"], dm["verdict"]) == (1.0, 1.0, "shown")
-    assert rows["dmaddpg"]["per_seed"] == "1;1;1" and rows["dmaddpg"]["task"] == "gate"
-    assert rows["maddpg"]["value"] == 0.5 and rows["maddpg"]["ci_high"] < 0.8
+    assert (dm["value"], dm["ci_high"], dm["n"], dm["verdict"]) == (1.0, 1.0, 6, "not shown")
+    assert dm["ci_low"] == pytest.approx(0.025 ** (1 / 6))  # 0.54, below 0.8
+    assert dm["per_seed"] == "1;1;1" and dm["task"] == "gate"
+    pl = rows["planner"]
+    assert pl["ci_low"] == pytest.approx(0.025 ** (1 / 60)) and pl["ci_low"] > 0.8
+    assert pl["verdict"] == "shown"
+    assert rows["maddpg"]["value"] == 0.5 and rows["maddpg"]["ci_high"] < 0.8 and rows["maddpg"]["n"] == 120
     assert rows["maddpg"]["verdict"] == "refuted"
     assert np.isnan(rows["iddpg"]["value"]) and rows["iddpg"]["verdict"] == "not shown"  # no success
 
@@ -111,9 +118,9 @@ def test_the_leader_first_rule_is_every_seed_beyond_the_window(gaps, verdict):
 
 def test_the_markdown_section_has_one_row_per_statement():
     rows = leader_first_claims(conv_of([60.0, 70.0, 80.0])) + split_rejoin_claims(
-        eps_of("gate", "planner", [{"success": [1, 1], "split_rejoin": [1, 1]}]))
+        eps_of("gate", "planner", [{"success": [1] * 40, "split_rejoin": [1] * 40}]))
     text = claims_markdown(pd.DataFrame(rows, columns=list(COLUMNS)))
     assert text.startswith("### The paper's claims")
-    assert "+70 episodes (seeds 60 / 70 / 80)" in text and "1 [1, 1]" in text
+    assert "+70 episodes (seeds 60 / 70 / 80)" in text and "1 [0.912, 1] of 40 successes" in text
     assert text.count("**shown**") == 2
     assert claims_markdown(pd.DataFrame(columns=list(COLUMNS))) == ""

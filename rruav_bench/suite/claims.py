@@ -34,16 +34,17 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats as sps
 
-from rruav_bench.suite.stats import aggregate, convergence, difference, episodes
+from rruav_bench.suite.stats import CONFIDENCE, aggregate, convergence, difference, episodes
 
 #: claim (a) is shown when at least this share of the successful episodes split and
 #: rejoin at the wall (the `gate` learning target, docs/learning.md)
 SPLIT_REJOIN_SHARE = 0.8
 #: the learned methods of claims (b)-(d), in table order
 LEARNED: tuple[str, ...] = ("dmaddpg", "maddpg", "iddpg")
-COLUMNS: tuple[str, ...] = ("claim", "task", "method", "statement", "metric", "value", "ci_low", "ci_high",
-                            "per_seed", "verdict")
+COLUMNS: tuple[str, ...] = ("claim", "task", "method", "statement", "metric", "n", "value", "ci_low",
+                            "ci_high", "per_seed", "verdict")
 
 
 def interval_verdict(low: float, high: float, threshold: float, above: bool, inclusive: bool = False) -> str:
@@ -64,23 +65,33 @@ def _samples(eps: pd.DataFrame, metric: str) -> list[np.ndarray]:
     return [g[metric].to_numpy(dtype=float) for _, g in eps.groupby("seed", sort=True)]
 
 
-def _row(claim: str, task: str, method: str, statement: str, metric: str, value: float, low: float,
+def _row(claim: str, task: str, method: str, statement: str, metric: str, n: int, value: float, low: float,
          high: float, per_seed: str, verdict: str) -> dict[str, object]:
-    return dict(zip(COLUMNS, (claim, task, method, statement, metric, value, low, high, per_seed, verdict),
+    return dict(zip(COLUMNS, (claim, task, method, statement, metric, n, value, low, high, per_seed, verdict),
                     strict=True))
 
 
 def split_rejoin_claims(eps: pd.DataFrame) -> list[dict[str, object]]:
-    """Claim (a): per method on ``gate``, the share of successful episodes that split and rejoin."""
+    """Claim (a): per method on ``gate``, the share of successful episodes that split and rejoin.
+
+    The interval is the wider of the two-level bootstrap's and the exact (Clopper-Pearson)
+    binomial interval of the pooled count: a share that is 1 (or 0) in every success has a
+    bootstrap interval of no width however few successes there are (4 of 4 gives [1, 1];
+    the binomial interval, [0.40, 1])."""
     rows: list[dict[str, object]] = []
     gate = eps[(eps["task"] == "gate") & (eps["success"] == 1)]
     for method in sorted(eps.loc[eps["task"] == "gate", "method"].unique()):
+        values = gate.loc[gate["method"] == method, "split_rejoin"].to_numpy(dtype=float)
+        values = values[np.isfinite(values)]
         agg = aggregate(_samples(gate[gate["method"] == method], "split_rejoin"))
-        verdict = interval_verdict(agg["ci_low"], agg["ci_high"], SPLIT_REJOIN_SHARE, above=True,
-                                   inclusive=True)
+        low, high = agg["ci_low"], agg["ci_high"]
+        if len(values):
+            exact = sps.binomtest(int(values.sum()), len(values)).proportion_ci(CONFIDENCE, method="exact")
+            low, high = min(low, exact.low), max(high, exact.high)
+        verdict = interval_verdict(low, high, SPLIT_REJOIN_SHARE, above=True, inclusive=True)
         statement = f"successes that split and rejoin at the wall ≥ {SPLIT_REJOIN_SHARE}"
-        rows.append(_row("a", "gate", method, statement, "split_rejoin_success", agg["mean"], agg["ci_low"],
-                         agg["ci_high"], agg["per_seed"], verdict))
+        rows.append(_row("a", "gate", method, statement, "split_rejoin_success", len(values), agg["mean"],
+                         low, high, agg["per_seed"], verdict))
     return rows
 
 
@@ -89,7 +100,8 @@ def _difference_row(claim: str, eps: pd.DataFrame, task: str, a: str, b: str, me
     ga, gb = eps[eps["method"] == a], eps[eps["method"] == b]
     d = difference(_samples(ga, metric), _samples(gb, metric))
     per_a, per_b = (aggregate(_samples(g, metric))["per_seed"] for g in (ga, gb))
-    return _row(claim, task, a, statement, metric, d["diff"], d["ci_low"], d["ci_high"],
+    n = sum(int(np.isfinite(g[metric].to_numpy(dtype=float)).sum()) for g in (ga, gb))
+    return _row(claim, task, a, statement, metric, n, d["diff"], d["ci_low"], d["ci_high"],
                 f"{a}: {per_a or '–'} | {b}: {per_b or '–'}",
                 interval_verdict(d["ci_low"], d["ci_high"], 0.0, above))
 
@@ -146,8 +158,8 @@ def leader_first_claims(conv: pd.DataFrame, method: str = "dmaddpg") -> list[dic
                             else (np.nan, np.nan, np.nan))
         statement = "leader converges first: earliest aux − leader ≥ the smoothing window on every seed"
         per_seed = ";".join(f"{x:.6g}" for x in g)
-        rows.append(_row("c", str(task), method, statement, "convergence_gap", value, low, high, per_seed,
-                         verdict))
+        rows.append(_row("c", str(task), method, statement, "convergence_gap", len(g), value, low, high,
+                         per_seed, verdict))
     return rows
 
 
@@ -170,7 +182,7 @@ def claims_markdown(table: pd.DataFrame) -> str:
         if r["claim"] == "c":
             return f"{r['value']:+.0f} episodes (seeds {r['per_seed'].replace(';', ' / ')})"
         return f"{r['value']:+.3g} [{r['ci_low']:.3g}, {r['ci_high']:.3g}]" if r["claim"] != "a" else (
-            f"{r['value']:.3g} [{r['ci_low']:.3g}, {r['ci_high']:.3g}]")
+            f"{r['value']:.3g} [{r['ci_low']:.3g}, {r['ci_high']:.3g}] of {r['n']} successes")
 
     frame = pd.DataFrame({"claim": table["claim"], "task": table["task"], "method": table["method"],
                           "statement": table["statement"],
