@@ -12,6 +12,7 @@ naming the problem and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 import time
@@ -264,10 +265,19 @@ def _write_figs(results: Path, profile: str, figs: Path | None) -> None:
         print(f"wrote {path}")
 
 
+def _load_writers(*modules: str) -> None:
+    """Import now the modules that write a sweep's tables and figures at its end: a sweep
+    of hours would otherwise import them from the checkout as it is then, edited or
+    half-updated, and lose its last step to an ImportError."""
+    for name in ("rruav_bench.suite.summary", *modules):
+        importlib.import_module(name)
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from rruav_bench.suite.runner import load_suite
     from rruav_bench.suite.sweep import sweep
 
+    _load_writers("rruav_bench.plots.figures")
     _check_int("--jobs", args.jobs, 1)
     _check_results(args.results)
     suite = load_suite(args.profile)
@@ -310,6 +320,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from rruav_bench.suite.ablation import expand, load_sweep, write_cells
     from rruav_bench.suite.sweep import sweep_runs
 
+    _load_writers("rruav_bench.plots.ablation")
     _check_int("--jobs", args.jobs, 1)
     _check_results(args.results)
     grid = load_sweep(args.file)  # every cell checked before anything runs

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+import textwrap
 
 import matplotlib.image as mpimg
 import pandas as pd
@@ -128,3 +131,30 @@ def test_a_results_folder_of_another_configuration_is_refused_untouched(smoke, t
     err = capsys.readouterr().err
     assert "different configuration (sim_config.k: 0.5 there, 0.9 now)" in err
     assert (folder / "config.json").read_bytes() == before and len(list(folder.iterdir())) == 1
+
+
+WRITERS_CHECK = textwrap.dedent("""
+    import sys
+    import rruav_bench.suite.sweep as sweep_module
+    WRITERS = ("rruav_bench.suite.summary", "rruav_bench.plots.figures")
+
+    def loaded():
+        return " ".join(m for m in WRITERS if m in sys.modules) or "none"
+
+    def stand_in(*args, **kwargs):  # where the hours of training would start
+        print("at the sweep:", loaded())
+        raise SystemExit(0)
+
+    sweep_module.sweep = stand_in
+    from rruav_bench.cli import main
+    print("before:", loaded())
+    main(["reproduce", "--profile", "smoke", "--results", sys.argv[1]])
+""")
+
+
+def test_a_sweep_imports_its_writers_before_it_trains(tmp_path):
+    # a sweep of hours must not import the summary and figure code from a checkout edited meanwhile
+    out = subprocess.run([sys.executable, "-c", WRITERS_CHECK, str(tmp_path)], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    assert out == ["before: none", "at the sweep: rruav_bench.suite.summary rruav_bench.plots.figures"]
+
