@@ -36,7 +36,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats as sps
 
-from rruav_bench.suite.stats import CONFIDENCE, aggregate, convergence, difference, episodes
+from rruav_bench.suite.stats import CONFIDENCE, aggregate, convergence, difference, episodes, seed_samples
 
 #: claim (a) is shown when at least this share of the successful episodes split and
 #: rejoin at the wall (the `gate` learning target, docs/learning.md)
@@ -61,10 +61,6 @@ def interval_verdict(low: float, high: float, threshold: float, above: bool, inc
     return "not shown"
 
 
-def _samples(eps: pd.DataFrame, metric: str) -> list[np.ndarray]:
-    return [g[metric].to_numpy(dtype=float) for _, g in eps.groupby("seed", sort=True)]
-
-
 def _row(claim: str, task: str, method: str, statement: str, metric: str, n: int, value: float, low: float,
          high: float, per_seed: str, verdict: str) -> dict[str, object]:
     return dict(zip(COLUMNS, (claim, task, method, statement, metric, n, value, low, high, per_seed, verdict),
@@ -81,9 +77,10 @@ def split_rejoin_claims(eps: pd.DataFrame) -> list[dict[str, object]]:
     rows: list[dict[str, object]] = []
     gate = eps[(eps["task"] == "gate") & (eps["success"] == 1)]
     for method in sorted(eps.loc[eps["task"] == "gate", "method"].unique()):
-        values = gate.loc[gate["method"] == method, "split_rejoin"].to_numpy(dtype=float)
+        mine = gate[gate["method"] == method]
+        values = mine["split_rejoin"].to_numpy(dtype=float)
         values = values[np.isfinite(values)]
-        agg = aggregate(_samples(gate[gate["method"] == method], "split_rejoin"))
+        agg = aggregate(seed_samples(mine, "split_rejoin"))
         low, high = agg["ci_low"], agg["ci_high"]
         if len(values):
             exact = sps.binomtest(int(values.sum()), len(values)).proportion_ci(CONFIDENCE, method="exact")
@@ -98,8 +95,8 @@ def split_rejoin_claims(eps: pd.DataFrame) -> list[dict[str, object]]:
 def _difference_row(claim: str, eps: pd.DataFrame, task: str, a: str, b: str, metric: str, above: bool,
                     statement: str) -> dict[str, object]:
     ga, gb = eps[eps["method"] == a], eps[eps["method"] == b]
-    d = difference(_samples(ga, metric), _samples(gb, metric))
-    per_a, per_b = (aggregate(_samples(g, metric))["per_seed"] for g in (ga, gb))
+    d = difference(seed_samples(ga, metric), seed_samples(gb, metric))
+    per_a, per_b = (aggregate(seed_samples(g, metric))["per_seed"] for g in (ga, gb))
     n = sum(int(np.isfinite(g[metric].to_numpy(dtype=float)).sum()) for g in (ga, gb))
     return _row(claim, task, a, statement, metric, n, d["diff"], d["ci_low"], d["ci_high"],
                 f"{a}: {per_a or '–'} | {b}: {per_b or '–'}",
@@ -165,9 +162,13 @@ def leader_first_claims(conv: pd.DataFrame, method: str = "dmaddpg") -> list[dic
 
 def claims(root: str | Path, profile: str) -> pd.DataFrame:
     """The long table of ``claims.csv`` (one row per statement; :data:`COLUMNS`)."""
-    eps = episodes(root, profile)
-    rows = (split_rejoin_claims(eps) + switch_claims(eps) + leader_first_claims(convergence(root, profile))
-            + planner_claims(eps))
+    return claims_of(episodes(root, profile), convergence(root, profile))
+
+
+def claims_of(eps: pd.DataFrame, conv: pd.DataFrame) -> pd.DataFrame:
+    """:func:`claims` from a profile's :func:`~rruav_bench.suite.stats.episodes` and
+    :func:`~rruav_bench.suite.stats.convergence` tables."""
+    rows = split_rejoin_claims(eps) + switch_claims(eps) + leader_first_claims(conv) + planner_claims(eps)
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
@@ -192,5 +193,6 @@ def claims_markdown(table: pd.DataFrame) -> str:
             + frame.to_markdown(index=False) + "\n")
 
 
-__all__ = ["COLUMNS", "LEARNED", "SPLIT_REJOIN_SHARE", "claims", "claims_markdown", "interval_verdict",
-           "leader_first_claims", "planner_claims", "split_rejoin_claims", "switch_claims"]
+__all__ = ["COLUMNS", "LEARNED", "SPLIT_REJOIN_SHARE", "claims", "claims_markdown", "claims_of",
+           "interval_verdict", "leader_first_claims", "planner_claims", "split_rejoin_claims",
+           "switch_claims"]

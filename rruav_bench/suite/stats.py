@@ -142,8 +142,9 @@ def difference(a: Sequence[np.ndarray], b: Sequence[np.ndarray], seed: int = BOO
     return {"diff": diff, "ci_low": low, "ci_high": high, "verdict": verdict}
 
 
-def _samples(group: pd.DataFrame, metric: str) -> list[np.ndarray]:
-    return [g[metric].to_numpy() for _, g in group.groupby("seed", sort=True)]
+def seed_samples(group: pd.DataFrame, metric: str) -> list[np.ndarray]:
+    """One array per seed (in seed order) of ``metric``'s per-episode values in ``group``."""
+    return [g[metric].to_numpy(dtype=float) for _, g in group.groupby("seed", sort=True)]
 
 
 def summarize(root: str | Path, profile: str) -> pd.DataFrame:
@@ -157,7 +158,7 @@ def summarize_episodes(eps: pd.DataFrame, profile: str) -> pd.DataFrame:
     for (task, method), group in eps.groupby(["task", "method"], sort=True):
         for metric in METRICS:
             rows.append({"profile": profile, "task": task, "method": method, "metric": metric,
-                         **aggregate(_samples(group, metric))})
+                         **aggregate(seed_samples(group, metric))})
     return pd.DataFrame(rows)
 
 
@@ -173,7 +174,7 @@ def differences(eps: pd.DataFrame, profile: str, pairs: Sequence[tuple[str, str]
                 continue
             for metric in metrics:
                 rows.append({"profile": profile, "task": task, "a": a, "b": b, "metric": metric,
-                             **difference(_samples(ga, metric), _samples(gb, metric))})
+                             **difference(seed_samples(ga, metric), seed_samples(gb, metric))})
     return pd.DataFrame(rows, columns=["profile", "task", "a", "b", "metric", "diff", "ci_low", "ci_high",
                                        "verdict"])
 
@@ -379,6 +380,6 @@ def failures_markdown(failed: dict[str, str]) -> str:
 
 __all__ = ["METRICS", "NEAR_OBSTACLE", "PAIRS", "TABLE", "aggregate", "bootstrap_means", "convergence",
            "convergence_episode", "convergence_markdown", "difference", "differences", "differences_markdown",
-           "episodes", "failures_markdown", "markdown", "smoothing_window", "split_markdown", "split_sites",
-           "summarize",
-           "summarize_episodes", "two_level_interval", "wall_markdown", "wall_times"]
+           "episodes", "failures_markdown", "markdown", "seed_samples", "smoothing_window", "split_markdown",
+           "split_sites", "summarize", "summarize_episodes", "two_level_interval", "wall_markdown",
+           "wall_times"]
