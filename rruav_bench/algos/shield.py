@@ -18,9 +18,17 @@ by the rest. A docked aux's command is left as it is while the switch obeys it (
 only decides whether the aux stays docked, and a docked aux moves with the
 leader's shielded command); one that the switch will release is filtered as a
 free aux's.
-With the switch off (vanilla MADDPG) a combination moves with the mean of its
-members' commands, which the shield does not compute: only the leader's and the
-free aux's commands are filtered there too, a weaker guarantee.
+With the switch off (vanilla MADDPG) a combination moves with the mean of the
+commands of the members that stay (docs/model.md 8-9), and the shield filters that
+mean: membership is the model's break-away test on the clipped commands, the stayers'
+mean is cut as the leader's command is with the switch on, and every stayer's command
+becomes the cut mean plus its own deviation from the old mean (shrunk by one common
+factor only as far as the model's norm clip needs, so the clip leaves the new mean
+exact). The members' disagreement, what the model's disturbance grows with, is kept;
+the disturbance itself, a random draw, is not shielded (it is the conflict the leader
+switch removes). An aux that breaks away is filtered as a free one. Membership is
+judged before the filter: in a step where the filtered commands would change who
+breaks away, the combination that flies is not the one the filter protected.
 """
 
 from __future__ import annotations
@@ -96,11 +104,17 @@ def shield_actions(obs: tuple[np.ndarray, np.ndarray], actions: np.ndarray, cfg:
     rel = mods[:, :, None] - cyl[:, None]  # (E, N, K, 2)
     rel = np.where(members[:, :, None, None], rel, FAR)  # non-members never hit
     step = cfg.leader_step
-    out[:, 0] = cut_moves(out[:, 0] * step, rel, reach) / step
+    free = ~docked
+    if cfg.leader_switch:
+        out[:, 0] = cut_moves(out[:, 0] * step, rel, reach) / step
+    else:
+        free |= _breaks_away(out, members, cfg.magnet_hold)
+        members[:, 1:] &= ~free
+        rel = np.where(members[:, :, None, None], rel, FAR)
+        out = _shield_mean(out, members, rel, reach, step)
     # each free aux in its own frame: cylinder k at -(A_i - B_k); and each docked aux
     # whose command the switch will not obey (released, it flies on its own)
     own = aux[..., layout.obstacles].reshape(e, n - 1, 1, k, 2)
-    free = ~docked
     if cfg.leader_switch and docked.any():  # the simulator's own switch test decides
         lead = np.broadcast_to(out[:, :1], out[:, 1:].shape)[docked]
         kept = kernels.stays_docked(np.ascontiguousarray(out[:, 1:][docked]), np.ascontiguousarray(lead),
@@ -111,3 +125,35 @@ def shield_actions(obs: tuple[np.ndarray, np.ndarray], actions: np.ndarray, cfg:
         out[:, 1:][free] = cut_moves(moves, own[free], reach) / cfg.aux_step
     return out
 
+
+
+def _breaks_away(cmd: np.ndarray, members: np.ndarray, hold: float) -> np.ndarray:
+    """``(E, N-1)``: the docked aux that the switch-off model's break-away test
+    (docs/model.md 8) releases, from the clipped commands ``cmd (E, N, 2)``."""
+    w = members[..., None]
+    mean = (cmd * w).sum(1) / members.sum(1)[:, None]
+    return members[:, 1:] & (np.linalg.norm(cmd[:, 1:] - mean[:, None], axis=-1) > hold)
+
+
+def _shield_mean(cmd: np.ndarray, stay: np.ndarray, rel: np.ndarray, reach: float,
+                 step: float) -> np.ndarray:
+    """Clipped commands ``cmd (E, N, 2)`` of which the stayers' (``stay (E, N)``)
+    mean is cut by :func:`cut_moves` on ``rel`` (the stayers' rows only): each
+    stayer's command is the cut mean plus its deviation from the old one, the
+    deviations scaled by the largest common factor in [0, 1] that keeps every norm
+    within 1 (so the model's clip changes nothing and the mean is the cut one)."""
+    w = stay[..., None]
+    mean = (cmd * w).sum(1) / stay.sum(1)[:, None]
+    cut = cut_moves(mean * step, rel, reach) / step
+    dev = np.where(w, cmd - mean[:, None], 0.0)
+    # largest lam with |cut + lam dev_j| <= 1: the root of a quadratic per member
+    a = (dev * dev).sum(-1)
+    b = (dev * cut[:, None]).sum(-1)
+    c = np.minimum((cut * cut).sum(-1), 1.0)[:, None] - 1.0
+    root = (-b + np.sqrt(np.maximum(b * b - a * c, 0.0))) / np.where(a > 0, a, 1.0)
+    lam = np.where(a > 0, np.minimum(root, 1.0), 1.0).min(1)
+    out = cmd.copy()
+    moved = np.where(w, cut[:, None] + lam[:, None, None] * dev, cmd)
+    changed = np.any(cut != mean, axis=-1)
+    out[changed] = moved[changed]
+    return out

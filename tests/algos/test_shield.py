@@ -58,6 +58,61 @@ def test_a_docked_aux_the_switch_releases_is_shielded_as_a_free_one(rule):
     assert kept[1] == pytest.approx([-0.9, 0.4])
 
 
+def test_switch_off_the_combinations_mean_command_is_shielded():
+    # vanilla model: the combination moves with the mean of its members' commands.
+    # Aux docked east at (0.1, 0), the cylinder 0.105 east of it; the leader commands
+    # north, the aux east: the mean (0.5, 0.5) would press the aux into it and is cut
+    # to (0, 0.5). Each command is the cut mean plus its deviation (-0.5, 0.5) and
+    # (0.5, -0.5) times lam, the largest factor keeping the leader's norm within 1:
+    # |(0, 0.5) + lam (-0.5, 0.5)| = 1, lam = (sqrt 7 - 1) / 2
+    cfg = SimConfig(n_modules=2, formation="line", leader_switch=False)
+    st = make_state([(0.0, 0.0), (0.1, 0.0)], obstacles=[(0.205, 0.0)], goal=(0.9, 0.9), slot_of=[0])
+    got = shield_actions(observations(st, cfg), np.array([[(0.0, 1.0), (1.0, 0.0)]]), cfg, LAY, 0.0)[0]
+    lam = (np.sqrt(7.0) - 1.0) / 2.0
+    assert got[0] == pytest.approx([-lam / 2, 0.5 + lam / 2])
+    assert got[1] == pytest.approx([lam / 2, 0.5 - lam / 2])
+    assert got.mean(0) == pytest.approx([0.0, 0.5])
+    assert np.linalg.norm(got[0]) == pytest.approx(1.0)
+    # a mean that leaves the cylinder is left alone
+    away = np.array([[(0.0, 1.0), (-1.0, 0.0)]])
+    assert shield_actions(observations(st, cfg), away, cfg, LAY, 0.0)[0] == pytest.approx(away[0])
+
+
+def test_switch_off_an_aux_that_breaks_away_is_shielded_as_a_free_one():
+    # magnet_hold 0.5: the aux commanding north is 0.71 from the mean (-0.5, 0.5) and
+    # breaks away (docs/model.md 8), into the cylinder 0.105 north of it: cut to nothing;
+    # the leader flies on alone, far from it
+    cfg = SimConfig(n_modules=2, formation="line", leader_switch=False, magnet_hold=0.5)
+    st = make_state([(0.0, 0.0), (0.1, 0.0)], obstacles=[(0.1, 0.105)], goal=(0.9, 0.9), slot_of=[0])
+    got = shield_actions(observations(st, cfg), np.array([[(-1.0, 0.0), (0.0, 1.0)]]), cfg, LAY, 0.0)[0]
+    assert got == pytest.approx(np.array([[-1.0, 0.0], [0.0, 0.0]]))
+
+
+@pytest.mark.parametrize("task", ["gate", "paper"])
+def test_switch_off_without_the_disturbance_a_blind_controller_stops_touching(task):
+    # the shield cuts the combination's mean command; the model's disturbance (a random
+    # draw that grows with the members' disagreement) is what it cannot cut: without it
+    # (conflict_gain 0), noisy homing commands touch no cylinder
+    cfg = task_config(task, leader_switch=False, conflict_gain=0.0)
+    lay = ObsLayout.of(cfg, Sim(cfg, task=task).spec.n_obstacles)
+    counts = []
+    for margin in (None, 0.005):
+        sim = Sim(cfg, task=task, num_envs=16, seed=3)
+        policy = HomingPolicy(cfg, lay.n_obstacles)
+        rng = np.random.default_rng(0)
+        obs, _ = sim.reset()
+        touched = 0
+        for _ in range(150):
+            act = policy.act(obs) + rng.normal(0.0, 0.3, (16, cfg.n_modules, 2))
+            if margin is not None:
+                act = shield_actions(obs, act, cfg, lay, margin)
+            obs, *_, info = sim.step(act)
+            touched += info["obstacle_contact"].sum()
+        counts.append(touched)
+    assert counts[0] > 100
+    assert counts[1] == 0
+
+
 def test_a_margin_keeps_the_modules_off_the_cylinders():
     # within the margin of contact already, a move along the contact circle's tangent
     # that dips inward is cut to keep the distance
