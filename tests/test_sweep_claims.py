@@ -70,6 +70,69 @@ def test_a_run_another_process_trains_is_left_to_it(tmp_path):
     assert sweep([KEY], tmp_path, SUITE, jobs=1, status_every=1e9, out=out).finished[KEY]["skipped"] is False
 
 
+ORPHAN = """
+import dataclasses, sys
+from rruav_bench.suite.results import RunKey
+from rruav_bench.suite.runner import SuiteProfile, resolve_config
+from rruav_bench.suite.sweep import sweep_runs
+suite = SuiteProfile(tasks=("open",), methods=("dmaddpg",), seeds=(0,), eval_episodes=2,
+                     trajectory_episodes=0, eval_num_envs=2, checkpoint_every=10**9)
+rc = resolve_config(RunKey("smoke", "open", "dmaddpg", 0), suite)
+sweep_runs([dataclasses.replace(rc, n_timesteps=10**9)], sys.argv[1], jobs=1, status_every=1e9)
+"""
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie nobody reaps is gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rpartition(")")[2].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    if int(f.read().rpartition(")")[2].split()[1]) == pid:
+                        out.append(int(entry))
+            except (FileNotFoundError, ProcessLookupError):
+                pass
+    return out
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc (Linux)")
+def test_a_killed_sweep_takes_its_workers_with_it(tmp_path):
+    # the sweep process alone gets SIGKILL (not its process group): its pool worker,
+    # which trains the run and holds its claim, and the progress queue's server go too
+    sweep_proc = subprocess.Popen([sys.executable, "-c", ORPHAN, str(tmp_path)],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    claim_file = RunKey("smoke", "open", "dmaddpg", 0).path(tmp_path) / CLAIM_FILE
+    try:
+        deadline = time.monotonic() + 120
+        while not (claim_file.exists() and claim_file.read_text().strip()):
+            assert time.monotonic() < deadline and sweep_proc.poll() is None, "the run never started"
+            time.sleep(0.2)
+        worker = int(claim_file.read_text().split()[0])
+        started = _children(sweep_proc.pid)
+        assert worker in started and len(started) >= 2  # the pool worker and the manager
+    finally:
+        sweep_proc.send_signal(signal.SIGKILL)
+        sweep_proc.wait()
+    deadline = time.monotonic() + 15
+    while any(_alive(pid) for pid in started) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    orphans = [pid for pid in started if _alive(pid)]
+    for pid in orphans:  # not left training beside the rest of the suite
+        os.kill(pid, signal.SIGKILL)
+    assert not orphans
+    with claim(claim_file.parent):  # free for the next sweep
+        pass
+
+
 class Clock:
     def __init__(self) -> None:
         self.now = 0.0

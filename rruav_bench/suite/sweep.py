@@ -7,24 +7,31 @@ another live process is training (its claim, :mod:`rruav_bench.suite.claim`)
 is left to it and reported ``busy``; a folder of
 another configuration is refused before anything runs; a run that fails is
 reported with its error (and recorded in ``results/<profile>/failed.json``)
-and the others go on. While it works, the sweep prints a status line (each
-running run's progress, the sweep's share done and its ETA) every
-``status_every`` seconds (:class:`Progress`) and one line per finished run with
-its headline metrics. The Ray backend (``docs/scale-out.md``) submits each run as a Ray
-task, retried once if it fails or its worker dies.
+and the others go on. A local worker whose sweep process is gone (killed by any
+signal, ``SIGKILL`` included) stops within a second, as if it had been interrupted
+with it: its run resumes from its last checkpoint, and no orphan trains on. While
+it works, the sweep prints a status line (each running run's progress, the sweep's
+share done and its ETA) every ``status_every`` seconds (:class:`Progress`) and one
+line per finished run with its headline metrics. The Ray backend
+(``docs/scale-out.md``) submits each run as a Ray task, retried once if it fails or
+its worker dies.
 """
 
 from __future__ import annotations
 
 import json
 import multiprocessing as mp
+import os
 import queue as queue_mod
+import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
+from multiprocessing.managers import SyncManager
 from pathlib import Path
 from typing import Any, Literal, TextIO
 
@@ -120,10 +127,30 @@ def sweep_runs(runs: Sequence[RunConfig], root: str | Path, jobs: int = 1, out: 
     return result
 
 
+#: how often a local worker checks that its sweep process is still alive (seconds)
+PARENT_POLL_SECONDS = 1.0
+
+
+def exit_with_parent(parent: int, every: float = PARENT_POLL_SECONDS) -> None:
+    """Pool initializer: a daemon thread that ends this worker with ``SIGTERM`` once
+    its parent ``parent`` is gone (the worker is re-parented, so ``os.getppid()``
+    changes). Without it a sweep killed alone, not with its process group, left its
+    workers training in the background, holding their runs' claims."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(every)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def _local(pending: list[RunConfig], root: str, jobs: int, result: SweepResult, out: TextIO,
            status_every: float, progress: Progress, tensorboard: str | None) -> None:
     ctx = mp.get_context("spawn")
-    with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+    manager = SyncManager(ctx=ctx)  # the progress queue's server: it goes with the sweep too
+    manager.start(exit_with_parent, (os.getpid(),))
+    with manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=exit_with_parent,
+                                      initargs=(os.getpid(),)) as pool:
         updates = manager.Queue()
         futures: dict[Future, RunKey] = {
             pool.submit(run_worker, rc, root, updates, tensorboard): rc.key for rc in pending}
