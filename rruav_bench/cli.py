@@ -358,11 +358,22 @@ QUICK_PROFILES = ("smoke",)
 per run: the probe would cost more than it saves)."""
 
 
+BUSY_LOAD = 1.0
+"""A one-minute load average from which ``--estimate`` warns that its probe shares
+the CPU (measured: a leftover training process beside the probe made one run's
+estimate 6.1 h against 0.83 h alone)."""
+
+
 def _estimate(keys: list[RunKey], suite: SuiteProfile) -> dict[RunKey, float]:
     """Each run's estimated training seconds on this machine (one short probe per
     (task, method), printed), for the sweep's ETA and ``--estimate``."""
     from rruav_bench.suite.runner import estimate_seconds
 
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+    if load >= BUSY_LOAD:
+        print(f"estimate: load average {load:.1f} on {os.cpu_count()} cores before the probe: other "
+              "processes share the CPU, so the times below are longer than this machine alone gives",
+              file=sys.stderr)
     per: dict[tuple[str, str], float] = {}
     for key in keys:
         if (key.task, key.method) not in per:

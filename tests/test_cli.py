@@ -46,3 +46,20 @@ def test_bad_input_is_one_line(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("load", [0.2, 3.5])
+def test_the_estimate_says_when_other_processes_share_the_cpu(load, tmp_path, monkeypatch, capsys):
+    import os
+
+    from rruav_bench.suite import runner
+
+    monkeypatch.setattr(os, "getloadavg", lambda: (load, load, load))
+    monkeypatch.setattr(runner, "estimate_seconds", lambda key, suite=None: 1800.0)
+    argv = ["reproduce", "--profile", "smoke", "--tasks", "gate", "--methods", "dmaddpg", "--jobs", "1",
+            "--estimate", "--results", str(tmp_path)]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "gate/dmaddpg: 0.50 h per run" in err and "about 0.5 h of training at --jobs 1" in err
+    assert ("load average 3.5 on" in err and "share the CPU" in err) == (load > 1)
+    assert not any(tmp_path.iterdir())  # nothing trained
