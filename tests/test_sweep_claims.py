@@ -152,6 +152,21 @@ def test_the_eta_before_any_step_comes_from_the_priors():
     assert "ETA 0.8 min" in p.line()
 
 
+def test_a_first_tiny_step_does_not_replace_the_prior():
+    # a run that reports 0 during its demonstrations, then 1e-5 after 60 s, would be
+    # extrapolated to 6e6 s (the 100 000-minute ETA a quick sweep printed)
+    clock = Clock()
+    p = Progress(KEYS[:1], jobs=1, priors={KEYS[0]: 1800.0}, clock=clock)
+    p.report(KEYS[0], 0.0, "demonstrations")
+    clock.now = 60.0
+    p.report(KEYS[0], 1e-5, "training")
+    assert p.expected_total(KEYS[0], 60.0) is None
+    assert p.eta_seconds(60.0) == pytest.approx(1740.0)  # the prior, less the 60 s gone
+    clock.now = 120.0
+    p.report(KEYS[0], 0.04, "training")  # past RATE_MIN_FRACTION: its own rate
+    assert p.eta_seconds(120.0) == pytest.approx(120.0 / 0.04 - 120.0)
+
+
 def test_the_eta_without_priors_starts_at_the_first_step():
     clock = Clock()
     p = Progress(KEYS, jobs=2, priors={}, clock=clock)

@@ -270,12 +270,18 @@ def _status(progress: Progress, out: TextIO, every: float, last: float, running:
     return now
 
 
+#: the share of its work a run must have done since it started (or resumed) before
+#: its own rate replaces its prior in the ETA
+RATE_MIN_FRACTION = 0.01
+
+
 class Progress:
     """The sweep's progress line: runs done, the share of the work done, and an ETA.
 
     Each run's expected duration comes from what the sweep has seen: a running run
     that has reported a fraction ``f > f0`` (``f0`` where it started, resumed runs
-    start above 0) after ``e`` seconds is expected to take ``e / (f - f0)`` in all;
+    start above 0) after ``e`` seconds is expected to take ``e / (f - f0)`` in all
+    (once ``f - f0`` reaches :data:`RATE_MIN_FRACTION`, where it has a prior);
     runs that have not stepped yet are expected to take the mean of those and of the
     finished runs' durations, or their ``priors`` before anything is known. The
     remaining work is divided by ``jobs`` (the runs going at once, for Ray).
@@ -304,11 +310,16 @@ class Progress:
             self.durations.append(self.clock() - start)
 
     def expected_total(self, key: RunKey, now: float) -> float | None:
-        """Seconds the run takes in all, from its own rate; None before it steps."""
+        """Seconds the run takes in all, from its own rate; None before it steps, and
+        before it has done :data:`RATE_MIN_FRACTION` of its work when the run has a
+        prior (a rate over its first moments, a tiny fraction after the demonstrations
+        and the buffer's warm-up, once extrapolated to 100 000 minutes)."""
         if key not in self.running:
             return None
         start, f0, f, _ = self.running[key]
-        return (now - start) / (f - f0) * (1 - f0) if f > f0 else None
+        if f <= f0 or (f - f0 < RATE_MIN_FRACTION and key in self.priors):
+            return None
+        return (now - start) / (f - f0) * (1 - f0)
 
     def eta_seconds(self, now: float) -> float:
         """Seconds until the last run finishes; NaN while nothing is known."""
