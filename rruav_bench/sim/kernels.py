@@ -604,6 +604,21 @@ def contacts_env(pos, slot_of, obstacles, p):
     return obstacle, module
 
 
+@nb.njit(inline="always", **_JIT)
+def _member_mean(cmd, slot_of, lead_x, lead_y):
+    """The mean command of the leader (``lead_x, lead_y``) and the docked aux, and
+    their number."""
+    mx = lead_x
+    my = lead_y
+    cnt = 1
+    for i in range(slot_of.shape[0]):
+        if slot_of[i] >= 0:
+            mx += cmd[i + 1, 0]
+            my += cmd[i + 1, 1]
+            cnt += 1
+    return mx / cnt, my / cnt, cnt
+
+
 # ----------------------------------------------------------------------------------
 # one step
 # ----------------------------------------------------------------------------------
@@ -643,32 +658,14 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
                 slot_of[i] = -1
                 released = True
     else:
-        mx = lead_x
-        my = lead_y
-        cnt = 1
-        for i in range(n_aux):
-            if slot_of[i] >= 0:
-                mx += cmd[i + 1, 0]
-                my += cmd[i + 1, 1]
-                cnt += 1
-        mx /= cnt
-        my /= cnt
+        mx, my, cnt = _member_mean(cmd, slot_of, lead_x, lead_y)
         for i in range(n_aux):
             if slot_of[i] >= 0 and _dist(cmd[i + 1, 0], cmd[i + 1, 1], mx, my) > p.magnet_hold:
                 slot_of[i] = -1
                 armed[i] = False
                 released = True
     # members that stay: their mean command and spread
-    mx = lead_x
-    my = lead_y
-    cnt = 1
-    for i in range(n_aux):
-        if slot_of[i] >= 0:
-            mx += cmd[i + 1, 0]
-            my += cmd[i + 1, 1]
-            cnt += 1
-    mx /= cnt
-    my /= cnt
+    mx, my, cnt = _member_mean(cmd, slot_of, lead_x, lead_y)
     var = (lead_x - mx) ** 2 + (lead_y - my) ** 2
     for i in range(n_aux):
         if slot_of[i] >= 0:
