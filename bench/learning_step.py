@@ -81,8 +81,8 @@ def main() -> int:
 
     spent = dict.fromkeys(("update", "shield", "simulator", "acting"), 0.0)
     model.train_step = timed(spent, "update", model.train_step)
-    model._shield = timed(spent, "shield", model._shield)
-    model._act = timed(spent, "acting", model._act)
+    model.shield = timed(spent, "shield", model.shield)
+    model.act = timed(spent, "acting", model.act)
     model.sim.step = timed(spent, "simulator", model.sim.step)
     n0, u0, t0 = model.num_timesteps, model.n_updates, time.perf_counter()
     model.learn(n0 + args.steps * per_step)

@@ -41,7 +41,7 @@ class MethodConfig:
     Subclasses declare typed fields with defaults and a docstring under each.
     Every value is checked against its type when the config is built (lists
     become tuples); ``from_dict`` also rejects unknown keys. Subclasses add
-    range checks in :meth:`_check_ranges` with :meth:`_require`. Errors name
+    range checks in :meth:`_check_ranges` with :meth:`require`. Errors name
     the field and what is allowed.
     """
 
@@ -105,7 +105,7 @@ class MethodConfig:
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
-    def _require(self, name: str, ok: bool, allowed: str) -> None:
+    def require(self, name: str, ok: bool, allowed: str) -> None:
         if not ok:
             raise ValueError(
                 f"{type(self).__name__}.{name}: {getattr(self, name)!r} is out of range; "

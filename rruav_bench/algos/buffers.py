@@ -109,12 +109,12 @@ class MultiAgentReplayBuffer:
             rewards, last = self.rewards[idx], idx
             discount = np.full(batch_size, self.gamma, dtype=np.float32)
         else:
-            rewards, last, discount = self._n_step(idx)
+            rewards, last, discount = self.n_step_returns(idx)
         arrays = (self.obs[idx], self.actions[idx], rewards, self.next_obs[last], self.terminated[last],
                   discount)
         return tuple(torch.from_numpy(a).to(device) for a in arrays)
 
-    def _n_step(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def n_step_returns(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The n-step returns ``(B, N)``, the index of each sample's last step and
         its bootstrap discount ``γ^m`` (float32)."""
         rewards = self.rewards[idx].copy()

@@ -110,7 +110,7 @@ class IddpgConfig(MethodConfig):
     """Seeds torch, numpy, the action space and the env's layout stream."""
 
     def _check_ranges(self) -> None:
-        req = self._require
+        req = self.require
         req("net_arch", len(self.net_arch) > 0 and all(h >= 1 for h in self.net_arch),
             "a non-empty list of integers >= 1")
         req("learning_rate", self.learning_rate > 0, "> 0")
@@ -348,7 +348,7 @@ class Iddpg:
             state["sim"] = sim_state["meta"]
             arrays = {**sim_state["arrays"], "sb3.last_obs": m._last_obs,
                       "sb3.last_episode_starts": m._last_episode_starts,
-                      "env.ret": self.env._stats.ret, "env.length": self.env._stats.length}
+                      "env.ret": self.env.episode_stats.ret, "env.length": self.env.episode_stats.length}
             atomic_write(path / ENV_FILE, lambda f: np.savez(f, **arrays), binary=True)
         else:
             (path / ENV_FILE).unlink(missing_ok=True)
@@ -387,8 +387,8 @@ class Iddpg:
                 arrays = read_npz(path / ENV_FILE)
                 m._last_obs = arrays.pop("sb3.last_obs")
                 m._last_episode_starts = arrays.pop("sb3.last_episode_starts")
-                model.env._stats.ret[:] = arrays.pop("env.ret")
-                model.env._stats.length[:] = arrays.pop("env.length")
+                model.env.episode_stats.ret[:] = arrays.pop("env.ret")
+                model.env.episode_stats.length[:] = arrays.pop("env.length")
                 model.env.sim.load_state_dict({"arrays": arrays, "meta": state["sim"]})
                 model.env._was_reset = True
             if (path / BUFFER_FILE).is_file():

@@ -210,35 +210,35 @@ class MaddpgConfig(MethodConfig):
     second thread costs more in contention than it gains."""
 
     def _check_ranges(self) -> None:
-        self._require("hidden", len(self.hidden) >= 1 and all(h >= 1 for h in self.hidden),
+        self.require("hidden", len(self.hidden) >= 1 and all(h >= 1 for h in self.hidden),
                       "one or more positive sizes")
         for name in ("lr_actor", "lr_critic"):
-            self._require(name, 0 < getattr(self, name) <= 1, "(0, 1]")
-        self._require("gamma", 0 <= self.gamma <= 1, "[0, 1]")
-        self._require("n_step", self.n_step >= 1, "[1, inf)")
-        self._require("tau", 0 < self.tau <= 1, "(0, 1]")
-        self._require("actor_average_tau", 0 <= self.actor_average_tau <= 1, "[0, 1]")
+            self.require(name, 0 < getattr(self, name) <= 1, "(0, 1]")
+        self.require("gamma", 0 <= self.gamma <= 1, "[0, 1]")
+        self.require("n_step", self.n_step >= 1, "[1, inf)")
+        self.require("tau", 0 < self.tau <= 1, "(0, 1]")
+        self.require("actor_average_tau", 0 <= self.actor_average_tau <= 1, "[0, 1]")
         for name in ("buffer_size", "batch_size", "num_envs", "train_freq", "gradient_steps"):
-            self._require(name, getattr(self, name) >= 1, "[1, inf)")
-        self._require("learning_starts", self.learning_starts >= 0, "[0, inf)")
-        self._require("noise_sigma", self.noise_sigma >= 0, "[0, inf)")
-        self._require("noise_sigma_final", self.noise_sigma_final is None or self.noise_sigma_final >= 0,
+            self.require(name, getattr(self, name) >= 1, "[1, inf)")
+        self.require("learning_starts", self.learning_starts >= 0, "[0, inf)")
+        self.require("noise_sigma", self.noise_sigma >= 0, "[0, inf)")
+        self.require("noise_sigma_final", self.noise_sigma_final is None or self.noise_sigma_final >= 0,
                       "None or [0, inf)")
-        self._require("max_grad_norm", self.max_grad_norm > 0, "(0, inf)")
-        self._require("actor_smoothing", self.actor_smoothing >= 0, "[0, inf)")
-        self._require("action_l2_docked", self.action_l2_docked >= 0, "[0, inf)")
-        self._require("action_smoothness", self.action_smoothness >= 0, "[0, inf)")
-        self._require("demo_episodes", self.demo_episodes >= 0, "[0, inf)")
-        self._require("demo_fraction", 0 < self.demo_fraction < 1, "(0, 1)")
-        self._require("demo_bc", self.demo_bc >= 0, "[0, inf)")
-        self._require("demo_pretrain_updates", self.demo_pretrain_updates >= 0, "[0, inf)")
-        self._require("demo_pretrain_updates", not self.demo_pretrain_updates or self.demo_episodes > 0,
+        self.require("max_grad_norm", self.max_grad_norm > 0, "(0, inf)")
+        self.require("actor_smoothing", self.actor_smoothing >= 0, "[0, inf)")
+        self.require("action_l2_docked", self.action_l2_docked >= 0, "[0, inf)")
+        self.require("action_smoothness", self.action_smoothness >= 0, "[0, inf)")
+        self.require("demo_episodes", self.demo_episodes >= 0, "[0, inf)")
+        self.require("demo_fraction", 0 < self.demo_fraction < 1, "(0, 1)")
+        self.require("demo_bc", self.demo_bc >= 0, "[0, inf)")
+        self.require("demo_pretrain_updates", self.demo_pretrain_updates >= 0, "[0, inf)")
+        self.require("demo_pretrain_updates", not self.demo_pretrain_updates or self.demo_episodes > 0,
                       "0 without demo_episodes")
-        self._require("release_explore", 0 <= self.release_explore <= 1, "[0, 1]")
-        self._require("shield_margin", self.shield_margin is None or self.shield_margin >= 0,
+        self.require("release_explore", 0 <= self.release_explore <= 1, "[0, 1]")
+        self.require("shield_margin", self.shield_margin is None or self.shield_margin >= 0,
                       "None or [0, inf)")
-        self._require("release_explore_radius", self.release_explore_radius > 0, "(0, inf)")
-        self._require("torch_threads", self.torch_threads >= 0, "[0, inf)")
+        self.require("release_explore_radius", self.release_explore_radius > 0, "(0, inf)")
+        self.require("torch_threads", self.torch_threads >= 0, "[0, inf)")
 
 
 Callback = Callable[["Maddpg"], bool | None]
@@ -352,7 +352,9 @@ class Maddpg:
         with the online ones either way)."""
         return self.actor if self.actor_average is None else self.actor_average
 
-    def _act(self, obs_padded: np.ndarray, actor: BatchedMLP | None = None) -> np.ndarray:
+    def act(self, obs_padded: np.ndarray, actor: BatchedMLP | None = None) -> np.ndarray:
+        """The commands ``(E, N, 2)`` of ``actor`` (default: the online actors) for
+        padded observations ``(E, N, d)``: no noise, no shield (:meth:`predict` adds them)."""
         x = torch.from_numpy(obs_padded).to(self.device).transpose(0, 1)  # (N, E, d)
         net = self.actor if actor is None else actor
         with torch.no_grad():
@@ -376,28 +378,30 @@ class Maddpg:
     def predict(self, obs: Obs, deterministic: bool = True) -> np.ndarray:
         """Actions ``(E, N, 2)`` for batched observations (noise unless deterministic),
         from the averaged actors when ``actor_average_tau`` is on."""
-        act = self._act(self.pad(obs), self.acting_actor)
+        act = self.act(self.pad(obs), self.acting_actor)
         if not deterministic:
             act = act + self.rng.normal(0.0, self.cfg.noise_sigma, act.shape)
-        return self._shield(obs, act)
+        return self.shield(obs, act)
 
     def _unpad(self, padded: np.ndarray) -> Obs:
         """The Sim observations inside padded ones (the cylinders in the learner's order)."""
         lay = self._layout
         return padded[:, 0, : lay.leader_dim], padded[:, 1:, : lay.aux_dim]
 
-    def _shield(self, obs: Obs, actions: np.ndarray) -> np.ndarray:
+    def shield(self, obs: Obs, actions: np.ndarray) -> np.ndarray:
         """``actions`` through the cylinder shield when ``shield_margin`` is set."""
         if self.cfg.shield_margin is None:
             return actions
         return shield_actions(obs, actions, self.sim_cfg, self._layout, self.cfg.shield_margin)
 
-    def _progress(self, total: int, elapsed: float, max_seconds: float | None) -> float:
+    def training_progress(self, total: int, elapsed: float, max_seconds: float | None) -> float:
         """Fraction of training done: of the transitions, or of the time budget."""
         done = self.num_timesteps / max(total, 1)
         return done if max_seconds is None else max(done, elapsed / max_seconds)
 
-    def _noise_sigma(self, progress: float) -> float:
+    def noise_sigma_at(self, progress: float) -> float:
+        """The exploration noise's std at ``progress`` (:meth:`training_progress`):
+        ``noise_sigma``, decayed linearly to ``noise_sigma_final`` when that is set."""
         end = self.cfg.noise_sigma_final
         if end is None:
             return self.cfg.noise_sigma
@@ -436,16 +440,16 @@ class Maddpg:
             elapsed = time.perf_counter() - t0
             if max_seconds is not None and elapsed >= max_seconds:
                 break
-            progress = self._progress(horizon, elapsed, max_seconds)
+            progress = self.training_progress(horizon, elapsed, max_seconds)
             # ALGO LOGIC: uniform actions during warm-up, then the actors plus noise
             if self.num_timesteps < cfg.learning_starts:
                 actions = self.rng.uniform(-1.0, 1.0, (sim.num_envs, n, 2))
             else:
-                sigma = self._noise_sigma(progress)
-                actions = self._act(obs) + self.rng.normal(0.0, 1.0, (sim.num_envs, n, 2)) * sigma
+                sigma = self.noise_sigma_at(progress)
+                actions = self.act(obs) + self.rng.normal(0.0, 1.0, (sim.num_envs, n, 2)) * sigma
                 if cfg.release_explore:
-                    self._explore_release(obs, actions)
-            next_raw, rewards, terminated, truncated, info = sim.step(self._shield(self._unpad(obs), actions))
+                    self.explore_release(obs, actions)
+            next_raw, rewards, terminated, truncated, info = sim.step(self.shield(self._unpad(obs), actions))
             next_obs = self.pad(next_raw)
             self._check_finite(next_obs, "observation", agent_axis=1)
             self._check_finite(rewards, "reward", agent_axis=1)
@@ -471,7 +475,7 @@ class Maddpg:
         self.dump_logs()
         return self
 
-    def _explore_release(self, obs: np.ndarray, actions: np.ndarray) -> None:
+    def explore_release(self, obs: np.ndarray, actions: np.ndarray) -> None:
         """``release_explore``: replace, in place, the commands of docked aux near a
         cylinder by uniformly random unit commands, each with that probability."""
         aux = obs[:, 1:]
@@ -542,9 +546,9 @@ class Maddpg:
         # n_step, r_i is the n-step return and γ^m the discount of its m steps
         with torch.no_grad():
             next_act = self.actor_target(next_a).transpose(0, 1)  # (B, N, 2)
-            q_next = self._q(self.critic_target, next_obs, next_act)
+            q_next = self.q_values(self.critic_target, next_obs, next_act)
             y = rew.T.unsqueeze(-1) + (discount * (1.0 - term))[None, :, None] * q_next  # (N, B, 1)
-        q = self._q(self.critic, obs, act)
+        q = self.q_values(self.critic, obs, act)
         critic_losses = ((q - y) ** 2).mean(dim=(1, 2))  # (N,)
         self._check_finite(critic_losses.detach(), "critic loss", agent_axis=0)
         critic_loss = critic_losses.sum()
@@ -561,7 +565,7 @@ class Maddpg:
             eps = torch.randn(mu.shape, generator=self._torch_gen, device=self.device)
             mu_q = mu + cfg.actor_smoothing * eps
         self.critic.requires_grad_(False)
-        q_mu = self._q(self.critic, obs, act, mu_q)  # (N, B, 1)
+        q_mu = self.q_values(self.critic, obs, act, mu_q)  # (N, B, 1)
         actor_q = -q_mu.mean(dim=(1, 2))  # (N,)
         actor_loss = actor_q.sum()
         if cfg.demo_bc and n_demo:  # clone the demonstrated actions (where the critic prefers them)
@@ -636,7 +640,7 @@ class Maddpg:
         slots = aux_obs[..., self._slot_cols].unflatten(-1, (self.n_agents - 1, 2))
         return slots.norm(dim=-1).amin(dim=-1) < DOCKED_EPS
 
-    def _q(self, critic: BatchedMLP, obs: torch.Tensor, act: torch.Tensor,
+    def q_values(self, critic: BatchedMLP, obs: torch.Tensor, act: torch.Tensor,
            mu: torch.Tensor | None = None) -> torch.Tensor:
         """``Q_i`` of every critic ``(N, B, 1)`` from observations ``(B, N, d)`` and
         the joint action ``(B, N, 2)``; given ``mu (N, B, 2)``, critic i evaluates
@@ -689,7 +693,7 @@ class Maddpg:
     # ------------------------------------------------------------------------------
     # persistence: weights with torch.save, configuration as JSON, never a pickle
     # ------------------------------------------------------------------------------
-    def _networks(self) -> tuple[str, ...]:
+    def network_names(self) -> tuple[str, ...]:
         """The attributes holding this learner's networks (what ``weights.pt`` holds)."""
         average = ("actor_average",) if self.actor_average is not None else ()
         return ("actor", "critic", "actor_target", "critic_target", *average)
@@ -708,7 +712,7 @@ class Maddpg:
             "maddpg": self.cfg.to_dict(),
             "sim": self.sim_cfg.to_dict(),
         }
-        weights = {name: getattr(self, name).state_dict() for name in self._networks()}
+        weights = {name: getattr(self, name).state_dict() for name in self.network_names()}
         atomic_write(path / "weights.pt", lambda f: torch.save(weights, f), binary=True)
         atomic_write_text(path / "model.json", json.dumps(meta, indent=2))
         return path
@@ -742,7 +746,7 @@ class Maddpg:
                              f"{model.obs_dim}")
         try:
             weights = torch.load(path / "weights.pt", map_location=model.device, weights_only=True)
-            for name in model._networks():
+            for name in model.network_names():
                 getattr(model, name).load_state_dict(weights[name])
         except (RuntimeError, KeyError, EOFError, OSError, pickle.UnpicklingError) as err:
             raise ValueError(f"{path}/weights.pt: cannot load ({err})") from None

@@ -137,7 +137,7 @@ class SimVecEnv(VecEnv):
         self._actions = np.zeros((num_envs, self.n_agents, 2))
         action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         super().__init__(num_envs * self.n_agents, self.slots.observation_space, action_space)
-        self._stats = _EpisodeStats(self.num_envs)
+        self.episode_stats = _EpisodeStats(self.num_envs)
 
     def reset(self) -> np.ndarray:
         seed = self._seeds[0]
@@ -147,7 +147,7 @@ class SimVecEnv(VecEnv):
         self._raw = obs
         self._was_reset = True
         self._reset_seeds()
-        self._stats = _EpisodeStats(self.num_envs)
+        self.episode_stats = _EpisodeStats(self.num_envs)
         self.reset_infos = [{"layout_seed": int(s)} for s in np.repeat(info["layout_seed"], self.n_agents)]
         return self.slots.rows(obs)
 
@@ -164,7 +164,7 @@ class SimVecEnv(VecEnv):
         rewards = rew.reshape(-1)
         dones = np.repeat(term | trunc, self.n_agents)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        episodes = self._stats.update(rewards, dones)
+        episodes = self.episode_stats.update(rewards, dones)
         if len(info["done_envs"]):
             self._finish(infos, info, trunc & ~term, episodes)
         return self.slots.rows(obs), rewards, dones, infos
@@ -254,7 +254,7 @@ class SupersuitFix(VecEnvWrapper):
         super().__init__(venv)
         self._seed: int | None = None
         self._was_reset = False
-        self._stats = _EpisodeStats(self.num_envs)
+        self.episode_stats = _EpisodeStats(self.num_envs)
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         if attr_name == "render_mode":  # SuperSuit's ConcatVecEnv has no get_attr
@@ -275,7 +275,7 @@ class SupersuitFix(VecEnvWrapper):
             seed = int(np.random.SeedSequence().generate_state(1)[0])
         obs, infos = self.inner.reset(seed=seed)
         self._seed, self._was_reset = None, True
-        self._stats = _EpisodeStats(self.num_envs)
+        self.episode_stats = _EpisodeStats(self.num_envs)
         self.reset_infos = list(infos)
         return obs
 
@@ -283,7 +283,7 @@ class SupersuitFix(VecEnvWrapper):
         obs, rewards, term, trunc, infos = self.inner.step_wait()
         term, trunc = np.asarray(term, dtype=bool), np.asarray(trunc, dtype=bool)
         dones = term | trunc
-        episodes = self._stats.update(rewards, dones)
+        episodes = self.episode_stats.update(rewards, dones)
         for i, episode in zip(np.flatnonzero(dones), episodes, strict=True):
             info = infos[i] = dict(infos[i])
             info["TimeLimit.truncated"] = bool(trunc[i] and not term[i])  # fix 1

@@ -60,7 +60,7 @@ class SweepProfile(RunSettings):
 
     def _check_ranges(self) -> None:
         super()._check_ranges()
-        self._require("n_timesteps", self.n_timesteps is None or self.n_timesteps >= 1, "None or [1, inf)")
+        self.require("n_timesteps", self.n_timesteps is None or self.n_timesteps >= 1, "None or [1, inf)")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -48,13 +48,13 @@ class EvalSpec(MethodConfig):
     """Environments stepped together (the results do not depend on it)."""
 
     def _check_ranges(self) -> None:
-        self._require("episodes", self.episodes >= 1, "[1, inf)")
-        self._require("layout_seeds", len(self.layout_seeds) == self.episodes
+        self.require("episodes", self.episodes >= 1, "[1, inf)")
+        self.require("layout_seeds", len(self.layout_seeds) == self.episodes
                       and all(0 <= s < 2**63 for s in self.layout_seeds),
                       f"{self.episodes} (= episodes) integers >= 0")
-        self._require("trajectory_episodes", 0 <= self.trajectory_episodes <= self.episodes,
+        self.require("trajectory_episodes", 0 <= self.trajectory_episodes <= self.episodes,
                       "[0, episodes]")
-        self._require("num_envs", self.num_envs >= 1, "[1, inf)")
+        self.require("num_envs", self.num_envs >= 1, "[1, inf)")
 
     @classmethod
     def heldout(cls, task: str, episodes: int, trajectory_episodes: int, num_envs: int) -> EvalSpec:
@@ -81,13 +81,13 @@ class RunSettings(MethodConfig):
     """Training timesteps between checkpoints (the method's unit)."""
 
     def _check_ranges(self) -> None:
-        self._require("seeds", len(self.seeds) > 0 and len(set(self.seeds)) == len(self.seeds)
+        self.require("seeds", len(self.seeds) > 0 and len(set(self.seeds)) == len(self.seeds)
                       and all(0 <= s < 2**31 for s in self.seeds), "distinct integers in [0, 2^31)")
-        self._require("eval_episodes", self.eval_episodes >= 1, "[1, inf)")
-        self._require("trajectory_episodes", 0 <= self.trajectory_episodes <= self.eval_episodes,
+        self.require("eval_episodes", self.eval_episodes >= 1, "[1, inf)")
+        self.require("trajectory_episodes", 0 <= self.trajectory_episodes <= self.eval_episodes,
                       "[0, eval_episodes]")
-        self._require("eval_num_envs", self.eval_num_envs >= 1, "[1, inf)")
-        self._require("checkpoint_every", self.checkpoint_every >= 1, "[1, inf)")
+        self.require("eval_num_envs", self.eval_num_envs >= 1, "[1, inf)")
+        self.require("checkpoint_every", self.checkpoint_every >= 1, "[1, inf)")
 
     def eval_spec(self, task: str) -> EvalSpec:
         return EvalSpec.heldout(task, self.eval_episodes, self.trajectory_episodes, self.eval_num_envs)

@@ -84,13 +84,13 @@ class SuiteProfile(RunSettings):
     profile's own name. The results folder is the suite profile's either way."""
 
     def _check_ranges(self) -> None:
-        self._require("tasks", len(self.tasks) > 0 and all(t in TASKS for t in self.tasks),
+        self.require("tasks", len(self.tasks) > 0 and all(t in TASKS for t in self.tasks),
                       f"a non-empty list of {', '.join(TASKS)}")
         from rruav_bench.algos.registry import METHODS
 
-        self._require("methods", len(self.methods) > 0 and all(m in METHODS for m in self.methods),
+        self.require("methods", len(self.methods) > 0 and all(m in METHODS for m in self.methods),
                       f"a non-empty list of {', '.join(METHODS)}")
-        self._require("method_profiles", not self.method_profiles
+        self.require("method_profiles", not self.method_profiles
                       or (len(self.method_profiles) == len(self.tasks)
                           and all(p in PROFILES for p in self.method_profiles)),
                       f"empty, or one of {', '.join(PROFILES)} per task ({len(self.tasks)})")

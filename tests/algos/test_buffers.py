@@ -30,7 +30,7 @@ def filled(capacity: int, steps: int, n_step: int = 3, ends: dict[int, int] | No
 def n_step(buf, t: int, e: int):
     """(returns of both agents, next_obs value, terminated, discount) of the sample
     at step t, env e (the buffer has not wrapped)."""
-    rewards, last, discount = buf._n_step(np.array([t * E + e]))
+    rewards, last, discount = buf.n_step_returns(np.array([t * E + e]))
     return rewards[0].tolist(), float(buf.next_obs[last[0], 0, 0]), float(buf.terminated[last[0]]), \
         float(discount[0])
 
@@ -64,7 +64,7 @@ def test_the_ring_never_joins_overwritten_or_foreign_steps():
     buf = filled(5, 4)  # steps 0, 1 overwritten in part; positions hold (t, e):
     stamps = [(int(t), int(e)) for t, e in zip(buf.step, buf.env, strict=True)]
     assert stamps == [(2, 1), (3, 0), (3, 1), (1, 1), (2, 0)]
-    rewards, last, discount = buf._n_step(np.arange(5))
+    rewards, last, discount = buf.n_step_returns(np.arange(5))
     # (1, 1) at 3 finds (2, 1) at 0 and (3, 1) at 2 across the wrap; (2, 0) at 4 finds (3, 0) at 1;
     # the newest step, (3, *), and (2, 1) before it stop there
     want = [21 + 0.5 * 31, 30, 31, 11 + 0.5 * 21 + 0.25 * 31, 20 + 0.5 * 30]
@@ -83,13 +83,13 @@ def test_sample_returns_the_discount_and_round_trips_a_checkpoint():
     copy = MultiAgentReplayBuffer(8, N, D, np.random.default_rng(0), n_step=3, gamma=0.5)
     copy.load_state_dict(buf.state_dict())
     idx = np.arange(8)
-    for a, b in zip(buf._n_step(idx), copy._n_step(idx), strict=True):
+    for a, b in zip(buf.n_step_returns(idx), copy.n_step_returns(idx), strict=True):
         np.testing.assert_array_equal(a, b)
     # a checkpoint from before the step stamps: every sample is one-step
     legacy = {k: v for k, v in buf.state_dict().items() if k in ("obs", "next_obs", "actions", "rewards",
                                                                  "terminated", "pos")}
     copy.load_state_dict(legacy)
-    rewards, last, discount = copy._n_step(idx)
+    rewards, last, discount = copy.n_step_returns(idx)
     np.testing.assert_array_equal(rewards, buf.rewards)
     np.testing.assert_array_equal(last, idx)
     assert (discount == 0.5).all()

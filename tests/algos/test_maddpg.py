@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from rruav_bench.algos.maddpg import Maddpg, MaddpgConfig
-from rruav_bench.sim import heldout_seeds, task_config
+from rruav_bench.sim import heldout_seeds, slot_offsets, task_config
 from rruav_bench.suite.evaluation import evaluate
 
 SIM = task_config("open", n_modules=2, formation="line", max_steps=60)
@@ -138,9 +138,10 @@ def test_wall_clock_budget_stops_training_and_drives_the_schedule():
     m.learn(10**12, max_seconds=1.0)
     assert 0 < m.num_timesteps < 10**12
     # with a time budget the schedule follows the time (a huge step budget alone would not move)
-    assert m._progress(10**12, elapsed=0.75, max_seconds=1.0) == 0.75
-    assert m._progress(10**12, elapsed=0.75, max_seconds=None) < 1e-6
-    assert m._noise_sigma(m._progress(10**12, 1.0, 1.0)) == 0.0 and m._noise_sigma(0.0) == cfg.noise_sigma
+    assert m.training_progress(10**12, elapsed=0.75, max_seconds=1.0) == 0.75
+    assert m.training_progress(10**12, elapsed=0.75, max_seconds=None) < 1e-6
+    assert m.noise_sigma_at(m.training_progress(10**12, 1.0, 1.0)) == 0.0
+    assert m.noise_sigma_at(0.0) == cfg.noise_sigma
 
 
 def test_docked_aux_are_read_from_their_observations():
@@ -176,7 +177,8 @@ def test_docked_penalty_by_hand():
     cfg = task_config("open")
     sim = Sim(cfg, "open", num_envs=2, seed=1)
     sim.reset()
-    sim.state.pos[:, 1] = sim.state.pos[:, 0] + sim._offsets[0]  # aux 1 docked on slot 0 in both envs
+    # aux 1 docked on slot 0 in both envs
+    sim.state.pos[:, 1] = sim.state.pos[:, 0] + slot_offsets(cfg.formation, cfg.module_radius)[0]
     sim.state.slot_of[:, 0] = 0
     obs = observations(sim.state, cfg)
     model = Maddpg(MaddpgConfig(hidden=(8,), num_envs=2, buffer_size=100), cfg, "open")
@@ -204,14 +206,14 @@ def test_a_checkpoint_resumes_the_actor_smoothing_stream(tmp_path, extra):
     m.learn(640)
     resumed = Maddpg.load_checkpoint(tmp_path / "ckpt").learn(640)
     assert resumed.n_updates == m.n_updates > 0
-    for name in m._networks():
+    for name in m.network_names():
         for a, b in zip(getattr(m, name).parameters(), getattr(resumed, name).parameters(), strict=True):
             assert torch.equal(a, b), name
 
 
 @pytest.mark.parametrize("extra", [{}, {"centralized": False}])
 def test_each_critic_sees_the_input_of_eq_3(extra):
-    """``_q`` against critic inputs built by hand: a centralized critic i sees
+    """``q_values`` against critic inputs built by hand: a centralized critic i sees
     ``[all observations, a_1..a_N]``, in the actor
     loss with ``μ_i`` in place of ``a_i``; an independent one its own observation
     and action. Outputs and the gradient to ``μ`` agree."""
@@ -235,7 +237,7 @@ def test_each_critic_sees_the_input_of_eq_3(extra):
                 parts = [obs[:, i], joint[:, i]]
             rows.append(torch.cat(parts, dim=-1))
         ref = model.critic(torch.stack(rows))
-        out = model._q(model.critic, obs, act, mu if replace else None)
+        out = model.q_values(model.critic, obs, act, mu if replace else None)
         torch.testing.assert_close(out, ref, rtol=1e-5, atol=1e-6)
         if replace:
             g_ref, = torch.autograd.grad(ref.sum(), mu)
@@ -276,7 +278,7 @@ def test_predict_acts_with_the_polyak_average_of_the_actors(tmp_path):
     np.testing.assert_array_equal(loaded.predict(obs), m.predict(obs))
     # off: predict is the online actors, and nothing else is kept
     plain = Maddpg(SMALL, sim, "open", seed=2)
-    assert plain.actor_average is None and "actor_average" not in plain._networks()
+    assert plain.actor_average is None and "actor_average" not in plain.network_names()
     assert plain.acting_actor is plain.actor and m.acting_actor is m.actor_average
 
 
@@ -374,7 +376,7 @@ def test_release_exploration_replaces_the_commands_of_docked_aux_near_a_cylinder
         agree += (docked == (st.slot_of >= 0)).mean() / 60
         want = docked & (gap < 0.4)
         actions = np.full((16, 5, 2), 0.25)
-        model._explore_release(model.pad(obs), actions)
+        model.explore_release(model.pad(obs), actions)
         changed = (actions[:, 1:] != 0.25).any(-1)
         clear = np.abs(gap - 0.4) > 1e-5  # the observation is float32
         assert clear.mean() > 0.9
@@ -385,5 +387,5 @@ def test_release_exploration_replaces_the_commands_of_docked_aux_near_a_cylinder
     assert seen > 20 and agree > 0.95
     quiet = Maddpg(dataclasses.replace(mcfg, release_explore=0.0), cfg, "gate")
     actions = np.full((16, 5, 2), 0.25)
-    quiet._explore_release(quiet.pad(obs), actions)  # probability 0: nothing changes
+    quiet.explore_release(quiet.pad(obs), actions)  # probability 0: nothing changes
     assert (actions == 0.25).all()

@@ -193,7 +193,7 @@ def test_a_shielded_learner_explores_without_contact_and_keeps_its_own_actions()
     assert (np.linalg.norm(stored, axis=-1) > 1.0).mean() > 0.1  # the uniform draws, not what was flown
     # predict acts through the shield
     obs = model.sim.reset(seed=2)[0]
-    raw = model._act(model.pad(obs), model.acting_actor)
+    raw = model.act(model.pad(obs), model.acting_actor)
     assert model.predict(obs) == pytest.approx(shield_actions(obs, raw, cfg, model.sim.obs_layout, 0.005))
 
 

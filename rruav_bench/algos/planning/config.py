@@ -69,25 +69,25 @@ class PlannerConfig(MethodConfig):
 
     def _check_ranges(self) -> None:
         positive = "a number > 0"
-        self._require("resolution", 0.001 <= self.resolution <= 0.05, "[0.001, 0.05]")
-        self._require("safety_margin", 0.0 < self.safety_margin < 0.05, "(0, 0.05)")
-        self._require(
+        self.require("resolution", 0.001 <= self.resolution <= 0.05, "[0.001, 0.05]")
+        self.require("safety_margin", 0.0 < self.safety_margin < 0.05, "(0, 0.05)")
+        self.require(
             "min_clearance", self.safety_margin < self.min_clearance < 0.05, "(safety_margin, 0.05)"
         )
-        self._require(
+        self.require(
             "fit_clearance", self.min_clearance <= self.fit_clearance < 0.1, "[min_clearance, 0.1)"
         )
         for name in ("rendezvous_clearance", "rejoin_clearance"):
-            self._require(name, self.fit_clearance <= getattr(self, name) < 0.3, "[fit_clearance, 0.3)")
-        self._require("clearance_scale", self.clearance_scale > 0.0, positive)
-        self._require("clearance_weight", self.clearance_weight >= 0.0, "a number >= 0")
-        self._require("narrow_weight", self.narrow_weight >= 1.0, "a number >= 1")
-        self._require("min_combined_run", self.min_combined_run >= 0.0, "a number >= 0")
-        self._require("split_backoff", 0.0 <= self.split_backoff <= 0.5, "[0, 0.5]")
-        self._require("lookahead", 0.0 < self.lookahead <= 1.0, "(0, 1]")
-        self._require("direct_radius", self.direct_radius > 0.0, positive)
-        self._require("avoid_radius", self.avoid_radius >= 0.0, "a number >= 0")
-        self._require("dock_margin", 0.0 <= self.dock_margin < 0.02, "[0, 0.02)")
-        self._require("release_margin", 0.0 <= self.release_margin < 0.5, "[0, 0.5)")
-        self._require("time_margin", self.time_margin >= 0, "an integer >= 0")
-        self._require("rendezvous_allowance", self.rendezvous_allowance >= 0, "an integer >= 0")
+            self.require(name, self.fit_clearance <= getattr(self, name) < 0.3, "[fit_clearance, 0.3)")
+        self.require("clearance_scale", self.clearance_scale > 0.0, positive)
+        self.require("clearance_weight", self.clearance_weight >= 0.0, "a number >= 0")
+        self.require("narrow_weight", self.narrow_weight >= 1.0, "a number >= 1")
+        self.require("min_combined_run", self.min_combined_run >= 0.0, "a number >= 0")
+        self.require("split_backoff", 0.0 <= self.split_backoff <= 0.5, "[0, 0.5]")
+        self.require("lookahead", 0.0 < self.lookahead <= 1.0, "(0, 1]")
+        self.require("direct_radius", self.direct_radius > 0.0, positive)
+        self.require("avoid_radius", self.avoid_radius >= 0.0, "a number >= 0")
+        self.require("dock_margin", 0.0 <= self.dock_margin < 0.02, "[0, 0.02)")
+        self.require("release_margin", 0.0 <= self.release_margin < 0.5, "[0, 0.5)")
+        self.require("time_margin", self.time_margin >= 0, "an integer >= 0")
+        self.require("rendezvous_allowance", self.rendezvous_allowance >= 0, "an integer >= 0")
