@@ -120,6 +120,10 @@ class Sim:
         self._noise_rng = np.random.Generator(np.random.PCG64(noise_ss))
         self._start_rng = np.random.Generator(np.random.PCG64(start_ss))  # start_assembled's draws
         self._eval_cursor = 0
+        self._seed_value = seed
+        # evaluation mode, switch off: each env's disturbance from its layout's own stream
+        self._env_noise: list[np.random.Generator | None] | None = (
+            [None] * self.num_envs if self._eval_seeds is not None and not self.cfg.leader_switch else None)
 
     def _next_layout_seeds(self, count: int) -> np.ndarray:
         if self._eval_seeds is None:
@@ -151,6 +155,8 @@ class Sim:
         if self.cfg.start_assembled > 0 and self._eval_seeds is None:
             self._assemble(rows[self._start_rng.random(len(rows)) < self.cfg.start_assembled])
         self.layout_seed[rows] = seeds
+        if self._env_noise is not None:
+            self._seed_env_noise(rows)
         if self._fields is not None:
             self._set_fields(rows)
         self._acc[rows] = 0.0
@@ -159,6 +165,20 @@ class Sim:
         self._ret[rows] = 0.0
         self._tail[rows] = 0
         self._needs_reset[rows] = False
+
+    def _seed_env_noise(self, rows: np.ndarray) -> None:
+        """Evaluation mode with the switch off: the disturbance of each of ``rows``
+        from a stream of its episode's own, seeded by ``(seed, layout seed)``, so that
+        a layout's episode is the same whatever the batch and the env it lands in."""
+        for e in rows:
+            ss = np.random.SeedSequence([self._seed_value, int(self.layout_seed[e])])
+            self._env_noise[e] = np.random.Generator(np.random.PCG64(ss))
+
+    def _draw_noise(self) -> np.ndarray:
+        """The disturbance's standard normal draws ``(E, 2)`` of this step."""
+        if self._env_noise is None:
+            return self._noise_rng.standard_normal((self.num_envs, 2))
+        return np.stack([g.standard_normal(2) for g in self._env_noise])  # type: ignore[union-attr]
 
     def _assemble(self, rows: np.ndarray) -> None:
         """Dock every aux of ``rows`` in its slot around the leader's start, where the
@@ -247,7 +267,7 @@ class Sim:
         if self.cfg.leader_switch:
             noise = self._zero_noise
         else:
-            noise = self._noise_rng.standard_normal((self.num_envs, 2))
+            noise = self._draw_noise()
         obs = self._empty_obs()
         rew = np.empty((self.num_envs, self.cfg.n_modules), dtype=np.float32)
         kernels.step_batch(
@@ -289,8 +309,9 @@ class Sim:
     def state_dict(self) -> dict[str, Any]:
         """Everything that decides the steps to come, for a checkpoint: ``arrays``
         (the physical state, the episode accumulators and layout seeds, which envs
-        need a reset; numpy arrays, for ``np.savez``) and ``meta`` (the two
-        generators' states and the evaluation cursor; JSON-able). A Sim of the same
+        need a reset; numpy arrays, for ``np.savez``) and ``meta`` (the generators'
+        states, the per-env disturbance streams of evaluation mode among them, and
+        the evaluation cursor; JSON-able). A Sim of the same
         construction given it by :meth:`load_state_dict` steps exactly as this one."""
         arrays = {f"state.{name}": getattr(self.state, name).copy() for name in _STATE_FIELDS}
         arrays.update({name: getattr(self, name).copy() for name in _RUN_ARRAYS})
@@ -298,6 +319,8 @@ class Sim:
                 "layout_rng": self._layout_rng.bit_generator.state,
                 "noise_rng": self._noise_rng.bit_generator.state, "eval_cursor": self._eval_cursor,
                 "start_rng": self._start_rng.bit_generator.state}
+        if self._env_noise is not None:
+            meta["env_noise"] = [None if g is None else g.bit_generator.state for g in self._env_noise]
         return {"arrays": arrays, "meta": meta}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -321,6 +344,11 @@ class Sim:
         self._eval_cursor = int(meta["eval_cursor"])
         if "start_rng" in meta:  # checkpoints written before start_assembled have none
             self._start_rng.bit_generator.state = meta["start_rng"]
+        if self._env_noise is not None and "env_noise" in meta:
+            for e, state in enumerate(meta["env_noise"]):
+                self._env_noise[e] = None if state is None else np.random.Generator(np.random.PCG64())
+                if state is not None:
+                    self._env_noise[e].bit_generator.state = state
         if self._fields is not None:  # derived from the restored layouts
             self._set_fields(np.arange(self.num_envs))
 

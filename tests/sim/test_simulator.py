@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from rruav_bench.sim import NonFiniteActions, Sim, layouts, metric_names, task_config
+from rruav_bench.sim import NonFiniteActions, Sim, layouts, metric_names, slot_offsets, task_config
 
 MOVE = (1.0, 0.0)
 
@@ -288,3 +288,23 @@ def test_reset_envs_restarts_only_those_rows_on_the_streams_next_layout():
     np.testing.assert_array_equal(obs[1][0], fresh[1][0])
     with pytest.raises(ValueError, match=r"Sim\.reset_envs: rows must be in"):
         sim.reset_envs([3], obs)
+
+
+def test_a_resumed_evaluation_simulator_draws_the_same_disturbance():
+    # switch off, layout seeds given: each env's disturbance has a stream of its own
+    cfg = task_config("open", leader_switch=False, max_steps=6)
+    seeds = [11, 12, 13]
+    a = Sim(cfg, task="open", num_envs=2, layout_seeds=seeds)
+    b = Sim(cfg, task="open", num_envs=2, layout_seeds=seeds)
+    a.reset()
+    b.reset()
+    a.state.pos[:, 1:] = a.state.pos[:, :1] + slot_offsets(cfg.formation, cfg.module_radius)
+    a.state.slot_of[:] = np.arange(4)  # assembled: disagreeing commands draw the disturbance
+    moves = np.random.default_rng(0).uniform(-0.3, 0.3, (12, 2, 5, 2))
+    for m in moves[:3]:
+        a.step(m)
+    b.load_state_dict(a.state_dict())
+    for m in moves[3:]:  # through the episodes' ends: the next layouts' streams start
+        a.step(m)
+        b.step(m)
+        np.testing.assert_array_equal(a.state.pos, b.state.pos)
