@@ -378,6 +378,8 @@ CASES = {
     "resume-truncated-model.json": Case(RESUME, f"{CKPT}/model.json: not valid JSON",
                                         corrupt_checkpoint("model.json")),
     "resume-truncated-progress.csv": Case(RESUME, f"{CKPT}/progress.csv", corrupt_checkpoint("progress.csv")),
+    "resume-truncated-timing.json": Case(RESUME, f"{CKPT}/timing.json: cannot resume from this checkpoint",
+                                         corrupt_checkpoint("timing.json")),
     "resume-iddpg-checkpoint-in-dmaddpg-run": Case(RESUME, f"{CKPT}: no model.json: not a MADDPG checkpoint",
                                                    foreign_checkpoint),
     "resume-dmaddpg-checkpoint-in-iddpg-run": Case(

@@ -11,7 +11,7 @@ import pytest
 from rruav_bench.sim import heldout_seeds
 from rruav_bench.sim.metrics import metric_names
 from rruav_bench.suite.results import RunKey, find_runs, read_config, read_progress, read_trajectories
-from rruav_bench.suite.runner import CHECKPOINTS, SuiteProfile, load_suite, run
+from rruav_bench.suite.runner import CHECKPOINTS, TIMING_FILE, SuiteProfile, load_suite, run
 from rruav_bench.suite.stats import summarize
 from rruav_bench.suite.sweep import sweep
 
@@ -78,12 +78,17 @@ def test_interrupted_run_resumes_from_its_last_checkpoint(tmp_path):
     folder = key.path(tmp_path)
     ckpts = list((folder / CHECKPOINTS).glob("step_*"))
     assert [p.name for p in ckpts] == ["step_1000"] and not (folder / "run.json").exists()
+    timing = ckpts[0] / TIMING_FILE
+    assert json.loads(timing.read_text())["seconds"] > 0
+    timing.write_text(json.dumps({"seconds": 5000.0}))  # as if the first process had run for long
     messages: list[str] = []
     done = run(key, tmp_path, SUITE, report=lambda f, m: messages.append(m))
     assert messages[0] == "resumed at 1,000" and done["finished"]
+    # the run's seconds count both processes: 5000 s before the resume, a few after
+    assert done["resumed_at"] == 1000 and 5000.0 < done["train_seconds"] <= done["wall_seconds"] < 5600.0
     # exactly the run that was never interrupted: same curve, same weights, same evaluation
     whole = key.path(tmp_path / "whole")
-    run(key, tmp_path / "whole", SUITE)
+    assert run(key, tmp_path / "whole", SUITE)["resumed_at"] is None
     for name in ("progress.csv", "eval.csv", "trajectories.npz"):
         assert (folder / name).read_bytes() == (whole / name).read_bytes(), name
     assert_same_weights(folder / "model", whole / "model")

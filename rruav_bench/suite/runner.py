@@ -65,6 +65,8 @@ from rruav_bench.suite.runconfig import RunConfig, RunSettings
 Report = Callable[[float, str], None]
 CHECKPOINTS = "checkpoints"
 MODEL_DIR = "model"
+#: in each checkpoint: the seconds the run has spent up to it, over all its processes
+TIMING_FILE = "timing.json"
 HEADLINE = ("success", "reached", "formation_ratio", "obstacle_collisions", "splits", "return")
 
 
@@ -238,17 +240,19 @@ def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any], repor
     _remove_temporaries(run_dir)
     atomic_write_text(run_dir / CONFIG_FILE, json.dumps(cfg, indent=2, allow_nan=False) + "\n")
     report = report or (lambda fraction, message: None)
-    t0 = time.perf_counter()
+    clock = _RunClock()
     spec = get_method(rc.learner)
     sim_cfg, budget = rc.sim_config, rc.n_timesteps
     model = spec.factory(rc.method_config, sim_cfg, key.task, key.seed)
+    resumed_at = None
     if spec.learns:
         logger = None if tensorboard is None else tensorboard_logger(Path(tensorboard), key)
-        model = _train(model, key, run_dir, sim_cfg, budget, rc.checkpoint_every, report, logger)
+        model, resumed_at = _train(model, key, run_dir, sim_cfg, budget, rc.checkpoint_every, report,
+                                   clock, logger)
         model.save(run_dir / MODEL_DIR)
     else:
         atomic_write_csv(run_dir / PROGRESS_FILE, pd.DataFrame(columns=_progress_columns(sim_cfg)))
-    train_s = time.perf_counter() - t0
+    train_s = clock.seconds()
     report(1.0, "evaluating")
     seeds = list(rc.eval.layout_seeds)
     ev = evaluate(model, sim_cfg, key.task, seeds, num_envs=rc.eval.num_envs)
@@ -259,7 +263,8 @@ def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any], repor
     means = ev.drop(columns=["layout_seed"]).mean()
     done = {
         "run": str(key), "finished": True, "train_seconds": round(train_s, 3),
-        "wall_seconds": round(time.perf_counter() - t0, 3), "n_timesteps": budget,
+        "wall_seconds": round(clock.seconds(), 3), "n_timesteps": budget,
+        "resumed_at": resumed_at,
         "headline": {k: float(means[k]) for k in HEADLINE},
     }
     atomic_write_text(run_dir / DONE_FILE, json.dumps(done, indent=2, allow_nan=False) + "\n")
@@ -321,15 +326,44 @@ def tensorboard_logger(folder: Path, key: RunKey) -> Any:
     return configure(str(folder / key.profile / key.task / key.method / f"seed_{key.seed}"), ["tensorboard"])
 
 
+class _RunClock:
+    """A run's seconds over all the processes that worked on it: this one's, plus
+    those a resumed checkpoint had spent (its :data:`TIMING_FILE`)."""
+
+    def __init__(self) -> None:
+        self.t0, self.before = time.perf_counter(), 0.0
+
+    def seconds(self) -> float:
+        return self.before + time.perf_counter() - self.t0
+
+    def resume(self, ckpt: Path) -> None:
+        """Add what ``ckpt`` had spent (nothing for a checkpoint written before
+        :data:`TIMING_FILE` existed)."""
+        path = ckpt / TIMING_FILE
+        if not path.is_file():
+            return
+        try:
+            seconds = json.loads(path.read_text())["seconds"]
+            if not isinstance(seconds, (int, float)) or not 0 <= seconds < float("inf"):
+                raise ValueError(f"seconds {seconds!r} is not a time")
+        except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError) as err:
+            raise ValueError(f"{path}: cannot resume from this checkpoint ({err})") from None
+        self.before = float(seconds)
+
+
 def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: int, every: int,
-           report: Report, logger: Any = None) -> Any:
+           report: Report, clock: _RunClock, logger: Any = None) -> tuple[Any, int | None]:
+    """The trained model, and the timestep it resumed at (None: trained from 0)."""
     ckpt_root = run_dir / CHECKPOINTS
     rows: list[dict[str, float]] = []
     _sweep_discarded(ckpt_root)  # a kill midway through a discard, even after the last checkpoint
     latest = _latest_checkpoint(ckpt_root)
+    resumed_at = None
     if latest is not None:
         model = type(model).load_checkpoint(latest, task=key.task, sim_cfg=sim_cfg)
         rows = _read_checkpoint_progress(latest, sim_cfg)
+        clock.resume(latest)
+        resumed_at = int(model.num_timesteps)
         report(model.num_timesteps / budget, f"resumed at {model.num_timesteps:,d}")
     if logger is not None:
         model.set_logger(logger)
@@ -338,10 +372,11 @@ def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: i
         target = min(budget, (model.num_timesteps // every + 1) * every)
         collector.learn(target)
         # the last one guards the evaluation; it needs no replay buffer
-        _write_checkpoint(model, ckpt_root, collector.rows, sim_cfg, final=model.num_timesteps >= budget)
+        _write_checkpoint(model, ckpt_root, collector.rows, sim_cfg, final=model.num_timesteps >= budget,
+                          seconds=clock.seconds())
         collector.ticker.tick(force=True)
     atomic_write_csv(run_dir / PROGRESS_FILE, collector.frame(sim_cfg))
-    return model
+    return model, resumed_at
 
 
 class _Ticker:
@@ -444,11 +479,12 @@ def _latest_checkpoint(root: Path) -> Path | None:
 
 
 def _write_checkpoint(model: Any, root: Path, rows: list[dict[str, float]], sim_cfg: SimConfig,
-                      final: bool) -> None:
+                      final: bool, seconds: float) -> None:
     path = root / f"step_{model.num_timesteps}"
     _discard(path)  # an incomplete one a kill left behind
     model.save_checkpoint(path, include_buffer=not final)
     atomic_write_csv(path / PROGRESS_FILE, pd.DataFrame(rows, columns=_progress_columns(sim_cfg)))
+    atomic_write_text(path / TIMING_FILE, json.dumps({"seconds": round(seconds, 3)}) + "\n")
     atomic_write_text(path / "complete", f"{model.num_timesteps}\n{len(rows)}\n")  # step, curve rows
     for old in root.glob("step_*"):
         if old != path:
