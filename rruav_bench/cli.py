@@ -231,6 +231,19 @@ def cmd_eval(args: argparse.Namespace) -> int:
     key = _key(args)
     _check_int("--episodes", args.episodes, 1)
     run_dir = key.path(args.results)
+    if args.rewrite:
+        if args.episodes or args.out:
+            raise ValueError("eval --rewrite: scores the run's own held-out layouts into its folder; "
+                             "it takes neither --episodes nor --out")
+        from rruav_bench.suite.runner import reevaluate
+
+        done = reevaluate(run_dir)
+        print(f"{key}: eval.csv, trajectories.npz and run.json rewritten in "
+              f"{done['evaluated_again']['seconds']:.0f} s; "
+              + "  ".join(f"{k} {v:.3f}" for k, v in done["headline"].items()))
+        print(f"then: rruav-bench figs --profile {key.profile} --results {args.results} "
+              "(the summary and the figures)")
+        return 0
     rc = read_run_config(need_file(run_dir / CONFIG_FILE))[0]
     sim_cfg = rc.sim_config
     spec = get_method(key.method)
@@ -481,6 +494,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_args(p)
     p.add_argument("--episodes", type=int, default=None, help="held-out layouts (default: the run's)")
     p.add_argument("--out", type=Path, help="write one CSV row per layout here (results/ is not touched)")
+    p.add_argument("--rewrite", action="store_true",
+                   help="score the finished run again with this version's evaluation, in its folder "
+                        "(eval.csv, trajectories.npz, run.json's headline; training untouched)")
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("reproduce", help="the whole suite of a profile, then summary and figures")

@@ -357,6 +357,8 @@ CASES = {
     "eval-truncated-model": Case("eval --method dmaddpg --task open --results {T}/results",
                                  "model/weights.pt: cannot load",
                                  copy_run("dmaddpg", lambda d: truncate(d / "model" / "weights.pt"))),
+    "eval-rewrite-with-episodes": Case("eval --method planner --task open --results {R} --rewrite "
+                                       "--episodes 3", "eval --rewrite: scores the run's own"),
     "replay-no-such-run": Case("replay --method dmaddpg --task lab --results {R} --out {T}/r.gif",
                                "smoke/lab/dmaddpg/seed_0: no such run folder"),
     "replay-episode-99": Case("replay --method planner --task open --episode 99 --results {R} "

@@ -11,7 +11,7 @@ import pytest
 from rruav_bench.sim import heldout_seeds
 from rruav_bench.sim.metrics import metric_names
 from rruav_bench.suite.results import RunKey, find_runs, read_config, read_progress, read_trajectories
-from rruav_bench.suite.runner import CHECKPOINTS, TIMING_FILE, SuiteProfile, load_suite, run
+from rruav_bench.suite.runner import CHECKPOINTS, TIMING_FILE, SuiteProfile, load_suite, reevaluate, run
 from rruav_bench.suite.stats import summarize
 from rruav_bench.suite.sweep import sweep
 
@@ -51,6 +51,18 @@ def test_a_run_writes_its_folder(tmp_path):
     assert [p.name for p in (folder / CHECKPOINTS).iterdir()] == ["step_3000"]
     assert (final / "complete").is_file() and not (final / "buffer.npz").exists()
     assert find_runs(tmp_path, "smoke") == [key]
+    # scored again from its saved model: the same files, the training record kept
+    scored = (folder / "eval.csv").read_bytes()
+    (folder / "eval.csv").write_text("layout_seed\n")
+    again = reevaluate(folder)
+    assert (folder / "eval.csv").read_bytes() == scored
+    assert again["train_seconds"] == done["train_seconds"] and again["headline"] == done["headline"]
+    assert json.loads((folder / "run.json").read_text())["evaluated_again"]["seconds"] > 0
+
+
+def test_only_a_finished_run_is_scored_again(tmp_path):
+    with pytest.raises(ValueError, match="not a finished run"):
+        reevaluate(tmp_path)
 
 
 def test_finished_run_is_skipped_and_another_configuration_refused(tmp_path):

@@ -59,7 +59,7 @@ from rruav_bench.suite.results import (
     TRAJECTORIES_FILE,
     RunKey,
 )
-from rruav_bench.suite.runconfig import RunConfig, RunSettings
+from rruav_bench.suite.runconfig import RunConfig, RunSettings, read_run_config
 
 #: ``report(fraction_done, message)``: progress of one run, for the sweep's display
 Report = Callable[[float, str], None]
@@ -254,21 +254,55 @@ def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any], repor
         atomic_write_csv(run_dir / PROGRESS_FILE, pd.DataFrame(columns=_progress_columns(sim_cfg)))
     train_s = clock.seconds()
     report(1.0, "evaluating")
-    seeds = list(rc.eval.layout_seeds)
-    ev = evaluate(model, sim_cfg, key.task, seeds, num_envs=rc.eval.num_envs)
-    atomic_write_csv(run_dir / EVAL_FILE, ev)
-    if rc.eval.trajectory_episodes:
-        traj = record_episodes(model, sim_cfg, key.task, seeds[: rc.eval.trajectory_episodes])
-        atomic_write(run_dir / TRAJECTORIES_FILE, lambda f: np.savez_compressed(f, **traj), binary=True)
-    means = ev.drop(columns=["layout_seed"]).mean()
+    headline = _evaluate_into(model, rc, run_dir)
     done = {
         "run": str(key), "finished": True, "train_seconds": round(train_s, 3),
         "wall_seconds": round(clock.seconds(), 3), "n_timesteps": budget,
-        "resumed_at": resumed_at,
-        "headline": {k: float(means[k]) for k in HEADLINE},
+        "resumed_at": resumed_at, "headline": headline,
     }
     atomic_write_text(run_dir / DONE_FILE, json.dumps(done, indent=2, allow_nan=False) + "\n")
     return {**done, "skipped": False}
+
+
+def _evaluate_into(model: Any, rc: RunConfig, run_dir: Path) -> dict[str, float]:
+    """Score ``model`` on the run's held-out layouts: write ``eval.csv`` and
+    ``trajectories.npz``; return the headline means."""
+    seeds = list(rc.eval.layout_seeds)
+    ev = evaluate(model, rc.sim_config, rc.key.task, seeds, num_envs=rc.eval.num_envs)
+    atomic_write_csv(run_dir / EVAL_FILE, ev)
+    if rc.eval.trajectory_episodes:
+        traj = record_episodes(model, rc.sim_config, rc.key.task, seeds[: rc.eval.trajectory_episodes])
+        atomic_write(run_dir / TRAJECTORIES_FILE, lambda f: np.savez_compressed(f, **traj), binary=True)
+    means = ev.drop(columns=["layout_seed"]).mean()
+    return {k: float(means[k]) for k in HEADLINE}
+
+
+def reevaluate(run_dir: Path) -> dict[str, Any]:
+    """Score a finished run again with this version's evaluation, in place: its
+    ``eval.csv``, ``trajectories.npz`` and ``run.json``'s headline are rewritten
+    from its saved model (scripted methods: rebuilt from its configuration); the
+    training and its times stay; ``run.json`` gains ``evaluated_again`` (this
+    version's commit, the seconds it took). For a fix to the evaluation that
+    leaves training alone (``rruav-bench eval --rewrite``)."""
+    run_dir = Path(run_dir)
+    if not (run_dir / DONE_FILE).is_file():
+        raise ValueError(f"{run_dir}: not a finished run (no {DONE_FILE}); train it first")
+    rc = read_run_config(run_dir / CONFIG_FILE)[0]
+    spec = get_method(rc.learner)
+    with claim(run_dir):  # not under a sweep that is training or skipping it
+        t0 = time.perf_counter()
+        if spec.learns:
+            if not (run_dir / MODEL_DIR).is_dir():
+                raise ValueError(f"{run_dir}: no trained model to evaluate (its {MODEL_DIR}/ is not here)")
+            model = spec.loader(run_dir / MODEL_DIR, rc.key.task, rc.sim_config)
+        else:
+            model = spec.factory(rc.method_config, rc.sim_config, rc.key.task, rc.key.seed)
+        done = json.loads((run_dir / DONE_FILE).read_text())
+        done["headline"] = _evaluate_into(model, rc, run_dir)
+        done["evaluated_again"] = {"git_commit": provenance()["git_commit"],
+                                   "seconds": round(time.perf_counter() - t0, 3)}
+        atomic_write_text(run_dir / DONE_FILE, json.dumps(done, indent=2, allow_nan=False) + "\n")
+    return done
 
 
 def _remove_temporaries(run_dir: Path) -> None:
@@ -511,5 +545,5 @@ def _sweep_discarded(root: Path) -> None:
         shutil.rmtree(trash, ignore_errors=True)
 
 
-__all__ = ["SuiteProfile", "check_folder", "estimate_seconds", "load_suite", "provenance", "resolve",
-           "resolve_config", "run", "run_config"]
+__all__ = ["SuiteProfile", "check_folder", "estimate_seconds", "load_suite", "provenance", "reevaluate",
+           "resolve", "resolve_config", "run", "run_config"]
