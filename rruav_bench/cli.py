@@ -232,9 +232,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     _check_int("--episodes", args.episodes, 1)
     run_dir = key.path(args.results)
     if args.rewrite:
-        if args.episodes or args.out:
+        if args.episodes or args.out or args.set:
             raise ValueError("eval --rewrite: scores the run's own held-out layouts into its folder; "
-                             "it takes neither --episodes nor --out")
+                             "it takes neither --episodes, --out nor --set")
         from rruav_bench.suite.runner import reevaluate
 
         done = reevaluate(run_dir)
@@ -245,7 +245,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
               "(the summary and the figures)")
         return 0
     rc = read_run_config(need_file(run_dir / CONFIG_FILE))[0]
-    sim_cfg = rc.sim_config
+    changes = _parse_overrides(args.set)
+    sim_cfg = rc.sim_config.replace(**changes) if changes else rc.sim_config
     spec = get_method(key.method)
     if spec.learns:
         if not (run_dir / MODEL_DIR).is_dir():
@@ -255,7 +256,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
         model = spec.factory(rc.method_config, sim_cfg, key.task, key.seed)
     n = args.episodes or rc.eval.episodes
     frame = evaluate(model, sim_cfg, key.task, heldout_seeds(key.task, n))
-    print(f"{key}: {n} held-out layouts, deterministic policy")
+    changed = ", ".join(f"{k}={v!r}" for k, v in changes.items())
+    print(f"{key}: {n} held-out layouts, deterministic policy"
+          + (f", the model changed: {changed}" if changed else ""))
     print(frame.drop(columns=["layout_seed"]).mean().to_string(float_format=lambda x: f"{x:9.3f}"))
     if args.out:
         atomic_write_csv(args.out, frame)
@@ -494,6 +497,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_args(p)
     p.add_argument("--episodes", type=int, default=None, help="held-out layouts (default: the run's)")
     p.add_argument("--out", type=Path, help="write one CSV row per layout here (results/ is not touched)")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="score under a changed model: SimConfig overrides of the run's, e.g. "
+                        "--set conflict_gain=0 (results/ is not touched)")
     p.add_argument("--rewrite", action="store_true",
                    help="score the finished run again with this version's evaluation, in its folder "
                         "(eval.csv, trajectories.npz, run.json's headline; training untouched)")

@@ -85,6 +85,11 @@ def test_replay_and_eval_of_a_finished_run(smoke, tmp_path, capsys):
     assert main(["eval", *args, "--out", str(out)]) == 0
     saved = pd.read_csv(RunKey("smoke", "gate", "planner", 0).path(root / "results") / "eval.csv")
     pd.testing.assert_frame_equal(pd.read_csv(out), saved)
+    # under a changed model: the planner that may not leave the start reaches nothing
+    short = tmp_path / "short.csv"
+    assert main(["eval", *args, "--set", "max_steps=1", "--out", str(short)]) == 0
+    assert "the model changed: max_steps=1" in capsys.readouterr().out
+    assert (pd.read_csv(short)["steps"] == 1).all() and (pd.read_csv(short)["reached"] == 0).all()
     args[1] = "dmaddpg"
     assert main(["eval", *args, "--episodes", "2"]) == 0
     assert "2 held-out layouts" in capsys.readouterr().out
