@@ -1,6 +1,7 @@
 """The package's shape: the top level holds the packages, ``cli.py`` and ``io.py``;
 no module imports one that imports it back; no file imports another's private
-(underscore) names. Read from the source with :mod:`ast`, nothing is imported."""
+(underscore) names or uses an underscore attribute that only another file defines.
+Read from the source with :mod:`ast`, nothing is imported."""
 
 from __future__ import annotations
 
@@ -106,3 +107,52 @@ def test_no_file_imports_a_private_name_of_another(folder):
                     if a.name.startswith("_") and not a.name.startswith("__")
                 ]
     assert private == []
+
+
+#: underscore attributes that are other libraries' and read where ours cannot help it
+FOREIGN_PRIVATE = {"_episode_num": "Stable-Baselines3's episode counter (OffPolicyAlgorithm)"}
+
+
+def defined_names(tree: ast.AST) -> set[str]:
+    """Names a file defines: functions, classes, and the targets of its assignments
+    (attributes and names, inside tuples too)."""
+    out: set[str] = set()
+
+    def targets(node: ast.AST) -> None:
+        if isinstance(node, ast.Attribute):
+            out.add(node.attr)
+        elif isinstance(node, ast.Name):
+            out.add(node.id)
+        elif isinstance(node, (ast.Tuple, ast.List)):
+            for elt in node.elts:
+                targets(elt)
+
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            out.add(node.name)
+        elif isinstance(node, ast.Assign):
+            for target in node.targets:
+                targets(target)
+        elif isinstance(node, (ast.AnnAssign, ast.AugAssign)):
+            targets(node.target)
+    return out
+
+
+def test_no_file_uses_a_private_attribute_defined_in_another():
+    files = sorted(p for folder in ("rruav_bench", "tests", "bench") for p in (ROOT / folder).rglob("*.py"))
+    trees = {p: ast.parse(p.read_text()) for p in files}
+    defined = {p: defined_names(t) for p, t in trees.items()}
+    ours = set().union(*defined.values())
+    used = []
+    for path, tree in trees.items():
+        for node in ast.walk(tree):
+            name = node.attr if isinstance(node, ast.Attribute) else ""
+            if (name.startswith("_") and not name.startswith("__") and name in ours
+                    and name not in defined[path] and name not in FOREIGN_PRIVATE):
+                used.append(f"{path.relative_to(ROOT)}:{node.lineno} {name}")
+    assert used == []
+
+
+def test_defined_names_reads_assignments_and_not_reads():
+    tree = ast.parse("x._hidden = 1\ny = (a._p, b._q)\n")
+    assert {"_hidden", "_p", "_q"} - defined_names(tree) == {"_p", "_q"}
