@@ -346,9 +346,11 @@ class Sim:
             self._start_rng.bit_generator.state = meta["start_rng"]
         if self._env_noise is not None and "env_noise" in meta:
             for e, state in enumerate(meta["env_noise"]):
-                self._env_noise[e] = None if state is None else np.random.Generator(np.random.PCG64())
+                gen = None
                 if state is not None:
-                    self._env_noise[e].bit_generator.state = state
+                    gen = np.random.Generator(np.random.PCG64(0))  # its state replaced at once
+                    gen.bit_generator.state = state
+                self._env_noise[e] = gen
         if self._fields is not None:  # derived from the restored layouts
             self._set_fields(np.arange(self.num_envs))
 
