@@ -220,13 +220,12 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from rruav_bench.algos.registry import get_method
     from rruav_bench.io import atomic_write_csv
     from rruav_bench.sim import heldout_seeds
     from rruav_bench.suite.evaluation import evaluate
     from rruav_bench.suite.results import CONFIG_FILE, need_file
     from rruav_bench.suite.runconfig import read_run_config
-    from rruav_bench.suite.runner import MODEL_DIR
+    from rruav_bench.suite.runner import run_model
 
     key = _key(args)
     _check_int("--episodes", args.episodes, 1)
@@ -247,13 +246,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     rc = read_run_config(need_file(run_dir / CONFIG_FILE))[0]
     changes = _parse_overrides(args.set)
     sim_cfg = rc.sim_config.replace(**changes) if changes else rc.sim_config
-    spec = get_method(key.method)
-    if spec.learns:
-        if not (run_dir / MODEL_DIR).is_dir():
-            raise ValueError(f"{run_dir}: no trained model (train it first: `rruav-bench train ...`)")
-        model = spec.loader(run_dir / MODEL_DIR, key.task, sim_cfg)
-    else:  # a scripted method: built from the run's own configuration, as it was run
-        model = spec.factory(rc.method_config, sim_cfg, key.task, key.seed)
+    model = run_model(run_dir, rc, sim_cfg)
     n = args.episodes or rc.eval.episodes
     frame = evaluate(model, sim_cfg, key.task, heldout_seeds(key.task, n))
     changed = ", ".join(f"{k}={v!r}" for k, v in changes.items())

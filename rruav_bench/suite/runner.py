@@ -288,15 +288,9 @@ def reevaluate(run_dir: Path) -> dict[str, Any]:
     if not (run_dir / DONE_FILE).is_file():
         raise ValueError(f"{run_dir}: not a finished run (no {DONE_FILE}); train it first")
     rc = read_run_config(run_dir / CONFIG_FILE)[0]
-    spec = get_method(rc.learner)
     with claim(run_dir):  # not under a sweep that is training or skipping it
         t0 = time.perf_counter()
-        if spec.learns:
-            if not (run_dir / MODEL_DIR).is_dir():
-                raise ValueError(f"{run_dir}: no trained model to evaluate (its {MODEL_DIR}/ is not here)")
-            model = spec.loader(run_dir / MODEL_DIR, rc.key.task, rc.sim_config)
-        else:
-            model = spec.factory(rc.method_config, rc.sim_config, rc.key.task, rc.key.seed)
+        model = run_model(run_dir, rc, rc.sim_config)
         done = json.loads((run_dir / DONE_FILE).read_text())
         done["headline"] = _evaluate_into(model, rc, run_dir)
         done["evaluated_again"] = {"git_commit": provenance()["git_commit"],
@@ -358,6 +352,17 @@ def tensorboard_logger(folder: Path, key: RunKey) -> Any:
     except ImportError:
         raise ValueError("--tensorboard needs TensorBoard: pip install -e '.[tensorboard]'") from None
     return configure(str(folder / key.profile / key.task / key.method / f"seed_{key.seed}"), ["tensorboard"])
+
+
+def run_model(run_dir: Path, rc: RunConfig, sim_cfg: SimConfig) -> Any:
+    """The policy of the run ``rc`` in ``run_dir``: its saved model, or for a
+    scripted method the method built from the run's own configuration."""
+    spec = get_method(rc.learner)
+    if not spec.learns:
+        return spec.factory(rc.method_config, sim_cfg, rc.key.task, rc.key.seed)
+    if not (run_dir / MODEL_DIR).is_dir():
+        raise ValueError(f"{run_dir}: no trained model (train it first: `rruav-bench train ...`)")
+    return spec.loader(run_dir / MODEL_DIR, rc.key.task, sim_cfg)
 
 
 class _RunClock:
@@ -546,4 +551,4 @@ def _sweep_discarded(root: Path) -> None:
 
 
 __all__ = ["SuiteProfile", "check_folder", "estimate_seconds", "load_suite", "provenance", "reevaluate",
-           "resolve", "resolve_config", "run", "run_config"]
+           "resolve", "resolve_config", "run", "run_config", "run_model"]
