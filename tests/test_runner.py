@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -151,6 +152,31 @@ def test_same_run_twice_and_across_jobs_gives_identical_eval(tmp_path):
     row = summary.query("method == 'planner' and metric == 'success'").iloc[0]
     ev = pd.read_csv(RunKey("smoke", "open", "planner", 0).path(tmp_path / "a") / "eval.csv")
     assert row["mean"] == ev["success"].mean() and row["n_seeds"] == 1
+
+
+def test_workers_share_the_cores_out_for_the_simulator(monkeypatch):
+    import numba
+
+    from rruav_bench.suite import sweep as sweep_mod
+
+    cap = numba.config.NUMBA_NUM_THREADS
+    assert sweep_mod.worker_threads(1, cores=2) == min(cap, 2)
+    assert sweep_mod.worker_threads(2, cores=2) == 1
+    assert sweep_mod.worker_threads(4, cores=2) == 1  # never 0
+    assert sweep_mod.worker_threads(2, cores=1024) == cap  # never above numba's own cap
+    # the worker sets it before its run starts
+    monkeypatch.setattr(sweep_mod, "run_config", lambda *a, **k: {"threads": numba.get_num_threads()})
+    before = numba.get_num_threads()
+    try:
+        rc = SimpleNamespace(key="quick/gate/dmaddpg/seed_0")
+        assert sweep_mod.run_worker(rc, "", _NoQueue(), None, numba_threads=1) == {"threads": 1}
+    finally:
+        numba.set_num_threads(before)
+
+
+class _NoQueue:
+    def put(self, item: object) -> None:
+        pass
 
 
 def test_a_failing_run_is_reported_and_the_others_finish(tmp_path):

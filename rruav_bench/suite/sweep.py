@@ -60,13 +60,30 @@ class SweepResult:
         return not self.failed
 
 
-def run_worker(rc: RunConfig, root: str, updates: Any, tensorboard: str | None = None) -> dict[str, Any]:
+def worker_threads(jobs: int, cores: int | None = None) -> int:
+    """The simulator's numba threads in each of ``jobs`` workers sharing ``cores``
+    (default: this machine's): the cores shared out, at least 1 and at most numba's
+    own cap (``NUMBA_NUM_THREADS``). Without it every worker started one thread per
+    core, ``jobs`` times too many. The numbers do not depend on it: each environment
+    is one iteration of the parallel kernels (``tests/sim/test_threads.py``)."""
+    import numba
+
+    cores = cores or os.cpu_count() or 1
+    return max(1, min(numba.config.NUMBA_NUM_THREADS, cores // jobs))
+
+
+def run_worker(rc: RunConfig, root: str, updates: Any, tensorboard: str | None = None,
+               numba_threads: int | None = None) -> dict[str, Any]:
     """One run in a worker (a pool process or a Ray task), its progress put on
     ``updates`` as ``(key, fraction, message)``; a run another process trains
-    returns ``{"busy": why}``."""
+    returns ``{"busy": why}``. ``numba_threads``: the simulator's threads
+    (:func:`worker_threads`; default numba's, one per core)."""
+    import numba
     import torch
 
     torch.set_num_threads(1)  # the same numbers at any --jobs (MADDPG sets its own count)
+    if numba_threads is not None:
+        numba.set_num_threads(numba_threads)
 
     def report(fraction: float, message: str) -> None:
         updates.put((rc.key, fraction, message))
@@ -153,7 +170,8 @@ def _local(pending: list[RunConfig], root: str, jobs: int, result: SweepResult, 
                                       initargs=(os.getpid(),)) as pool:
         updates = manager.Queue()
         futures: dict[Future, RunKey] = {
-            pool.submit(run_worker, rc, root, updates, tensorboard): rc.key for rc in pending}
+            pool.submit(run_worker, rc, root, updates, tensorboard, worker_threads(jobs)): rc.key
+            for rc in pending}
         _watch(futures, updates, result, out, status_every, progress)
 
 
@@ -175,7 +193,8 @@ def _ray(pending: list[RunConfig], root: str, jobs: int, address: str | None, re
     try:
         updates = Queue()  # an actor: the tasks' progress reports, as the pool's manager queue
         task = ray.remote(**RAY_TASK_OPTIONS)(run_worker)
-        refs = {task.remote(rc, root, updates, tensorboard): rc.key for rc in pending}
+        threads = worker_threads(1, int(RAY_TASK_OPTIONS["num_cpus"]))  # a task's CPUs, on any node
+        refs = {task.remote(rc, root, updates, tensorboard, threads): rc.key for rc in pending}
         last = time.perf_counter()
         while refs:
             ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
