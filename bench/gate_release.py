@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> None:
         from rruav_bench.suite.evaluation import record_episodes
 
         saved = json.loads((args.model / "model.json").read_text())
-        cfg = SimConfig.from_dict(SimConfig.upgrade(saved["sim"]))
+        cfg = SimConfig.from_dict(saved["sim"])
         tr = record_episodes(Maddpg.load(args.model), cfg, "gate", heldout_seeds("gate", args.episodes))
         r_o = cfg.obstacle_radius
     df = release_table(tr, r_o)

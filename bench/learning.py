@@ -297,7 +297,7 @@ def redraw(save: str | Path, png: str | Path) -> None:
     (``trajectories.npz``), its model (``model.json``'s ``sim``) and the title."""
     save = Path(save)
     model = json.loads((save / "model.json").read_text())
-    sim_cfg = SimConfig.from_dict(SimConfig.upgrade(model["sim"]))
+    sim_cfg = SimConfig.from_dict(model["sim"])
     title = json.loads((save / FIGURE_TITLE).read_text())
     fig6_figure(read_npz(save / "trajectories.npz"), sim_cfg, png, title["what"], title["run"],
                 task=model["task"])

@@ -4,6 +4,7 @@ rerun it, and `rruav-bench train --from-config` reruns it from that file alone."
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -68,31 +69,29 @@ def test_train_from_a_bad_config_names_the_field(original, tmp_path, capsys, edi
     assert not (tmp_path / "r").exists()
 
 
-@pytest.mark.parametrize(("section", "required"), [("method_config", "tau"), ("sim_config", "k")])
-def test_a_config_written_before_a_field_existed_still_reads_and_matches(original, tmp_path, section,
-                                                                         required):
-    """``MethodConfig.absent_means`` and ``SimConfig.absent_means``: a ``config.json``
-    without the method or model fields added since (e.g. the committed
-    ``results/quick``, written before the learning levers) reads as the same run,
-    and its folder counts as finished with this version's configuration of it."""
-    import shutil
-
-    from rruav_bench.algos.maddpg import MaddpgConfig
-    from rruav_bench.sim import SimConfig
+@pytest.mark.parametrize(("section", "field"), [("method_config", "shield_margin"), ("method_config", "tau"),
+                                              ("sim_config", "apart_penalty"), ("sim_config", "k")])
+def test_a_config_without_a_field_is_refused_with_the_field_named(original, tmp_path, section, field):
+    """A ``config.json`` lacking a field, one added late (``shield_margin``,
+    ``apart_penalty``) or one of the first, does not read: nothing stands in for it."""
     from rruav_bench.suite.runconfig import read_run_config
-    from rruav_bench.suite.runner import check_folder
 
-    absent = {"method_config": MaddpgConfig, "sim_config": SimConfig}[section].absent_means
-    run_dir = tmp_path / "old"
-    shutil.copytree(KEY.path(original), run_dir)
-    cfg = json.loads((run_dir / "config.json").read_text())
-    for name in absent:
-        del cfg[section][name]
-    (run_dir / "config.json").write_text(json.dumps(cfg))
-    rc, _ = read_run_config(run_dir / "config.json")
-    assert {k: getattr(getattr(rc, section), k) for k in absent} == absent
-    assert check_folder(run_dir, rc.to_dict()) is True
-    del cfg[section][required]  # a field that is not in absent_means is still required
-    (run_dir / "config.json").write_text(json.dumps(cfg))
-    with pytest.raises(ValueError, match="missing key"):
-        read_run_config(run_dir / "config.json")
+    cfg = json.loads((KEY.path(original) / "config.json").read_text())
+    del cfg[section][field]
+    path = tmp_path / "config.json"
+    path.write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match=f"{section}: missing key\\(s\\) '{field}'"):
+        read_run_config(path)
+
+
+def test_every_committed_run_configuration_reads():
+    """Every ``config.json`` under ``results/`` reads with this version: those written
+    before a field existed had it written in when ``absent_means`` went
+    (docs/learning.md, "Options removed from the learner")."""
+    from rruav_bench.suite.runconfig import read_run_config
+
+    root = Path(__file__).resolve().parents[1] / "results"
+    paths = sorted(root.rglob("config.json"))
+    assert len(paths) > 50
+    for path in paths:
+        read_run_config(path)

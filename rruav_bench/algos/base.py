@@ -17,8 +17,6 @@ from typing import Any, ClassVar, Protocol, TypeVar
 
 import numpy as np
 
-from rruav_bench.sim.config import fill_absent
-
 Obs = tuple[np.ndarray, np.ndarray]
 C = TypeVar("C", bound="MethodConfig")
 
@@ -48,21 +46,16 @@ class MethodConfig:
     #: capability flags (BenchMARL style), read by the registry and the tests
     learns: ClassVar[bool] = True
     centralized_critic: ClassVar[bool] = False
-    #: fields added after configurations were first written, each with the value a
-    #: configuration without it stands for (the behaviour before the field existed),
-    #: so that older ``config.json`` files still read and still match their run
-    absent_means: ClassVar[Mapping[str, Any]] = {}
     #: fields removed since configurations were first written, each with the value
     #: that switched it off and the last commit that had it (docs/learning.md), so
     #: that older files that left it off still read and still match their run
     removed: ClassVar[Mapping[str, tuple[Any, str]]] = {}
 
     @classmethod
-    def upgrade(cls, data: Any) -> Any:
-        """``data`` with the fields of :attr:`absent_means` it lacks filled in
-        (:func:`~rruav_bench.sim.config.fill_absent`) and the :attr:`removed` ones
-        dropped; a removed option that is on is refused with the commit that had it."""
-        data = fill_absent(data, cls.absent_means)
+    def drop_removed(cls, data: Any) -> Any:
+        """``data`` without the :attr:`removed` fields; a removed option that is on is
+        refused with the commit that had it. Anything that is not a mapping is returned
+        as is, for the checks to name."""
         if not isinstance(data, Mapping):
             return data
         for name, (off, commit) in cls.removed.items():

@@ -24,7 +24,7 @@ import json
 import pickle
 import zipfile
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -56,9 +56,6 @@ BUFFER_FILE = "buffer.npz"
 
 @dataclasses.dataclass(frozen=True)
 class IddpgConfig(MethodConfig):
-    absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
-        "demo_episodes": 0, "shield_margin": None}
-
     """Hyper-parameters of :class:`Iddpg` (SB3 ``DDPG`` arguments unless stated).
 
     Counts in timesteps are SB3's: one VecEnv step of E envs with N agents is

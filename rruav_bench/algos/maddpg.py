@@ -76,11 +76,6 @@ class MaddpgConfig(MethodConfig):
     """Hyper-parameters of MADDPG (the paper's Table I values are the ``paper`` profile)."""
 
     centralized_critic: ClassVar[bool] = True
-    absent_means: ClassVar[dict[str, Any]] = {  # added after results/quick was written
-        "actor_smoothing": 0.0, "n_step": 1, "action_smoothness": 0.0,
-        "actor_average_tau": 0.0, "demo_episodes": 0, "demo_fraction": 0.25, "demo_bc": 0.0,
-        "demo_q_filter": True, "demo_pretrain_updates": 0, "obs_sort_obstacles": False,
-        "release_explore": 0.0, "release_explore_radius": 0.3, "shield_margin": None}
     removed: ClassVar[dict[str, tuple[Any, str]]] = {  # measured no gain on `open` (docs/learning.md)
         **_removed_after("5fcfe2e", lr_final_fraction=1.0, noise_per_env="same", action_l2=0.0,
                          action_l2_aux=0.0, action_l2_leader=0.0, docked_target="zero", obs_zoom=0.0),
@@ -733,11 +728,11 @@ class Maddpg:
             raise ValueError(f"{path}: not a MADDPG checkpoint (format {meta.get('format')!r})")
         if task is not None and task != meta["task"]:
             raise ValueError(f"{path}: checkpoint is for task {meta['task']!r}, not {task!r}")
-        saved_sim = SimConfig.from_dict(SimConfig.upgrade(meta["sim"]))
+        saved_sim = SimConfig.from_dict(meta["sim"])
         if sim_cfg is not None and sim_cfg.n_modules != saved_sim.n_modules:
             raise ValueError(f"{path}: checkpoint has {saved_sim.n_modules} agents, the env has "
                              f"{sim_cfg.n_modules}")
-        cfg_dict = dict(MaddpgConfig.upgrade(meta["maddpg"]))  # written before a field came or went
+        cfg_dict = dict(MaddpgConfig.drop_removed(meta["maddpg"]))  # written before an option went
         if device is not None:
             cfg_dict["device"] = device
         model = cls(MaddpgConfig.from_dict(cfg_dict), sim_cfg or saved_sim, meta["task"], seed=meta["seed"])

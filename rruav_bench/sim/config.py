@@ -13,7 +13,7 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any
 
 from .formation import FORMATIONS, slot_count
 
@@ -31,15 +31,6 @@ def _choice(*values: str):
 @dataclass(frozen=True)
 class SimConfig:
     """The R-UAV model. Lengths are in arena units (the arena is ``[-1, 1]^2``)."""
-
-    #: fields added after configurations were first written (the committed results),
-    #: each with the value a configuration without it stands for (the model before the
-    #: field existed), so that older ``config.json`` files still read and still match
-    absent_means: ClassVar[dict[str, Any]] = {
-        "goal_distance": "euclidean", "aux_goal_weight": 0.0, "contact_penalty": 0.0,
-        "contact_slide": False, "observe_path": False, "slot_distance": "euclidean",
-        "leader_dr_weight": 0.0, "start_assembled": 0.0, "lone_leader_speed_ratio": None,
-        "gap_penalty": 0.0, "gap_penalty_scope": "docked", "apart_penalty": 0.0}
 
     # --- vehicle -------------------------------------------------------------
     n_modules: int = field(default=5, metadata=_rng(2, None))
@@ -285,12 +276,6 @@ class SimConfig:
         return cls.from_dict(literal)
 
     @classmethod
-    def upgrade(cls, data: Any) -> Any:
-        """``data`` with the fields of :attr:`absent_means` it lacks filled in
-        (:func:`fill_absent`)."""
-        return fill_absent(data, cls.absent_means)
-
-    @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SimConfig:
         """Build from a mapping, rejecting unknown keys by name."""
         if not isinstance(data, Mapping):
@@ -313,15 +298,6 @@ class SimConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready dict of every field."""
         return dataclasses.asdict(self)
-
-
-def fill_absent(data: Any, absent_means: Mapping[str, Any]) -> Any:
-    """A configuration mapping with the fields added since it was written filled in
-    with the values their absence stands for (``absent_means``); anything that is not
-    a mapping is returned as is, for the checks to name."""
-    if not isinstance(data, Mapping):
-        return data
-    return {**{k: v for k, v in absent_means.items() if k not in data}, **data}
 
 
 def _check_field(f: dataclasses.Field, value: Any) -> None:

@@ -172,9 +172,9 @@ class RunConfig:
         spec = METHODS[method]
         budget = _integer(data["n_timesteps"], f"{where}.n_timesteps", 1 if spec.learns else 0, None)
         every = _integer(data["checkpoint_every"], f"{where}.checkpoint_every", 1, None)
-        method_data = spec.config.upgrade(data["method_config"])  # written before a field existed
+        method_data = spec.config.drop_removed(data["method_config"])  # written before an option went
         _complete(method_data, spec.config, f"{where}.method_config")
-        sim_data = SimConfig.upgrade(data["sim_config"])  # written before a model field existed
+        sim_data = data["sim_config"]
         _complete(sim_data, SimConfig, f"{where}.sim_config")
         _complete(data["eval"], EvalSpec, f"{where}.eval")
         method_cfg = spec.config.from_dict(method_data, where=f"{where}.method_config")

@@ -178,7 +178,7 @@ def check_folder(run_dir: Path, cfg: dict[str, Any]) -> bool:
     except (json.JSONDecodeError, UnicodeDecodeError):
         raise ValueError(f"{path}: not valid JSON; move the folder away to rerun") from None
     new = json.loads(json.dumps(_comparable(cfg)))
-    old = _comparable(_upgraded(old)) if isinstance(old, dict) else {}
+    old = _comparable(_without_removed(old)) if isinstance(old, dict) else {}
     if old != new:
         diff = _first_difference(old, new)
         raise ValueError(f"{run_dir}: holds a run with a different configuration ({diff}); "
@@ -186,18 +186,16 @@ def check_folder(run_dir: Path, cfg: dict[str, Any]) -> bool:
     return (run_dir / DONE_FILE).is_file()
 
 
-def _upgraded(old: dict[str, Any]) -> dict[str, Any]:
-    """A configuration written before a method or model field existed, with the
-    value its absence stands for (``MethodConfig.absent_means``,
-    ``SimConfig.absent_means``), so it compares equal to the same run described by
-    this version."""
+def _without_removed(old: dict[str, Any]) -> dict[str, Any]:
+    """A configuration written while a method option now removed still existed, with
+    that option dropped (:meth:`MethodConfig.drop_removed`), so it compares equal to
+    the same run described by this version."""
     from rruav_bench.algos.registry import METHODS
 
-    old = {**old, "sim_config": SimConfig.upgrade(old["sim_config"])} if "sim_config" in old else old
     spec = METHODS.get(old.get("method")) if isinstance(old.get("method"), str) else None
     if spec is None or not isinstance(old.get("method_config"), dict):
         return old
-    return {**old, "method_config": spec.config.upgrade(old["method_config"])}
+    return {**old, "method_config": spec.config.drop_removed(old["method_config"])}
 
 
 def _first_difference(old: Any, new: Any, where: str = "") -> str:

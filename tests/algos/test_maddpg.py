@@ -115,15 +115,15 @@ def test_a_removed_option_reads_when_off_and_is_refused_when_on(tmp_path):
     that used one names the commit to check out."""
     recorded = {**SMALL.to_dict(), "obs_zoom": 0.0, "noise_per_env": "same", "lr_final_fraction": 1.0,
                 "critic_input": "observations", "share_aux_params": False, "obs_flags": False}
-    assert MaddpgConfig.from_dict(MaddpgConfig.upgrade(recorded)) == SMALL
+    assert MaddpgConfig.from_dict(MaddpgConfig.drop_removed(recorded)) == SMALL
     with pytest.raises(ValueError, match=r"unknown key\(s\) 'critic_input', 'lr_final_fraction', 'noise_"):
-        MaddpgConfig.from_dict(recorded)  # what upgrade is for
+        MaddpgConfig.from_dict(recorded)  # what drop_removed is for
     with pytest.raises(ValueError, match=r"MaddpgConfig\.obs_zoom: 0\.1 is an option removed after commit "
                                          r"5fcfe2e .*check out 5fcfe2e"):
-        MaddpgConfig.upgrade({**recorded, "obs_zoom": 0.1})
+        MaddpgConfig.drop_removed({**recorded, "obs_zoom": 0.1})
     with pytest.raises(ValueError, match=r"MaddpgConfig\.share_aux_params: True is an option removed after "
                                          r"commit 5118067"):
-        MaddpgConfig.upgrade({**recorded, "share_aux_params": True})
+        MaddpgConfig.drop_removed({**recorded, "share_aux_params": True})
     # a model saved with the removed keys (as every model.json before the removal) loads
     Maddpg(SMALL, SIM, "open", seed=0).save(tmp_path / "old")
     meta = json.loads((tmp_path / "old" / "model.json").read_text())

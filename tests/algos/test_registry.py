@@ -198,9 +198,9 @@ def test_the_split_profiles_are_the_recorded_settings(profile, attempt):
 
     recorded = json.loads((registry.BASELINES_DIR.parent / "results/learning_gate" / attempt).read_text())
     cfg, _ = load_profile("dmaddpg", profile)
-    assert cfg == MaddpgConfig.from_dict(MaddpgConfig.upgrade(recorded["config"]))  # options removed since
+    assert cfg == MaddpgConfig.from_dict(MaddpgConfig.drop_removed(recorded["config"]))  # removed options
     sim = METHODS["dmaddpg"].sim_config("gate", **registry.profile_sim("dmaddpg", profile))
-    assert sim == SimConfig.from_dict(SimConfig.upgrade(recorded["sim_config"]))
+    assert sim == SimConfig.from_dict(recorded["sim_config"])
 
 
 def test_the_levers_profile_is_the_recorded_setting():
@@ -210,9 +210,9 @@ def test_the_levers_profile_is_the_recorded_setting():
     recorded = json.loads((registry.BASELINES_DIR.parent / "results/learning_gate/attempt_g10_seed0.json")
                           .read_text())
     cfg, _ = load_profile("dmaddpg", "levers")
-    assert cfg == MaddpgConfig.from_dict(MaddpgConfig.upgrade(recorded["config"]))  # options removed since
+    assert cfg == MaddpgConfig.from_dict(MaddpgConfig.drop_removed(recorded["config"]))  # removed options
     sim = METHODS["dmaddpg"].sim_config("gate", **registry.profile_sim("dmaddpg", "levers"))
-    assert sim == SimConfig.from_dict(SimConfig.upgrade(recorded["sim_config"]))
+    assert sim == SimConfig.from_dict(recorded["sim_config"])
 
 
 @pytest.mark.parametrize(("block", "match"), [

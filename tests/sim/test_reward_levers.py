@@ -146,7 +146,6 @@ def test_the_gap_penalty_of_the_whole_formation_only():
     assert delta([0, 1, 2, -1]) == pytest.approx([0, 0, 0, 0, 0])
     assert delta([0, 1, 2, -1], SimConfig(gap_penalty=0.5)) == pytest.approx([-0.5, -0.5, 0, 0, 0])
     assert SimConfig().gap_penalty_scope == "docked"
-    assert SimConfig.upgrade({"gap_penalty": 0.3})["gap_penalty_scope"] == "docked"
     with pytest.raises(ValueError, match=r"gap_penalty_scope.*docked.*whole"):
         SimConfig(gap_penalty_scope="all")
 
@@ -171,7 +170,6 @@ def test_the_apart_penalty_by_hand():
     assert delta([0, 1, 2, -1], both) == pytest.approx(delta([0, 1, 2, -1], SimConfig(contact_penalty=0.5))
                                                        - 0.25)
     assert SimConfig().apart_penalty == SimConfig.paper_literal().apart_penalty == 0.0
-    assert SimConfig.upgrade({})["apart_penalty"] == 0.0
     with pytest.raises(ValueError, match="apart_penalty"):
         SimConfig(apart_penalty=-0.1)
 
