@@ -162,8 +162,6 @@ class LoopMaddpg:
     def __init__(self, model: Maddpg) -> None:
         cfg, n = model.cfg, model.n_agents
         self.cfg, self.n_agents, self.buffer, self.device = cfg, n, model.buffer, model.device
-        if not cfg.centralized:
-            raise ValueError("LoopMaddpg mirrors centralized critics only")
 
         def copies(net: BatchedMLP) -> list[nn.Sequential]:
             return [net.agent_module(i).to(model.device) for i in range(n)]

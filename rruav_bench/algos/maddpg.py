@@ -22,12 +22,10 @@ Design:
   the aux size inside the algorithm, so all N actors are one
   :class:`BatchedMLP` ``(N, B, d) -> (N, B, 2)``.
 - Critics: one per agent, ``Q_i(x, a_1..a_N)`` with ``x`` all padded
-  observations, also one :class:`BatchedMLP` (``centralized=False`` gives each
-  critic only its own observation and action: the independent-critic
-  ablation). The centralized critics' input is the same for all of them, so it
-  is built once and broadcast along the agent axis; in the actor loss critic
-  i's own action columns are patched with ``μ_i`` (``BatchedMLP.forward``),
-  instead of a joint action per critic.
+  observations, also one :class:`BatchedMLP`. The critics' input is the same
+  for all of them, so it is built once and broadcast along the agent axis; in
+  the actor loss critic i's own action columns are patched with ``μ_i``
+  (``BatchedMLP.forward``), instead of a joint action per critic.
 - Each critic learns its own agent's reward; the replay buffer stores the
   actions the actors produced, not what the switch executed (DESIGN §1).
 - Truncation at the step limit bootstraps from the real final observation.
@@ -50,7 +48,6 @@ import numpy as np
 import torch
 from stable_baselines3.common.logger import HumanOutputFormat, Logger
 from stable_baselines3.common.utils import (
-    LinearSchedule,
     get_device,
     polyak_update,
     set_random_seed,
@@ -79,7 +76,8 @@ class MaddpgConfig(MethodConfig):
     removed: ClassVar[dict[str, tuple[Any, str]]] = {  # measured no gain on `open` (docs/learning.md)
         **_removed_after("5fcfe2e", lr_final_fraction=1.0, noise_per_env="same", action_l2=0.0,
                          action_l2_aux=0.0, action_l2_leader=0.0, docked_target="zero", obs_zoom=0.0),
-        **_removed_after("5118067", critic_input="observations", share_aux_params=False, obs_flags=False)}
+        **_removed_after("5118067", critic_input="observations", share_aux_params=False, obs_flags=False),
+        **_removed_after("8c90cef", noise_sigma_final=None, centralized=True)}
 
     hidden: tuple[int, ...] = (128, 128)
     """Hidden layer sizes of actors and critics (paper: 256, 512, 256, 64)."""
@@ -123,8 +121,6 @@ class MaddpgConfig(MethodConfig):
     """Gradient updates per round."""
     noise_sigma: float = 0.1
     """Std of the Gaussian exploration noise added to the actors' actions."""
-    noise_sigma_final: float | None = None
-    """Noise std at the end of training (linear decay); ``None``: constant."""
     release_explore: float = 0.0
     """Probability per training step that a docked aux with a cylinder within
     ``release_explore_radius`` sends a uniformly random unit command instead of its
@@ -189,8 +185,6 @@ class MaddpgConfig(MethodConfig):
     demo_pretrain_updates: int = 0
     """Updates on demonstrations alone (every sample a demonstration) before the
     first environment step, once per run."""
-    centralized: bool = True
-    """Centralized critics (all observations and actions); ``False``: own only."""
     obs_sort_obstacles: bool = False
     """Reorder, inside the learner, each agent's cylinder vectors ``A_self − B_k`` by
     distance, nearest first. No new information (the paper's observation lists
@@ -217,8 +211,6 @@ class MaddpgConfig(MethodConfig):
             self.require(name, getattr(self, name) >= 1, "[1, inf)")
         self.require("learning_starts", self.learning_starts >= 0, "[0, inf)")
         self.require("noise_sigma", self.noise_sigma >= 0, "[0, inf)")
-        self.require("noise_sigma_final", self.noise_sigma_final is None or self.noise_sigma_final >= 0,
-                      "None or [0, inf)")
         self.require("max_grad_norm", self.max_grad_norm > 0, "(0, inf)")
         self.require("actor_smoothing", self.actor_smoothing >= 0, "[0, inf)")
         self.require("action_l2_docked", self.action_l2_docked >= 0, "[0, inf)")
@@ -283,7 +275,7 @@ class Maddpg:
         self._layout = lay
         self.obs_dim = max(lay.leader_dim, lay.aux_dim)  # the env's observation, padded
         groups = list(range(n))  # one actor and one critic per agent
-        critic_in = n * (self.obs_dim + 2) if cfg.centralized else self.obs_dim + 2  # observation + action
+        critic_in = n * (self.obs_dim + 2)  # every observation and action
         mk = dict(generator=gen)
         self.actor = BatchedMLP(groups, self.obs_dim, cfg.hidden, 2, cfg.actor_output, **mk).to(self.device)
         self.critic = BatchedMLP(groups, critic_in, cfg.hidden, 1, "none", **mk).to(self.device)
@@ -389,25 +381,11 @@ class Maddpg:
             return actions
         return shield_actions(obs, actions, self.sim_cfg, self._layout, self.cfg.shield_margin)
 
-    def training_progress(self, total: int, elapsed: float, max_seconds: float | None) -> float:
-        """Fraction of training done: of the transitions, or of the time budget."""
-        done = self.num_timesteps / max(total, 1)
-        return done if max_seconds is None else max(done, elapsed / max_seconds)
-
-    def noise_sigma_at(self, progress: float) -> float:
-        """The exploration noise's std at ``progress`` (:meth:`training_progress`):
-        ``noise_sigma``, decayed linearly to ``noise_sigma_final`` when that is set."""
-        end = self.cfg.noise_sigma_final
-        if end is None:
-            return self.cfg.noise_sigma
-        return LinearSchedule(self.cfg.noise_sigma, end, 1.0)(1.0 - progress)
-
     # ------------------------------------------------------------------------------
     # learning
     # ------------------------------------------------------------------------------
     def learn(self, total_timesteps: int, callback: Callback | None = None,
-              progress_bar: bool = False, max_seconds: float | None = None,
-              schedule_timesteps: int | None = None) -> Maddpg:
+              progress_bar: bool = False, max_seconds: float | None = None) -> Maddpg:
         """Train until ``total_timesteps`` transitions (summed over environments)
         have been collected in all, or until ``max_seconds`` of wall-clock time
         have passed. Calling it again with a larger total continues exactly where
@@ -415,12 +393,8 @@ class Maddpg:
 
         ``callback(self)`` runs after every simulator step; returning ``False``
         stops training. ``progress_bar`` prints a progress line to stderr.
-        Schedules (the noise decay) run over ``schedule_timesteps`` (default
-        ``total_timesteps``; a run trained in chunks passes its whole budget), or
-        over ``max_seconds`` when that fraction is larger.
         """
         cfg, sim, n = self.cfg, self.sim, self.n_agents
-        horizon = total_timesteps if schedule_timesteps is None else schedule_timesteps
         if self._obs is None:
             self._obs = self.pad(sim.reset(seed=self.seed)[0])
         obs = self._obs
@@ -435,13 +409,11 @@ class Maddpg:
             elapsed = time.perf_counter() - t0
             if max_seconds is not None and elapsed >= max_seconds:
                 break
-            progress = self.training_progress(horizon, elapsed, max_seconds)
             # ALGO LOGIC: uniform actions during warm-up, then the actors plus noise
             if self.num_timesteps < cfg.learning_starts:
                 actions = self.rng.uniform(-1.0, 1.0, (sim.num_envs, n, 2))
             else:
-                sigma = self.noise_sigma_at(progress)
-                actions = self.act(obs) + self.rng.normal(0.0, 1.0, (sim.num_envs, n, 2)) * sigma
+                actions = self.act(obs) + self.rng.normal(0.0, 1.0, (sim.num_envs, n, 2)) * cfg.noise_sigma
                 if cfg.release_explore:
                     self.explore_release(obs, actions)
             next_raw, rewards, terminated, truncated, info = sim.step(self.shield(self._unpad(obs), actions))
@@ -645,8 +617,6 @@ class Maddpg:
         same for every critic but for agent i's own action, so it is built once and
         each critic's own action columns enter as a patch (:meth:`BatchedMLP.forward`)."""
         b = obs.shape[0]
-        if not self.cfg.centralized:  # own observation and own action
-            return critic(torch.cat([obs.transpose(0, 1), act.transpose(0, 1) if mu is None else mu], dim=-1))
         x = torch.cat([obs.reshape(b, -1), act.reshape(b, -1)], dim=-1)
         return critic(x) if mu is None else critic(x, (self._own_cols, mu))
 

@@ -444,7 +444,7 @@ class _EpisodeCollector:
         self.model, self.rows, self.ticker = model, list(rows), ticker
 
     def learn(self, target: int) -> None:
-        for r in learn_until(self.model, target, self.ticker.tick, budget=self.ticker.budget):
+        for r in learn_until(self.model, target, self.ticker.tick):
             self.rows.append({**r, "episode": len(self.rows)})
 
     def frame(self, sim_cfg: SimConfig) -> pd.DataFrame:
@@ -455,17 +455,13 @@ def _is_sb3(model: Any) -> bool:
     return not hasattr(model, "episodes")  # Maddpg keeps its finished episodes, SB3 does not
 
 
-def learn_until(model: Any, target: int, on_step: Callable[[], None] | None = None,
-                budget: int | None = None) -> list[dict[str, float]]:
+def learn_until(model: Any, target: int, on_step: Callable[[], None] | None = None) -> list[dict[str, float]]:
     """Train either learner until ``model.num_timesteps >= target`` (MADDPG's
     ``learn`` takes the total, SB3's the steps to add); ``on_step()`` after every
-    simulator step; ``budget``: the whole run's timesteps, the horizon of the
-    learner's schedules (default ``target``). Returns the metrics rows of the
-    training episodes that finished."""
+    simulator step. Returns the metrics rows of the training episodes that finished."""
     if not _is_sb3(model):
         before = len(model.episodes)
-        model.learn(target, callback=None if on_step is None else lambda _: on_step(),
-                    schedule_timesteps=budget)
+        model.learn(target, callback=None if on_step is None else lambda _: on_step())
         return model.episodes[before:]
     from stable_baselines3.common.callbacks import BaseCallback
 

@@ -67,8 +67,8 @@ def test_load_refuses_foreign_checkpoints(trained, tmp_path):
 
 @pytest.mark.parametrize(
     "variant",
-    [dict(centralized=False), dict(actor_output="none"), dict(action_l2_docked=0.02),
-     dict(actor_smoothing=0.2), dict(n_step=3), dict(action_smoothness=0.02), dict(noise_sigma_final=0.0),
+    [dict(actor_output="none"), dict(action_l2_docked=0.02),
+     dict(actor_smoothing=0.2), dict(n_step=3), dict(action_smoothness=0.02),
      dict(actor_average_tau=0.01),
      dict(demo_episodes=2, demo_bc=1.0, demo_pretrain_updates=3), dict(demo_episodes=2, demo_q_filter=False),
      dict(obs_sort_obstacles=True)],
@@ -132,16 +132,11 @@ def test_a_removed_option_reads_when_off_and_is_refused_when_on(tmp_path):
     assert Maddpg.load(tmp_path / "old").cfg == SMALL
 
 
-def test_wall_clock_budget_stops_training_and_drives_the_schedule():
-    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "learning_starts": 64, "noise_sigma_final": 0.0})
+def test_wall_clock_budget_stops_training():
+    cfg = MaddpgConfig.from_dict({**SMALL.to_dict(), "learning_starts": 64})
     m = Maddpg(cfg, SIM, "open", seed=0)
     m.learn(10**12, max_seconds=1.0)
     assert 0 < m.num_timesteps < 10**12
-    # with a time budget the schedule follows the time (a huge step budget alone would not move)
-    assert m.training_progress(10**12, elapsed=0.75, max_seconds=1.0) == 0.75
-    assert m.training_progress(10**12, elapsed=0.75, max_seconds=None) < 1e-6
-    assert m.noise_sigma_at(m.training_progress(10**12, 1.0, 1.0)) == 0.0
-    assert m.noise_sigma_at(0.0) == cfg.noise_sigma
 
 
 def test_docked_aux_are_read_from_their_observations():
@@ -211,16 +206,14 @@ def test_a_checkpoint_resumes_the_actor_smoothing_stream(tmp_path, extra):
             assert torch.equal(a, b), name
 
 
-@pytest.mark.parametrize("extra", [{}, {"centralized": False}])
-def test_each_critic_sees_the_input_of_eq_3(extra):
-    """``q_values`` against critic inputs built by hand: a centralized critic i sees
-    ``[all observations, a_1..a_N]``, in the actor
-    loss with ``μ_i`` in place of ``a_i``; an independent one its own observation
-    and action. Outputs and the gradient to ``μ`` agree."""
+def test_each_critic_sees_the_input_of_eq_3():
+    """``q_values`` against critic inputs built by hand: critic i sees ``[all
+    observations, a_1..a_N]``, in the actor loss with ``μ_i`` in place of ``a_i``.
+    Outputs and the gradient to ``μ`` agree."""
     import torch
 
     cfg = task_config("open", n_modules=4, formation="square")
-    model = Maddpg(MaddpgConfig(hidden=(16, 8), num_envs=2, buffer_size=100, **extra), cfg, "open")
+    model = Maddpg(MaddpgConfig(hidden=(16, 8), num_envs=2, buffer_size=100), cfg, "open")
     n, b, d = 4, 7, model.obs_dim
     gen = torch.Generator().manual_seed(0)
     obs, act = torch.randn(b, n, d, generator=gen), torch.randn(b, n, 2, generator=gen)
@@ -231,11 +224,7 @@ def test_each_critic_sees_the_input_of_eq_3(extra):
             joint = act.clone()
             if replace:
                 joint[:, i] = mu[i]
-            if model.cfg.centralized:
-                parts = [obs.reshape(b, -1), joint.reshape(b, -1)]
-            else:
-                parts = [obs[:, i], joint[:, i]]
-            rows.append(torch.cat(parts, dim=-1))
+            rows.append(torch.cat([obs.reshape(b, -1), joint.reshape(b, -1)], dim=-1))
         ref = model.critic(torch.stack(rows))
         out = model.q_values(model.critic, obs, act, mu if replace else None)
         torch.testing.assert_close(out, ref, rtol=1e-5, atol=1e-6)
