@@ -12,10 +12,15 @@ from scipy import stats as sps
 
 from rruav_bench.suite.results import CONFIG_FILE, DONE_FILE, RunKey
 from rruav_bench.suite.stats import (
+    METRICS,
     aggregate,
     bootstrap_means,
     difference,
+    drop_repeated_seeds,
     markdown,
+    repeated_markdown,
+    repeated_seeds,
+    summarize_episodes,
     two_level_interval,
     wall_markdown,
     wall_times,
@@ -147,3 +152,37 @@ def test_the_wall_time_sums_each_finished_runs_run_json(tmp_path):
     assert "All 3 runs, summed: 1.50 h" in text  # (3000 + 2400 + 12) s
     assert wall_markdown(times.iloc[:0]) == ""
 
+
+
+def test_a_seed_that_repeats_another_is_one_replicate():
+    """A scripted method gives the same episodes on every seed: those seeds are one
+    replicate (its interval is the one seed's layout bootstrap, not a third of its
+    variance); seeds that differ anywhere stay, a learned method's included."""
+    import pandas as pd
+
+    rng = np.random.default_rng(5)
+    layouts = rng.uniform(0, 1, (40, len(METRICS) + 1))
+
+    def seed_rows(method: str, seed: int, values: np.ndarray) -> pd.DataFrame:
+        frame = pd.DataFrame(values, columns=[*METRICS, "split_rejoin"])
+        return frame.assign(task="gate", method=method, seed=seed)
+
+    other = layouts.copy()
+    other[7, 0] += 1e-9  # one value of one layout differs: another replicate
+    eps = pd.concat([seed_rows("planner", s, layouts) for s in (0, 1, 2)]
+                    + [seed_rows("dmaddpg", 0, layouts), seed_rows("dmaddpg", 1, other)], ignore_index=True)
+    repeated = repeated_seeds(eps)
+    assert repeated.to_dict("records") == [{"task": "gate", "method": "planner", "seed": 1, "same_as": 0},
+                                           {"task": "gate", "method": "planner", "seed": 2, "same_as": 0}]
+    kept = drop_repeated_seeds(eps, repeated)
+    assert sorted(set(zip(kept["method"], kept["seed"], strict=True))) == [
+        ("dmaddpg", 0), ("dmaddpg", 1), ("planner", 0)]
+    table = summarize_episodes(kept, "p").set_index(["method", "metric"])
+    one = aggregate([layouts[:, 0]])
+    assert table.loc[("planner", METRICS[0]), "n_seeds"] == 1
+    assert table.loc[("planner", METRICS[0]), "ci_low"] == one["ci_low"]
+    assert table.loc[("dmaddpg", METRICS[0]), "n_seeds"] == 2
+    three = aggregate([layouts[:, 0]] * 3)  # what counting the copies would report: narrower
+    assert three["ci_high"] - three["ci_low"] < 0.7 * (one["ci_high"] - one["ci_low"])
+    assert repeated_markdown(repeated).endswith("planner on `gate`: seeds 1, 2 = seed 0.\n")
+    assert repeated_markdown(repeated.iloc[:0]) == "" and drop_repeated_seeds(eps, repeated.iloc[:0]) is eps

@@ -61,7 +61,14 @@ CONFIDENCE = 0.95
 
 def episodes(root: str | Path, profile: str) -> pd.DataFrame:
     """One row per held-out episode of every finished run: ``task, method, seed``, :data:`METRICS`
-    and ``split_rejoin`` (NaN off ``gate`` and in runs written before it)."""
+    and ``split_rejoin`` (NaN off ``gate`` and in runs written before it), one seed per
+    replicate: a seed that repeats an earlier one (:func:`repeated_seeds`) is left out."""
+    eps = all_episodes(root, profile)
+    return drop_repeated_seeds(eps, repeated_seeds(eps))
+
+
+def all_episodes(root: str | Path, profile: str) -> pd.DataFrame:
+    """:func:`episodes` with every seed, repeated or not."""
     frames = []
     for key in require_runs(root, profile):
         ev = read_eval(key.path(root))
@@ -71,6 +78,48 @@ def episodes(root: str | Path, profile: str) -> pd.DataFrame:
             ev = ev.assign(split_rejoin=np.nan)
         frames.append(ev[[*METRICS, "split_rejoin"]].assign(task=key.task, method=key.method, seed=key.seed))
     return pd.concat(frames, ignore_index=True)[["task", "method", "seed", *METRICS, "split_rejoin"]]
+
+
+def repeated_seeds(eps: pd.DataFrame) -> pd.DataFrame:
+    """``task, method, seed, same_as``: each seed whose per-layout rows are those of an
+    earlier seed of the same method and task, value for value. A scripted method that no
+    seed changes (the planner) gives the same episodes on every seed: they are one
+    replicate, not three, and counting them as three would shrink the bootstrap's
+    second level (each seed's layouts resampled apart) by about √3."""
+    rows = []
+    columns = [*METRICS, "split_rejoin"]
+    for (task, method), group in eps.groupby(["task", "method"], sort=True):
+        kept: list[tuple[int, np.ndarray]] = []
+        for seed, g in group.groupby("seed", sort=True):
+            values = g[columns].to_numpy(dtype=float)
+            same = next((s for s, v in kept if v.shape == values.shape
+                         and np.array_equal(v, values, equal_nan=True)), None)
+            if same is None:
+                kept.append((int(seed), values))
+            else:
+                rows.append({"task": task, "method": method, "seed": int(seed), "same_as": same})
+    return pd.DataFrame(rows, columns=["task", "method", "seed", "same_as"])
+
+
+def drop_repeated_seeds(eps: pd.DataFrame, repeated: pd.DataFrame) -> pd.DataFrame:
+    """``eps`` without the seeds of ``repeated`` (:func:`repeated_seeds`)."""
+    if repeated.empty:
+        return eps
+    drop = pd.MultiIndex.from_frame(repeated[["task", "method", "seed"]])
+    keys = pd.MultiIndex.from_frame(eps[["task", "method", "seed"]])
+    return eps[~keys.isin(drop)].reset_index(drop=True)
+
+
+def repeated_markdown(repeated: pd.DataFrame) -> str:
+    """The line of ``summary.md`` that names the seeds counted once (none: empty)."""
+    if repeated.empty:
+        return ""
+    items = []
+    for (task, method, same), g in repeated.groupby(["task", "method", "same_as"], sort=True):
+        seeds = ", ".join(str(s) for s in g["seed"])
+        items.append(f"{method} on `{task}`: seed{'s' if len(g) > 1 else ''} {seeds} = seed {same}")
+    return ("Seeds that gave the same episodes as an earlier seed, value for value, are one replicate "
+            "and are counted once in every table below (docs/results.md): " + "; ".join(items) + ".\n")
 
 
 def _finite(samples: Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -378,8 +427,9 @@ def failures_markdown(failed: dict[str, str]) -> str:
     return "### Failed runs (not in the tables above)\n\n" + "\n".join(lines) + "\n"
 
 
-__all__ = ["METRICS", "NEAR_OBSTACLE", "PAIRS", "TABLE", "aggregate", "bootstrap_means", "convergence",
-           "convergence_episode", "convergence_markdown", "difference", "differences", "differences_markdown",
-           "episodes", "failures_markdown", "markdown", "seed_samples", "smoothing_window", "split_markdown",
+__all__ = ["METRICS", "NEAR_OBSTACLE", "PAIRS", "TABLE", "aggregate", "all_episodes", "bootstrap_means",
+           "convergence", "convergence_episode", "convergence_markdown", "difference", "differences",
+           "differences_markdown", "drop_repeated_seeds", "episodes", "failures_markdown", "markdown",
+           "repeated_markdown", "repeated_seeds", "seed_samples", "smoothing_window", "split_markdown",
            "split_sites", "summarize", "summarize_episodes", "two_level_interval", "wall_markdown",
            "wall_times"]
