@@ -15,7 +15,7 @@ import pytest
 
 from rruav_bench.suite.claim import CLAIM_FILE, RunBusy, claim
 from rruav_bench.suite.results import RunKey
-from rruav_bench.suite.runner import SuiteProfile, run
+from rruav_bench.suite.runner import RESUMED, SuiteProfile, run
 from rruav_bench.suite.sweep import Progress, sweep
 
 SUITE = SuiteProfile(tasks=("open",), methods=("planner",), seeds=(0,), eval_episodes=2,
@@ -187,11 +187,15 @@ def test_the_eta_without_priors_starts_at_the_first_step():
 def test_a_resumed_run_is_timed_from_where_it_resumed():
     clock = Clock()
     p = Progress(KEYS[:1], jobs=1, priors={}, clock=clock)
-    p.report(KEYS[0], 0.5, "resumed")
-    clock.now = 10.0
+    p.report(KEYS[0], 0.0, "started")  # every worker's first report, before it finds a checkpoint
+    clock.now = 3.0  # loading the checkpoint
+    p.report(KEYS[0], 0.5, f"{RESUMED} 500")
+    clock.now = 13.0
     p.report(KEYS[0], 0.75, "going")
-    assert p.expected_total(KEYS[0], 10.0) == pytest.approx(20.0)  # a whole run: 40 s of steps
-    assert p.eta_seconds(10.0) == pytest.approx(10.0)
+    # the half restored from the checkpoint is not counted as done in 3 s (the ETA a
+    # resumed quick run printed: 2.8 min where 25 were left)
+    assert p.expected_total(KEYS[0], 13.0) == pytest.approx(20.0)  # a whole run: 40 s of steps
+    assert p.eta_seconds(13.0) == pytest.approx(10.0)
 
 
 def test_a_late_report_of_a_finished_run_is_dropped():

@@ -63,6 +63,9 @@ from rruav_bench.suite.runconfig import RunConfig, RunSettings, read_run_config
 
 #: ``report(fraction_done, message)``: progress of one run, for the sweep's display
 Report = Callable[[float, str], None]
+#: how the message of a resumed run's first report begins: its fraction is where it
+#: resumed, the point from which the sweep times it (:class:`~rruav_bench.suite.sweep.Progress`)
+RESUMED = "resumed at"
 CHECKPOINTS = "checkpoints"
 MODEL_DIR = "model"
 #: in each checkpoint: the seconds the run has spent up to it, over all its processes
@@ -401,7 +404,7 @@ def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: i
         rows = _read_checkpoint_progress(latest, sim_cfg)
         clock.resume(latest)
         resumed_at = int(model.num_timesteps)
-        report(model.num_timesteps / budget, f"resumed at {model.num_timesteps:,d}")
+        report(model.num_timesteps / budget, f"{RESUMED} {model.num_timesteps:,d}")
     if logger is not None:
         model.set_logger(logger)
     collector = _EpisodeCollector(model, rows, _Ticker(model, budget, report))

@@ -39,7 +39,7 @@ from rruav_bench.io import atomic_write_text
 from rruav_bench.suite.claim import RunBusy
 from rruav_bench.suite.results import FAILED_FILE, RunKey, read_failures
 from rruav_bench.suite.runconfig import RunConfig
-from rruav_bench.suite.runner import SuiteProfile, check_folder, resolve_config, run_config
+from rruav_bench.suite.runner import RESUMED, SuiteProfile, check_folder, resolve_config, run_config
 
 BACKENDS = ("local", "ray")
 Backend = Literal["local", "ray"]
@@ -298,8 +298,9 @@ class Progress:
     """The sweep's progress line: runs done, the share of the work done, and an ETA.
 
     Each run's expected duration comes from what the sweep has seen: a running run
-    that has reported a fraction ``f > f0`` (``f0`` where it started, resumed runs
-    start above 0) after ``e`` seconds is expected to take ``e / (f - f0)`` in all
+    that has reported a fraction ``f > f0`` (``f0`` where it started; a resumed run
+    starts at the fraction of its :data:`~rruav_bench.suite.runner.RESUMED` report,
+    timed from that report) after ``e`` seconds is expected to take ``e / (f - f0)`` in all
     (once ``f - f0`` reaches :data:`RATE_MIN_FRACTION`, where it has a prior);
     runs that have not stepped yet are expected to take the mean of those and of the
     finished runs' durations, or their ``priors`` before anything is known. The
@@ -318,6 +319,8 @@ class Progress:
         if key in self.done:  # a late report of a finished run
             return
         start, f0, _, _ = self.running.get(key, (self.clock(), fraction, fraction, ""))
+        if message.startswith(RESUMED):  # the work restored from a checkpoint took no time here
+            start, f0 = self.clock(), fraction
         self.running[key] = (start, f0, fraction, message)
 
     def finished(self, key: RunKey, trained: bool) -> None:
