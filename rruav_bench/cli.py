@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import os
 import sys
 import time
@@ -300,9 +301,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     priors = None
     if args.estimate or args.profile not in QUICK_PROFILES:  # a long sweep: its ETA from the start
         priors = _estimate(keys, suite)
-        hours = sum(priors.values()) / args.jobs / 3600
-        print(f"{args.profile}: about {hours:.1f} h of training at --jobs {args.jobs}; "
-              "interrupt it at any time, rerunning resumes", file=sys.stderr)
+        print(_estimate_line(args.profile, priors, args.jobs, _finished_seconds(keys, suite, args.results)),
+              file=sys.stderr)
         if args.estimate:
             return 0
     started = time.perf_counter()
@@ -390,6 +390,38 @@ def _estimate(keys: list[RunKey], suite: SuiteProfile) -> dict[RunKey, float]:
             print(f"estimate: {key.task}/{key.method}: {per[key.task, key.method] / 3600:.2f} h per run "
                   "(training, from a short probe on this machine)", file=sys.stderr)
     return {key: per[key.task, key.method] for key in keys}
+
+
+def _finished_seconds(keys: list[RunKey], suite: SuiteProfile, root: str) -> dict[RunKey, float]:
+    """The runs of ``keys`` finished under ``root`` with this version's configuration
+    (those the sweep skips), with the wall seconds their ``run.json`` records."""
+    from rruav_bench.suite.results import DONE_FILE
+    from rruav_bench.suite.runner import check_folder, resolve_config
+
+    done = {}
+    for key in keys:
+        run_dir = key.path(root)
+        if check_folder(run_dir, resolve_config(key, suite).to_dict()):
+            done[key] = float(json.loads((run_dir / DONE_FILE).read_text()).get("wall_seconds", 0.0))
+    return done
+
+
+def _estimate_line(profile: str, priors: dict[RunKey, float], jobs: int,
+                   finished: dict[RunKey, float]) -> str:
+    """The estimate of the whole sweep, and of what is left of it where some of its
+    runs are finished already."""
+    def hours(keys: Any) -> float:
+        return sum(priors[k] for k in keys) / jobs / 3600
+
+    line = (f"{profile}: about {hours(priors):.1f} h of training at --jobs {jobs} for its {len(priors)} "
+            "run(s) (the probe times training steps: the demonstrations, checkpoints and evaluation add "
+            "to it)")
+    if finished:
+        left = [k for k in priors if k not in finished]
+        line += (f"; {len(finished)} finished already ({sum(finished.values()) / 3600:.2f} h in their "
+                 "run.json, on the machines that ran them), "
+                 + (f"{len(left)} left: about {hours(left):.1f} h" if left else "none left to train"))
+    return line + "; interrupt it at any time, rerunning resumes"
 
 
 def cmd_figs(args: argparse.Namespace) -> int:

@@ -3,6 +3,8 @@ stderr with exit status 2, never a traceback."""
 
 from __future__ import annotations
 
+import json
+
 import pandas as pd
 import pytest
 
@@ -63,3 +65,20 @@ def test_the_estimate_says_when_other_processes_share_the_cpu(load, tmp_path, mo
     assert "gate/dmaddpg: 0.50 h per run" in err and "about 0.5 h of training at --jobs 1" in err
     assert ("load average 3.5 on" in err and "share the CPU" in err) == (load > 1)
     assert not any(tmp_path.iterdir())  # nothing trained
+
+
+def test_the_estimate_counts_the_runs_finished_already_apart(tmp_path, monkeypatch, capsys):
+    from rruav_bench.suite import runner
+    from rruav_bench.suite.results import RunKey
+
+    runner.run(RunKey("smoke", "gate", "planner", 0), tmp_path)  # finished: reproduce skips it
+    wall = json.loads((tmp_path / "smoke/gate/planner/seed_0/run.json").read_text())["wall_seconds"]
+    monkeypatch.setattr(runner, "estimate_seconds", lambda key, suite=None: 1800.0)
+    argv = ["reproduce", "--profile", "smoke", "--tasks", "gate", "--methods", "dmaddpg", "planner",
+            "--jobs", "1", "--estimate", "--results", str(tmp_path)]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "about 1.0 h of training at --jobs 1 for its 2 run(s)" in err  # the whole sweep
+    assert f"1 finished already ({wall / 3600:.2f} h in their run.json" in err
+    assert "1 left: about 0.5 h" in err
+    assert not (tmp_path / "smoke/gate/dmaddpg").exists()  # nothing trained
