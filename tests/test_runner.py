@@ -224,6 +224,28 @@ def test_estimate_is_a_positive_training_time():
     assert 0 < seconds < 600 and np.isfinite(seconds)
 
 
+def test_the_estimate_probes_on_the_workers_torch_threads(monkeypatch):
+    import torch
+
+    from rruav_bench.suite import runner
+
+    seen, learn = [], runner.learn_until
+
+    def spy(model, target, *args):
+        seen.append(torch.get_num_threads())
+        return learn(model, target, *args)
+
+    monkeypatch.setattr(runner, "learn_until", spy)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        runner.estimate_seconds(RunKey("smoke", "open", "iddpg", 0), probe_seconds=0.1)
+        assert seen and set(seen) == {1}  # as suite.sweep.run_worker trains
+        assert torch.get_num_threads() == 2  # and this process's count is given back
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_the_planner_splits_at_the_wall_and_reassembles(tmp_path):
     from rruav_bench.suite.stats import split_sites
 

@@ -317,8 +317,10 @@ def estimate_seconds(key: RunKey, probe_seconds: float = 5.0, suite: SuiteProfil
     method built with its profile's sizes (networks, batch, envs) and model,
     learning from the first batch on, trained until ``probe_seconds`` have passed
     (at least a few updates), and the measured timesteps per second scaled to the
-    budget. Evaluation, checkpoints and a warm start (collecting the demonstrations,
-    pre-training on them: a minute or two) are not counted. 0 for the planner.
+    budget, with torch on one thread as a sweep's worker runs it (an SB3 probe on
+    torch's default two threads here was 1.2x faster than its runs). Evaluation,
+    checkpoints and a warm start (collecting the demonstrations, pre-training on
+    them: a minute or two) are not counted. 0 for the planner.
     ``suite``: the suite profile that names the method's block (default
     ``key.profile``'s)."""
     spec = get_method(key.method)
@@ -333,13 +335,20 @@ def estimate_seconds(key: RunKey, probe_seconds: float = 5.0, suite: SuiteProfil
     if fields.get("demo_pretrain_updates"):
         probe_cfg["demo_pretrain_updates"] = 0
     probe = dataclasses.replace(rc.method_config, **probe_cfg)
-    model = spec.factory(probe, rc.sim_config, key.task, key.seed)
-    per_step = fields["num_envs"] * (model.n_agents if _is_sb3(model) else 1)  # timesteps per sim step
-    learn_until(model, per_step * (batch // fields["num_envs"] + 2))  # warm-up: first batch, compiling
-    t0, start = time.perf_counter(), model.num_timesteps
-    while time.perf_counter() - t0 < probe_seconds or model.num_timesteps - start < 3 * per_step:
-        learn_until(model, model.num_timesteps + per_step)
-    rate = (model.num_timesteps - start) / (time.perf_counter() - t0)
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as a sweep's worker trains (suite.sweep.run_worker; MADDPG sets its own)
+    try:
+        model = spec.factory(probe, rc.sim_config, key.task, key.seed)
+        per_step = fields["num_envs"] * (model.n_agents if _is_sb3(model) else 1)  # timesteps per sim step
+        learn_until(model, per_step * (batch // fields["num_envs"] + 2))  # warm-up: first batch, compiling
+        t0, start = time.perf_counter(), model.num_timesteps
+        while time.perf_counter() - t0 < probe_seconds or model.num_timesteps - start < 3 * per_step:
+            learn_until(model, model.num_timesteps + per_step)
+        rate = (model.num_timesteps - start) / (time.perf_counter() - t0)
+    finally:
+        torch.set_num_threads(threads)
     return rc.n_timesteps / rate
 
 
