@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import os
 import sys
 import time
@@ -395,14 +394,14 @@ def _estimate(keys: list[RunKey], suite: SuiteProfile) -> dict[RunKey, float]:
 def _finished_seconds(keys: list[RunKey], suite: SuiteProfile, root: str) -> dict[RunKey, float]:
     """The runs of ``keys`` finished under ``root`` with this version's configuration
     (those the sweep skips), with the wall seconds their ``run.json`` records."""
-    from rruav_bench.suite.results import DONE_FILE
+    from rruav_bench.suite.results import read_done
     from rruav_bench.suite.runner import check_folder, resolve_config
 
     done = {}
     for key in keys:
         run_dir = key.path(root)
         if check_folder(run_dir, resolve_config(key, suite).to_dict()):
-            done[key] = float(json.loads((run_dir / DONE_FILE).read_text()).get("wall_seconds", 0.0))
+            done[key] = float(read_done(run_dir).get("wall_seconds", 0.0))
     return done
 
 
