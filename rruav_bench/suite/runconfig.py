@@ -174,11 +174,10 @@ class RunConfig:
         every = _integer(data["checkpoint_every"], f"{where}.checkpoint_every", 1, None)
         method_data = spec.config.drop_removed(data["method_config"])  # written before an option went
         _complete(method_data, spec.config, f"{where}.method_config")
-        sim_data = data["sim_config"]
-        _complete(sim_data, SimConfig, f"{where}.sim_config")
+        _complete(data["sim_config"], SimConfig, f"{where}.sim_config")
         _complete(data["eval"], EvalSpec, f"{where}.eval")
         method_cfg = spec.config.from_dict(method_data, where=f"{where}.method_config")
-        sim_cfg = _sim_config(sim_data, f"{where}.sim_config")
+        sim_cfg = _sim_config(data["sim_config"], f"{where}.sim_config")
         if sim_cfg.n_modules < 2:
             raise ValueError(f"{where}.sim_config.n_modules: a run needs a leader and at least one aux")
         ev = EvalSpec.from_dict(data["eval"], where=f"{where}.eval")
