@@ -89,9 +89,13 @@ def test_every_committed_run_configuration_reads():
     before a field existed had it written in when ``absent_means`` went
     (docs/learning.md, "Options removed from the learner")."""
     from rruav_bench.suite.runconfig import read_run_config
+    from rruav_bench.suite.runner import CHECKPOINTS, MODEL_DIR
 
     root = Path(__file__).resolve().parents[1] / "results"
-    paths = sorted(root.rglob("config.json"))
+    # a run's own config.json; a saved model's (a model/ or checkpoints/ folder a local
+    # run leaves, never committed) is the learner's, another format
+    saved = {MODEL_DIR, CHECKPOINTS}
+    paths = sorted(p for p in root.rglob("config.json") if not saved & set(p.relative_to(root).parts))
     assert len(paths) > 50
     for path in paths:
         read_run_config(path)
