@@ -24,24 +24,47 @@ overrides (checked by it). Actions are continuous only (the simulator's
 commands); there is no global state (each group's critic sees its group, as on
 VMAS) and no rendering. Needs the ``benchmarl`` extra
 (``pip install -e ".[benchmarl]"``).
+
+The task's metrics reach BenchMARL's loggers as VMAS's do: each group's
+``info`` (declared by :meth:`RruavClass.info_spec`) holds the simulator's
+episode metrics (success, reached, obstacle_collisions, formation_ratio, splits,
+...; every column of :func:`~rruav_bench.sim.metrics.metric_names`) on the step
+an episode ends and 0 on the others (:mod:`~rruav_bench.envs.torchrl_env`).
+BenchMARL 1.5 logs ``collection/<group>/info/<key>`` as the mean of the info
+over *every* step of the collected batch, which for episode-end values would be
+the episodes' mean times the fraction of steps that end one; so
+:meth:`RruavClass.log_info`, which BenchMARL applies after it, logs under the
+same keys the mean over the episodes that ended in the batch (the same value in
+both groups: the team's). NaN values are left out of a mean (``time_to_goal``
+is the mean over the episodes that reached the goal, as in the suite's
+summaries), and a key is NaN where no episode ended (or, for
+``time_to_goal``, none reached). BenchMARL logs no info of its evaluation
+episodes; :class:`RruavEvalMetrics`, a BenchMARL callback, logs
+``eval/<group>/info/<key>``, the same means over them::
+
+    Experiment(..., callbacks=[RruavEvalMetrics()]).run()
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+import torch
 import yaml
 from benchmarl.environments.common import Task, TaskClass
+from benchmarl.experiment import Callback
+from tensordict import TensorDictBase
 from torchrl.data import Composite
 from torchrl.envs import EnvBase
 
 from rruav_bench.envs.torchrl_env import GROUPS, RruavTorchEnv
 from rruav_bench.sim.layouts import task_config
 
-__all__ = ["CONFIG_DIR", "RruavClass", "RruavTask", "RruavTaskConfig"]
+__all__ = ["CONFIG_DIR", "RruavClass", "RruavEvalMetrics", "RruavTask", "RruavTaskConfig",
+           "finished_episode_means"]
 
 CONFIG_DIR = Path(__file__).parent / "benchmarl_conf" / "rruav"
 """Where each task's default YAML configuration lies (``<task>.yaml``)."""
@@ -106,10 +129,19 @@ class RruavClass(TaskClass):
 
     def observation_spec(self, env: EnvBase) -> Composite:
         spec = env.full_observation_spec_unbatched.clone()
-        return Composite({g: spec[g] for g in GROUPS})
+        return Composite({g: Composite(observation=spec[g, "observation"], shape=spec[g].shape)
+                          for g in GROUPS})
 
     def info_spec(self, env: EnvBase) -> Composite | None:
-        return None
+        """Each group's ``info``: the episode metrics, one entry per column (see the module's docstring)."""
+        spec = env.full_observation_spec_unbatched.clone()
+        return Composite({g: Composite(info=spec[g, "info"], shape=spec[g].shape) for g in GROUPS})
+
+    @staticmethod
+    def log_info(batch: TensorDictBase) -> dict[str, float]:
+        """``collection/<group>/info/<key>``: the means over the episodes that ended in ``batch``,
+        replacing BenchMARL's means over all its steps."""
+        return finished_episode_means([batch], "collection")
 
     def state_spec(self, env: EnvBase) -> Composite | None:
         return None
@@ -143,3 +175,27 @@ class RruavTask(Task):
         file = Path(path) if path is not None else CONFIG_DIR / f"{self.name.lower()}.yaml"
         with open(file) as f:
             return self.get_task(config=yaml.safe_load(f) or {})
+
+
+def finished_episode_means(rollouts: Iterable[TensorDictBase], prefix: str) -> dict[str, float]:
+    """``{prefix}/<group>/info/<key>``: the mean of each group's info entry over the steps of
+    ``rollouts`` that end an episode (``("next", "done")``), over the group's agents and then the
+    episodes, NaN left out; NaN where none is left. Empty for rollouts without info."""
+    values: dict[tuple[str, str], list[torch.Tensor]] = {}
+    for td in rollouts:
+        done = td.get(("next", "done")).squeeze(-1)
+        for g in GROUPS:
+            info = td.get(("next", g, "info"), None)
+            for key, value in ({} if info is None else info.items()):
+                values.setdefault((g, key), []).append(value[done].to(torch.float64).mean(-1))
+    return {f"{prefix}/{g}/info/{key}": torch.cat(v).nanmean().item() for (g, key), v in values.items()}
+
+
+class RruavEvalMetrics(Callback):
+    """A BenchMARL callback logging ``eval/<group>/info/<key>``: the means of the episode metrics
+    over each evaluation's episodes (:func:`finished_episode_means`), at the evaluation's step."""
+
+    def on_evaluation_end(self, rollouts: list[TensorDictBase]) -> None:
+        # BenchMARL has cut each rollout at its first done: one episode each
+        exp = self.experiment
+        exp.logger.log(finished_episode_means(rollouts, "eval"), step=exp.n_iters_performed)

@@ -19,9 +19,22 @@ seeded layout stream), so the envs see exactly the episodes a
 masked env in the middle of an episode starts a new one
 (:meth:`~rruav_bench.sim.Sim.reset_envs`), and a reset without a mask, or after
 ``set_seed``, restarts every env.
-At an episode's end ``("next", "episode_metrics")`` would need a spec per
-metric; the metrics of finished episodes are kept in :attr:`episode_metrics`
-instead (a list of dicts, as ``rruav_nav_v1.parallel_env().episode_metrics``).
+The episode metrics (:mod:`~rruav_bench.sim.metrics`: success, reached,
+obstacle and module contacts, formation ratio, splits, ...) are each group's
+``info``, one float64 entry per column of
+:func:`~rruav_bench.sim.metrics.metric_names` (``(E, n_agents)``, every agent of
+both groups the team's value), as VMAS hands its scenarios' info to BenchMARL.
+They are episode-end values, not per-step ones: on the step that ends an env's
+episode, ``("next", group, "info", key)`` holds that episode's metric exactly as
+the simulator reports it (``time_to_goal`` NaN if the goal was never reached);
+on every other step (and after a reset) it is 0. The mask is the same
+``("next", group, "done")`` beside it, so ``info[key][done]`` are the finished
+episodes' values and their mean is the mean over finished episodes; a plain
+mean over all steps would be that times the fraction of steps that end an
+episode (why :meth:`~rruav_bench.envs.benchmarl_task.RruavClass.log_info`
+replaces BenchMARL's). 0, not NaN, elsewhere keeps any sum or mean over steps
+finite. The same metrics are also appended, one dict per finished episode, to
+:attr:`episode_metrics` (as ``rruav_nav_v1.parallel_env().episode_metrics``).
 
 Needs the ``torchrl`` extra (``pip install -e ".[torchrl]"``). Tensors live on
 ``device`` (``"cpu"`` or ``"cuda"``); the simulator runs on the CPU in numpy.
@@ -39,6 +52,7 @@ from torchrl.envs import EnvBase
 
 from rruav_bench.sim import Sim, SimConfig
 from rruav_bench.sim.layouts import TASKS
+from rruav_bench.sim.metrics import metric_names
 
 __all__ = ["GROUPS", "RruavTorchEnv"]
 
@@ -67,7 +81,10 @@ class RruavTorchEnv(EnvBase):
         self.sim = Sim(cfg, task=task, num_envs=num_envs, seed=seed, layout_seeds=layout_seeds)
         self.task, self.num_envs = task, num_envs
         self.n_agents = {"leader": 1, "aux": self.sim.cfg.n_modules - 1}
+        self.metric_keys: tuple[str, ...] = tuple(metric_names(self.sim.cfg.n_modules))
+        """The keys of each group's ``info``: the simulator's metrics columns, in order."""
         self.episode_metrics: list[dict[str, float]] = []
+        """The metrics of every episode finished so far, in the order they ended."""
         self._obs: tuple[np.ndarray, np.ndarray] | None = None  # what the next step acts on
         self._fresh = np.zeros(num_envs, dtype=bool)  # episode not stepped yet: a reset keeps it
         self._pending_seed: int | None = seed
@@ -80,8 +97,10 @@ class RruavTorchEnv(EnvBase):
         obs, act, rew, done = {}, {}, {}, {}
         for g in GROUPS:
             n = self.n_agents[g]
+            metric = Unbounded((e, n), dtype=torch.float64, device=dev)
+            info = Composite({k: metric.clone() for k in self.metric_keys}, shape=(e, n))
             obs[g] = Composite(observation=Unbounded((e, n, dims[g]), dtype=torch.float32, device=dev),
-                               shape=(e, n))
+                               info=info, shape=(e, n))
             act[g] = Composite(action=Bounded(-1.0, 1.0, (e, n, 2), dtype=torch.float32, device=dev),
                                shape=(e, n))
             rew[g] = Composite(reward=Unbounded((e, n, 1), dtype=torch.float32, device=dev), shape=(e, n))
@@ -111,31 +130,37 @@ class RruavTorchEnv(EnvBase):
             self.sim.reset_envs(stale, self._obs)
             self._fresh[stale] = True
         false = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
-        return self._output(self._obs, false, false, rewards=None)
+        return self._output(self._obs, false, false, rewards=None, metrics=None)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         actions = torch.cat([tensordict.get((g, "action")) for g in GROUPS], dim=1)
         commands = actions.detach().cpu().numpy().astype(np.float64)
         obs, rewards, terminated, truncated, info = self.sim.step(commands)
         done = info["done_envs"]
-        shown = obs
+        shown, metrics = obs, None
         if len(done):  # "next" shows the episode's last observation; its successor waits for reset
             shown = (obs[0].copy(), obs[1].copy())
             shown[0][done], shown[1][done] = info["final_obs"]
             m = info["metrics"]
             self.episode_metrics += [{k: float(v[j]) for k, v in m.items()} for j in range(len(done))]
+            metrics = np.zeros((self.num_envs, len(self.metric_keys)))
+            metrics[done] = np.stack([m[k] for k in self.metric_keys], axis=1)
         self._obs = obs
         self._fresh[:] = False
         self._fresh[done] = True
-        return self._output(shown, self._tensor(terminated), self._tensor(truncated), rewards)
+        return self._output(shown, self._tensor(terminated), self._tensor(truncated), rewards, metrics)
 
     # ------------------------------------------------------------------------
     def _tensor(self, a: np.ndarray) -> torch.Tensor:
         return torch.tensor(a, device=self.device)  # a copy: the simulator reuses its arrays
 
     def _output(self, obs: tuple[np.ndarray, np.ndarray], terminated: torch.Tensor, truncated: torch.Tensor,
-                rewards: np.ndarray | None) -> TensorDictBase:
-        e = self.num_envs
+                rewards: np.ndarray | None, metrics: np.ndarray | None) -> TensorDictBase:
+        """The envs' tensordict; ``metrics`` ``(E, len(metric_keys))``, the rows of envs whose episode
+        just ended (``None``: no episode ended, all 0)."""
+        e, n_keys = self.num_envs, len(self.metric_keys)
+        values = (torch.zeros((e, n_keys), dtype=torch.float64, device=self.device) if metrics is None
+                  else self._tensor(metrics))
         done = terminated | truncated
         out: dict[str, Any] = {"done": done[:, None], "terminated": terminated[:, None],
                                "truncated": truncated[:, None]}
@@ -147,6 +172,9 @@ class RruavTorchEnv(EnvBase):
                 **{k: v[:, None, None].expand(e, n, 1).clone() for k, v in
                    (("done", done), ("terminated", terminated), ("truncated", truncated))},
             }
+            cols = values[:, None].expand(e, n, n_keys).clone().unbind(-1)  # every agent the team's
+            group["info"] = TensorDict(dict(zip(self.metric_keys, cols, strict=True)), batch_size=(e, n),
+                                       device=self.device)
             if rewards is not None:
                 group["reward"] = self._tensor(rewards[:, views[g][1], None])
             out[g] = TensorDict(group, batch_size=(e, n), device=self.device)

@@ -17,6 +17,7 @@ from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 from rruav_bench.envs.torchrl_env import GROUPS, RruavTorchEnv  # noqa: E402
 from rruav_bench.sim import Sim, task_config  # noqa: E402
+from rruav_bench.sim.metrics import metric_names  # noqa: E402
 
 E = 3
 MAX_STEPS = 40  # short episodes: a rollout of 100 steps crosses two episode ends
@@ -34,6 +35,14 @@ def with_actions(td, a: np.ndarray):
     td.set(("leader", "action"), torch.tensor(a[:, :1]))
     td.set(("aux", "action"), torch.tensor(a[:, 1:]))
     return td
+
+
+def same(a, b) -> bool:
+    """Every entry of the tensordicts equal, NaN to NaN (``time_to_goal`` of an episode not reached)."""
+    return set(a.keys(True, True)) == set(b.keys(True, True)) and all(
+        torch.equal(x, b[k]) or (x.is_floating_point() and torch.equal(x.isnan(), b[k].isnan())
+                                 and torch.equal(x.nan_to_num(), b[k].nan_to_num()))
+        for k, x in a.items(True, True))
 
 
 @pytest.mark.parametrize("task", ["open", "gate"])
@@ -72,6 +81,40 @@ def test_transitions_equal_the_simulators_across_episode_ends():
     assert len(env.episode_metrics) == 2 * E
 
 
+def test_info_holds_the_simulators_episode_metrics_at_the_episode_end_and_zero_elsewhere():
+    cfg = task_config("gate").replace(max_steps=30)
+    env = RruavTorchEnv("gate", num_envs=E, cfg=cfg, seed=2)
+    sim = Sim(cfg, task="gate", num_envs=E, seed=2)
+    keys = metric_names(cfg.n_modules)
+    for g in GROUPS:  # one float64 entry per column of the simulator's metrics, in order
+        assert list(env.observation_spec[g, "info"].keys()) == keys
+    acts = actions(cfg.max_steps, cfg.n_modules, seed=3)
+    sim.reset(seed=2)
+    td = env.reset()
+    assert all((td[g, "info", k] == 0).all() for g in GROUPS for k in keys)
+    ends = 0
+    for t in range(cfg.max_steps):
+        stepped, td = env.step_and_maybe_reset(with_actions(td, acts[t]))
+        *_, info = sim.step(acts[t].astype(np.float64))
+        done = info["done_envs"]
+        ongoing = np.setdiff1d(np.arange(E), done)
+        for g in GROUPS:
+            got = stepped["next", g, "info"]
+            assert got.batch_size == (E, env.n_agents[g])
+            for k in keys:
+                v = got[k].numpy()
+                assert v.dtype == np.float64
+                assert (v[ongoing] == 0).all()  # no episode ended there: 0
+                for agent in range(env.n_agents[g]):  # every agent the team's value, exactly (NaN as NaN)
+                    np.testing.assert_array_equal(v[done, agent], info["metrics"][k] if len(done) else [])
+        ends += len(done)
+    assert ends == E and len(done) == E  # every env's episode ended (truncated) at the last step
+    assert np.isnan(info["metrics"]["time_to_goal"]).any()  # a NaN among them (random commands: not reached)
+    assert [list(m) for m in env.episode_metrics] == [keys] * E  # the list holds the same values
+    last = np.stack([stepped["next", "aux", "info", k][:, 0].numpy() for k in keys], axis=1)
+    np.testing.assert_array_equal([[m[k] for k in keys] for m in env.episode_metrics], last)
+
+
 def test_a_reset_mask_restarts_only_those_envs_and_a_seed_repeats_a_rollout():
     cfg = small("gate")
     env = RruavTorchEnv("gate", num_envs=E, cfg=cfg, seed=0)
@@ -96,7 +139,7 @@ def test_a_reset_mask_restarts_only_those_envs_and_a_seed_repeats_a_rollout():
     b = env.rollout(60, policy=replay(), break_when_any_done=False)
     env.set_seed(4)
     c = env.rollout(60, policy=replay(), break_when_any_done=False)
-    assert (a == b).all() and not (a == c).all()  # the seed decides the layouts
+    assert same(a, b) and not same(a, c)  # the seed decides the layouts
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
