@@ -10,6 +10,8 @@ smoke:            # the plumbing end to end in a few minutes on 2 cores (not lea
   seeds: [0]
   eval_episodes: 4
   trajectory_episodes: 1
+  validation_episodes: 2      # the held-out learning curve's layouts (validation.csv)
+  validation_every: 1000      # joint transitions between two of its points
   checkpoint_every: 2000
 
 quick:            # four methods x 3 seeds on gate and paper at the learning work's settings (docs/learning.md): hours on 2 cores, see `--estimate`
@@ -19,6 +21,8 @@ quick:            # four methods x 3 seeds on gate and paper at the learning wor
   seeds: [0, 1, 2]
   eval_episodes: 100
   trajectory_episodes: 2
+  validation_episodes: 50     # the held-out learning curve: 50 validation layouts (none a test layout) ...
+  validation_every: 130000    # ... every 130 k joint transitions, 21 points over the 2.6 M of a run
   checkpoint_every: 200000    # about 5 minutes of a run here; each checkpoint writes the replay buffer (GBs)
 
 paper:            # the paper's schedule (hours per run on 2 cores: a GPU or a cluster)
@@ -27,6 +31,8 @@ paper:            # the paper's schedule (hours per run on 2 cores: a GPU or a c
   seeds: [0, 1, 2, 3, 4]
   eval_episodes: 100
   trajectory_episodes: 3
+  validation_episodes: 50
+  validation_every: 500000    # 21 points over the 10 M transitions of a run
   checkpoint_every: 500000
 
 levers:           # the methods on the learning work's model levers (baselines/<method>.yaml[levers])

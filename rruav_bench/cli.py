@@ -3,7 +3,8 @@
 Subcommands: ``list`` (tasks, methods, profiles), ``train`` (one run: train,
 evaluate, write its folder), ``eval`` (a trained run on held-out layouts),
 ``reproduce`` (the whole suite of a profile, then summary and figures),
-``figs`` (summary and figures from ``results/`` only), ``replay`` (one
+``figs`` (summary and figures from ``results/`` only), ``export`` (the results
+in marl-eval's JSON format), ``replay`` (one
 recorded episode as a GIF), ``rollout`` (a hand policy's metrics) and
 ``render`` (a layout or short rollout to PNG). Bad input prints one line
 naming the problem and exits with status 2.
@@ -225,7 +226,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from rruav_bench.suite.evaluation import evaluate
     from rruav_bench.suite.results import CONFIG_FILE, need_file
     from rruav_bench.suite.runconfig import read_run_config
-    from rruav_bench.suite.runner import run_model
+    from rruav_bench.suite.runner import one_torch_thread, run_model
 
     key = _key(args)
     _check_int("--episodes", args.episodes, 1)
@@ -248,7 +249,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     sim_cfg = rc.sim_config.replace(**changes) if changes else rc.sim_config
     model = run_model(run_dir, rc, sim_cfg)
     n = args.episodes or rc.eval.episodes
-    frame = evaluate(model, sim_cfg, key.task, heldout_seeds(key.task, n))
+    with one_torch_thread():  # as the run's own evaluation: its batch size, one thread
+        frame = evaluate(model, sim_cfg, key.task, heldout_seeds(key.task, n), num_envs=rc.eval.num_envs)
     changed = ", ".join(f"{k}={v!r}" for k, v in changes.items())
     print(f"{key}: {n} held-out layouts, deterministic policy"
           + (f", the model changed: {changed}" if changed else ""))
@@ -272,13 +274,26 @@ def _write_figs(results: Path, profile: str, figs: Path | None) -> None:
     _write_summary(results, profile)
     for path in make_figures(results, profile, figs or default_figs_dir(profile)):
         print(f"wrote {path}")
+    try:
+        _write_export(results, profile)
+    except ValueError as err:  # a profile without a learned run: its figures stand without it
+        print(f"note: no marl-eval export: {err}", file=sys.stderr)
+
+
+def _write_export(results: Path, profile: str, out: Path | None = None) -> None:
+    from rruav_bench.suite.export import write_marl_eval
+
+    path, problems = write_marl_eval(results, profile, out)
+    print(f"wrote {path}")
+    for problem in problems:
+        print(f"note: {path.name}: {problem} (marl-eval's rliable matrices need them equal)", file=sys.stderr)
 
 
 def _load_writers(*modules: str) -> None:
     """Import now the modules that write a sweep's tables and figures at its end: a sweep
     of hours would otherwise import them from the checkout as it is then, edited or
     half-updated, and lose its last step to an ImportError."""
-    for name in ("rruav_bench.suite.summary", *modules):
+    for name in ("rruav_bench.suite.summary", "rruav_bench.suite.export", *modules):
         importlib.import_module(name)
 
 
@@ -428,6 +443,11 @@ def cmd_figs(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    _write_export(args.results, args.profile, args.out)
+    return 0
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     from rruav_bench.plots.replay import replay_gif
 
@@ -558,6 +578,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--figs", type=Path, default=None,
                    help="figures folder (default paper_figs/ for quick, paper_figs/<profile>/ otherwise)")
     p.set_defaults(func=cmd_figs)
+
+    p = sub.add_parser("export", help="a profile's results in marl-eval's JSON format (docs/results.md)")
+    _add_suite_args(p)
+    p.add_argument("--out", type=Path, default=None,
+                   help="JSON file to write (default <results>/<profile>/marl_eval.json)")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("replay", help="one recorded held-out episode of a run as an animated GIF")
     _add_run_args(p)

@@ -24,9 +24,12 @@ from rruav_bench.plots.figures import (
     smooth,
 )
 from rruav_bench.plots.replay import frame_steps, replay_gif
+from rruav_bench.plots.sample_efficiency import sample_efficiency, seed_matrix, validation_curves
 from rruav_bench.sim import metric_names, task_config
 from rruav_bench.sim.formation import slot_offsets
 from rruav_bench.suite.results import RunKey
+from tests.run_folders import episodes_frame
+from tests.run_folders import write_run as write_finished
 
 PROFILE, TASK, N, K, T = "smoke", "gate", 5, 12, 60
 METHODS, SEEDS, EPISODES = ("dmaddpg", "maddpg", "planner"), (0, 1), 30
@@ -102,6 +105,10 @@ def write_run(root, key: RunKey, cfg, learned: bool, rng: np.random.Generator) -
     prog.insert(0, "episode", np.arange(rows))
     prog.to_csv(run / "progress.csv", index=False)
     metrics_frame(4, rng).assign(layout_seed=[1000, 1001, 1002, 1003]).to_csv(run / "eval.csv", index=False)
+    if learned:  # the held-out learning curve: 2 validation layouts at 0, 500 and 1000 transitions
+        curve = metrics_frame(6, rng).assign(transitions=np.repeat([0, 500, 1000], 2),
+                                             layout_seed=np.tile([2**32, 2**32 + 1], 3))
+        curve.to_csv(run / "validation.csv", index=False)
     np.savez(run / "trajectories.npz", **trajectories(cfg))
     (run / "run.json").write_text(json.dumps({"wall_time_s": 1.0}))
 
@@ -178,6 +185,9 @@ def test_comparison_panels_fallback():
     rates = comparison_panels(["success", "obstacle_collision_rate", "module_collision_rate"])
     assert [m for m, _ in rates] == ["success", "obstacle_collision_rate", "module_collision_rate",
                                      "formation_ratio"]
+    deep = comparison_panels(["success", "obstacle_collision_rate", "module_collision_rate",
+                              "module_contact_steps"])
+    assert [m for m, _ in deep][2] == "module_contact_steps"  # depth over the any-overlap rate
     steps = comparison_panels(["success", "obstacle_collisions"])
     assert [m for m, _ in steps][1:3] == ["obstacle_collisions", "module_collisions"]
     assert "steps" in steps[1][1]
@@ -224,7 +234,8 @@ def test_make_figures(results, tmp_path):
         paths = make_figures(results, PROFILE, tmp_path / "figs", dpi=DPI)
     assert sorted(p.name for p in paths) == sorted(
         ["fig5_reward_curves.png", "fig5_reward_curves_methods.png", "fig6_trajectories.png",
-         "fig6_trajectories_maddpg.png", "fig6_trajectories_planner.png", "comparison.png"])
+         "fig6_trajectories_maddpg.png", "fig6_trajectories_planner.png", "comparison.png",
+         "sample_efficiency.png"])
     assert_no_temp(tmp_path / "figs")
 
 
@@ -238,7 +249,7 @@ def test_make_figures_draws_what_it_can(tmp_path):
         paths = make_figures(root, PROFILE, tmp_path / "figs", dpi=DPI)
     assert [p.name for p in paths] == ["fig6_trajectories_planner.png"]
     text = " ".join(str(w.message) for w in caught)
-    assert "dmaddpg" in text and "summary.csv" in text
+    assert "dmaddpg" in text and "summary.csv" in text and "validation.csv" in text
 
 
 # --- errors ----------------------------------------------------------------------------------
@@ -277,3 +288,27 @@ def test_replay_gif_episode_out_of_range(results, tmp_path):
         replay_gif(run, tmp_path / "replay.gif", episode=-1)
     assert not list(tmp_path.iterdir())
 
+
+
+def test_sample_efficiency_curves_are_the_validation_means(tmp_path):
+    def curve(successes: dict[int, list[int]]) -> pd.DataFrame:
+        return pd.concat([episodes_frame([2**32, 2**32 + 1], success=s).assign(transitions=t)
+                          for t, s in successes.items()], ignore_index=True)
+
+    final = episodes_frame([7], success=[1])
+    planner = RunKey("p", "gate", "planner", 0)
+    write_finished(tmp_path / "none", planner, final, n_timesteps=0)  # no run with a curve
+    with pytest.raises(ValueError, match=r"no run has a validation\.csv"):
+        validation_curves(tmp_path / "none", "p")
+    write_finished(tmp_path, RunKey("p", "gate", "dmaddpg", 0), final,
+                   validation=curve({0: [0, 0], 100: [1, 0], 200: [1, 1]}))
+    write_finished(tmp_path, RunKey("p", "gate", "dmaddpg", 1), final,
+                   validation=curve({0: [0, 0], 100: [0, 0]}))  # still training: two points so far
+    write_finished(tmp_path, planner, final, n_timesteps=0)
+    curves = validation_curves(tmp_path, "p")
+    assert curves[["seed", "transitions", "success", "layouts"]].values.tolist() == [
+        [0, 0, 0.0, 2], [0, 100, 0.5, 2], [0, 200, 1.0, 2], [1, 0, 0.0, 2], [1, 100, 0.0, 2]]
+    x, values = seed_matrix(curves)
+    assert x.tolist() == [0, 100] and values.tolist() == [[0.0, 0.5], [0.0, 0.0]]
+    path = sample_efficiency(tmp_path, "p", tmp_path / "figs", dpi=40)
+    assert path.name == "sample_efficiency.png" and path.read_bytes()[:4] == b"\x89PNG"

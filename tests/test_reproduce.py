@@ -20,7 +20,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 RUN_FILES = {"config.json", "progress.csv", "eval.csv", "trajectories.npz", "run.json"}
 FIGURES = {"fig5_reward_curves.png", "fig5_reward_curves_methods.png", "fig6_trajectories.png",
            "fig6_trajectories_maddpg.png", "fig6_trajectories_iddpg.png", "fig6_trajectories_planner.png",
-           "comparison.png"}
+           "comparison.png", "sample_efficiency.png"}
 
 
 @pytest.fixture(scope="module")
@@ -42,6 +42,10 @@ def test_smoke_profile_writes_every_file_and_figure(smoke):
         assert len(ev) == suite.eval_episodes
         assert list(ev.columns) == ["layout_seed", *metric_names(5), "split_rejoin"]
         assert json.loads((folder / "run.json").read_text())["finished"] is True
+        if key.method != "planner":  # the kept policy and the held-out curve (2 layouts every 1000)
+            assert {p.name for p in (folder / "policy").iterdir()} == {"actor.pt", "policy.json"}
+            curve = pd.read_csv(folder / "validation.csv")
+            assert curve["transitions"].iloc[0] == 0 and len(curve) % suite.validation_episodes == 0
     summary = pd.read_csv(root / "results" / "smoke" / "summary.csv")
     assert set(summary["method"]) == set(suite.methods) and set(summary["task"]) == set(suite.tasks)
     summary_md = (root / "results" / "smoke" / "summary.md").read_text()
@@ -49,6 +53,8 @@ def test_smoke_profile_writes_every_file_and_figure(smoke):
     claims = pd.read_csv(root / "results" / "smoke" / "claims.csv")
     assert set(claims["claim"]) == {"a", "b", "c", "d"}  # smoke has every method on gate
     assert set(claims["verdict"]) <= {"shown", "not shown", "refuted"}
+    assert (root / "results" / "smoke" / "improvement.csv").is_file()
+    assert (root / "results" / "smoke" / "marl_eval.json").is_file()
     assert {p.name for p in (root / "figs").iterdir()} == FIGURES
     for name in FIGURES:
         path = root / "figs" / name

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from types import SimpleNamespace
 
 import numpy as np
@@ -278,3 +279,37 @@ def test_an_sb3_run_resumes_too(tmp_path):
     for name in ("progress.csv", "eval.csv"):
         assert (key.path(tmp_path) / name).read_bytes() == (key.path(tmp_path / "whole") / name).read_bytes()
     assert_same_weights(key.path(tmp_path) / "model", key.path(tmp_path / "whole") / "model")
+
+
+@pytest.mark.parametrize("method", ["dmaddpg", "iddpg"])
+def test_a_kept_policy_scores_the_run_again_without_its_model(tmp_path, method, capsys):
+    """``policy/`` (the actors alone) is what a clone has: ``eval --rewrite`` from it writes
+    the committed eval.csv byte for byte, and the held-out learning curve is in the folder."""
+    from rruav_bench.cli import main
+
+    key = RunKey("smoke", "open", method, 0)
+    suite = SuiteProfile(tasks=("open",), methods=(method,), eval_episodes=3, trajectory_episodes=1,
+                         eval_num_envs=2, validation_episodes=2, validation_every=1000,
+                         checkpoint_every=6000)
+    done = run(key, tmp_path, suite)
+    folder = key.path(tmp_path)
+    assert sorted(p.name for p in (folder / "policy").iterdir()) == ["actor.pt", "policy.json"]
+    meta = json.loads((folder / "policy" / "policy.json").read_text())
+    assert meta["format"] == f"rruav-bench/{'maddpg' if method == 'dmaddpg' else 'iddpg'}-policy/1"
+    per = 5 if method == "iddpg" else 1  # SB3 counts every agent's step
+    budget = read_config(folder)["n_timesteps"] // per
+    curve = pd.read_csv(folder / "validation.csv")
+    points = sorted({*range(0, budget, 1000), budget})
+    assert sorted(set(curve["transitions"])) == points and len(curve) == 2 * len(points)
+    assert (curve["timesteps"] == curve["transitions"] * per).all()
+    assert set(curve["layout_seed"]) == {2**32, 2**32 + 1}  # validation layouts, no test layout
+    assert done["validation_seconds"] > 0
+    committed = {name: (folder / name).read_bytes() for name in ("eval.csv", "trajectories.npz")}
+    for local in ("model", CHECKPOINTS):  # not committed: a clone has neither
+        shutil.rmtree(folder / local)
+    args = ["--profile", "smoke", "--task", "open", "--method", method, "--seed", "0",
+            "--results", str(tmp_path)]
+    assert main(["eval", *args, "--rewrite"]) == 0
+    assert {name: (folder / name).read_bytes() for name in committed} == committed
+    assert main(["replay", *args, "--out", str(tmp_path / "r.gif")]) == 0
+    assert (tmp_path / "r.gif").stat().st_size > 0

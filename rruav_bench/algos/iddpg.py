@@ -40,13 +40,16 @@ from rruav_bench.sim.layouts import task_spec
 from rruav_bench.sim.metrics import agent_names
 
 from .base import MethodConfig, NonFiniteError, Obs
+from .policy_files import read_policy, write_policy
 from .sb3_adapters import SimVecEnv, agent_slots, supersuit_vec_env
 from .shield import shield_actions
 
-__all__ = ["CHECKPOINT_FORMAT", "Iddpg", "IddpgConfig"]
+__all__ = ["CHECKPOINT_FORMAT", "POLICY_FORMAT", "Iddpg", "IddpgConfig"]
 
 CHECKPOINT_FORMAT = "rruav_bench.iddpg/1"
 """Version tag of ``config.json``; bump it when the checkpoint layout changes."""
+POLICY_FORMAT = "rruav-bench/iddpg-policy/1"
+"""Version tag of a kept policy's ``policy.json`` (:meth:`Iddpg.save_policy`)."""
 CONFIG_FILE = "config.json"
 TRAINING_FILE = "training.pt"
 WEIGHTS_FILE = "weights.pt"
@@ -158,6 +161,7 @@ class Iddpg:
         )
         # SB3 would configure its own logger at learn(), in an empty tempdir/SB3-<time> per call
         self.model.set_logger(Logger(None, []))
+        self.policy_only = False  # loaded from a kept policy (load_policy): acts, cannot train
 
     @property
     def n_agents(self) -> int:
@@ -179,6 +183,9 @@ class Iddpg:
         Returns:
             ``self``.
         """
+        if self.policy_only:
+            raise ValueError("Iddpg.learn: this model was loaded from a kept policy (load_policy): it has "
+                             "the actor only; resume training from a checkpoint instead")
         if self.cfg.demo_episodes and self.model.num_timesteps == 0:  # a resumed run has them in its buffer
             self.add_demonstrations()
         guard = NonFiniteGuard(self.slots.n_agents, self.sim_cfg.n_modules)
@@ -314,6 +321,35 @@ class Iddpg:
             model.model.policy.load_state_dict(weights)
         except (RuntimeError, KeyError, EOFError, OSError, pickle.UnpicklingError) as err:
             raise ValueError(f"{Path(path) / WEIGHTS_FILE}: cannot load ({err})") from None
+        return model
+
+    def save_policy(self, path: str | Path) -> Path:
+        """Write the deterministic policy alone (:mod:`~rruav_bench.algos.policy_files`):
+        SB3's actor (the network ``predict`` acts with), no critic, target,
+        optimiser or buffer."""
+        meta = {"method": "iddpg", "task": self.task, "n_agents": self.n_agents,
+                "obs_dim": int(self.slots.observation_space.shape[0]), "num_timesteps": self.num_timesteps,
+                "iddpg": self.cfg.to_dict(), "sim": self.sim_cfg.to_dict()}
+        return write_policy(path, POLICY_FORMAT, {"actor": self.model.policy.actor.state_dict()}, meta)
+
+    @classmethod
+    def load_policy(cls, path: str | Path, task: str | None = None,
+                    sim_cfg: SimConfig | None = None) -> Iddpg:
+        """A model that acts as the one :meth:`save_policy` saved (``predict`` gives
+        the same actions, bit for bit, on the same torch build); it cannot train
+        (its critic was not kept). ``task`` / ``sim_cfg``: refuse a policy of
+        another task or agent count."""
+        meta, weights = read_policy(path, POLICY_FORMAT, task)
+        _check_compatible(meta, task, sim_cfg)
+        cfg = IddpgConfig.from_dict(meta["iddpg"], where=f"{path}: iddpg")
+        small = dataclasses.replace(cfg, buffer_size=cfg.batch_size, num_envs=1, demo_episodes=0)
+        model = cls(small, sim_cfg or SimConfig.from_dict(meta["sim"]), meta["task"])
+        model.cfg = cfg
+        try:
+            model.model.policy.actor.load_state_dict(weights["actor"])
+        except (RuntimeError, KeyError) as err:
+            raise ValueError(f"{path}: the actor does not fit this configuration ({err})") from None
+        model.model.num_timesteps, model.policy_only = int(meta["num_timesteps"]), True
         return model
 
     # --- resuming ----------------------------------------------------------------------------

@@ -34,6 +34,7 @@ Design:
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import pickle
 import sys
@@ -57,9 +58,13 @@ from rruav_bench import __version__
 from rruav_bench.algos.base import MethodConfig, NonFiniteError, Obs
 from rruav_bench.algos.buffers import MultiAgentReplayBuffer
 from rruav_bench.algos.networks import BatchedMLP
+from rruav_bench.algos.policy_files import read_policy, write_policy
 from rruav_bench.algos.shield import shield_actions
 from rruav_bench.io import atomic_write, atomic_write_text, read_npz
 from rruav_bench.sim import Sim, SimConfig
+
+POLICY_FORMAT = "rruav-bench/maddpg-policy/1"
+"""Version tag of a kept policy's ``policy.json`` (:meth:`Maddpg.save_policy`)."""
 
 
 def _removed_after(commit: str, **off: Any) -> dict[str, tuple[Any, str]]:
@@ -307,6 +312,7 @@ class Maddpg:
         self.n_updates = 0
         self._obs: np.ndarray | None = None  # the observations the next step acts on (None: reset first)
         self.episodes: list[dict[str, float]] = []  # one row per finished training episode
+        self.policy_only = False  # loaded from a kept policy (load_policy): acts, cannot train
 
     # ------------------------------------------------------------------------------
     # acting
@@ -394,6 +400,9 @@ class Maddpg:
         ``callback(self)`` runs after every simulator step; returning ``False``
         stops training. ``progress_bar`` prints a progress line to stderr.
         """
+        if self.policy_only:
+            raise ValueError("Maddpg.learn: this learner was loaded from a kept policy (load_policy): "
+                             "it has the actors only; resume training from a checkpoint instead")
         cfg, sim, n = self.cfg, self.sim, self.n_agents
         if self._obs is None:
             self._obs = self.pad(sim.reset(seed=self.seed)[0])
@@ -718,6 +727,39 @@ class Maddpg:
         model.num_timesteps = int(meta["num_timesteps"])
         return model
 
+    def save_policy(self, path: str | Path) -> Path:
+        """Write the deterministic policy alone (:mod:`~rruav_bench.algos.policy_files`):
+        the actors :meth:`predict` acts with (the averaged ones with
+        ``actor_average_tau``), no critic, target, optimiser or buffer."""
+        meta = {"task": self.task, "n_agents": self.n_agents, "obs_dim": self.obs_dim, "seed": self.seed,
+                "num_timesteps": self.num_timesteps, "maddpg": self.cfg.to_dict(),
+                "sim": self.sim_cfg.to_dict()}
+        return write_policy(path, POLICY_FORMAT, {"actor": self.acting_actor.state_dict()}, meta)
+
+    @classmethod
+    def load_policy(cls, path: str | Path, task: str | None = None,
+                    sim_cfg: SimConfig | None = None) -> Maddpg:
+        """A learner that acts as the one :meth:`save_policy` saved (``predict`` gives
+        the same actions, bit for bit, on the same torch build) and cannot train: its
+        critics were not kept. ``task`` / ``sim_cfg``: refuse a policy of another
+        task or agent count."""
+        meta, weights = read_policy(path, POLICY_FORMAT, task)
+        saved_sim = SimConfig.from_dict(meta["sim"])
+        if sim_cfg is not None and sim_cfg.n_modules != saved_sim.n_modules:
+            raise ValueError(f"{path}: a policy of {saved_sim.n_modules} agents, "
+                             f"the env has {sim_cfg.n_modules}")
+        cfg = MaddpgConfig.from_dict(meta["maddpg"])
+        small = dataclasses.replace(cfg, buffer_size=cfg.batch_size, num_envs=1, demo_episodes=0,
+                                    demo_pretrain_updates=0)  # nothing of training is allocated
+        model = cls(small, sim_cfg or saved_sim, meta["task"], seed=meta["seed"])
+        model.cfg = cfg
+        try:
+            model.acting_actor.load_state_dict(weights["actor"])
+        except (RuntimeError, KeyError) as err:
+            raise ValueError(f"{path}: the actors do not fit this configuration ({err})") from None
+        model.num_timesteps, model.policy_only = int(meta["num_timesteps"]), True
+        return model
+
     # ------------------------------------------------------------------------------
     # resuming: a checkpoint is the model plus everything training carries along
     # ------------------------------------------------------------------------------
@@ -791,4 +833,4 @@ class Maddpg:
         return model
 
 
-__all__ = ["Maddpg", "MaddpgConfig"]
+__all__ = ["POLICY_FORMAT", "Maddpg", "MaddpgConfig"]

@@ -43,6 +43,8 @@ class MethodSpec:
         loader: ``(path, task, sim_cfg, resume=False) -> model`` rebuilding a saved
             model (``resume``: from a training checkpoint, ready to go on
             learning); ``None`` for a method that does not learn.
+        policy_loader: ``(path, task, sim_cfg) -> model`` rebuilding a kept policy
+            (``save_policy``: the actors alone; it acts, it cannot train).
     """
 
     name: str
@@ -51,6 +53,7 @@ class MethodSpec:
     sim_overrides: Mapping[str, Any]
     factory: Callable[[Any, SimConfig, str, int], Any] = field(repr=False)
     loader: Callable[..., Any] | None = field(default=None, repr=False)
+    policy_loader: Callable[..., Any] | None = field(default=None, repr=False)
 
     @property
     def learns(self) -> bool:
@@ -85,6 +88,18 @@ def _load_iddpg(path, task, sim_cfg, resume=False):
     return (Iddpg.load_checkpoint if resume else Iddpg.load)(path, task=task, sim_cfg=sim_cfg)
 
 
+def _maddpg_policy(path, task, sim_cfg):
+    from rruav_bench.algos.maddpg import Maddpg
+
+    return Maddpg.load_policy(path, task=task, sim_cfg=sim_cfg)
+
+
+def _iddpg_policy(path, task, sim_cfg):
+    from rruav_bench.algos.iddpg import Iddpg
+
+    return Iddpg.load_policy(path, task=task, sim_cfg=sim_cfg)
+
+
 def _planner(cfg, sim_cfg, task, seed):
     from rruav_bench.algos.planner import Planner
     from rruav_bench.sim import task_spec
@@ -99,11 +114,11 @@ def _specs() -> dict[str, MethodSpec]:
 
     return {
         "dmaddpg": MethodSpec("dmaddpg", "MADDPG, centralized critics, leader switch on (the paper)",
-                              MaddpgConfig, {"leader_switch": True}, _maddpg, _load_maddpg),
+                              MaddpgConfig, {"leader_switch": True}, _maddpg, _load_maddpg, _maddpg_policy),
         "maddpg": MethodSpec("maddpg", "the same learner with the switch off: mean command + disturbance",
-                             MaddpgConfig, {"leader_switch": False}, _maddpg, _load_maddpg),
+                             MaddpgConfig, {"leader_switch": False}, _maddpg, _load_maddpg, _maddpg_policy),
         "iddpg": MethodSpec("iddpg", "Stable-Baselines3 DDPG, one policy shared by all agents",
-                            IddpgConfig, {"leader_switch": True}, _iddpg, _load_iddpg),
+                            IddpgConfig, {"leader_switch": True}, _iddpg, _load_iddpg, _iddpg_policy),
         "planner": MethodSpec("planner", "scripted: Hungarian slots, grid paths, split and rejoin",
                               PlannerConfig, {"leader_switch": True}, _planner),
     }

@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from rruav_bench.plots.figures import DEFAULT_DPI, new_figure, ordered, read_summary, save_png
+from rruav_bench.plots.canvas import DEFAULT_DPI, new_figure, ordered, save_png
+from rruav_bench.plots.figures import read_summary
 from rruav_bench.sim.layouts import TASKS
 from rruav_bench.suite.ablation import read_cells
 
@@ -140,7 +141,7 @@ def make_ablation_figures(root: str | Path, results_profile: str, out_dir: str |
 
 
 def markdown_table(table: pd.DataFrame, task: str, metrics: tuple[str, ...] = (
-        "success", "obstacle_collision_rate", "module_collision_rate", "formation_ratio", "splits")) -> str:
+        "success", "obstacle_collision_rate", "module_contact_steps", "formation_ratio", "splits")) -> str:
     """One row per cell, ``mean [ci_low, ci_high]`` per metric (for the README)."""
     part = table[table["task"] == task]
     out: dict[str, dict[str, Any]] = {}

@@ -10,6 +10,8 @@ and writes one PNG atomically (a temporary file in ``out_dir``, then ``os.replac
   held-out DMADDPG episode) and ``fig6_trajectories_<method>.png`` for the other methods;
 - :func:`comparison`: ``comparison.png``, bars per task, metric and method from
   ``summary.csv``;
+- :func:`~rruav_bench.plots.sample_efficiency.sample_efficiency`:
+  ``sample_efficiency.png``, the held-out learning curves (``validation.csv``);
 - :func:`make_figures`: all of them, drawing what the folder allows.
 
 Tasks are taken in the order of :data:`rruav_bench.sim.layouts.TASKS` (unknown names
@@ -27,7 +29,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from rruav_bench.io import atomic_write
+from rruav_bench.plots.canvas import DEFAULT_DPI, METHOD_ORDER, new_figure, ordered, save_png, seed_band
+from rruav_bench.plots.sample_efficiency import sample_efficiency
 from rruav_bench.sim.config import SimConfig
 from rruav_bench.sim.crossing import WALL_TASKS, wall_events
 from rruav_bench.sim.layouts import TASKS
@@ -41,7 +44,6 @@ from rruav_bench.suite.results import (
     require_runs,
 )
 
-METHOD_ORDER: tuple[str, ...] = ("dmaddpg", "maddpg", "iddpg", "planner")
 PAPER_METHOD = "dmaddpg"
 SMOOTH_FRACTION = 0.02
 """Fig. 5 smoothing: a trailing moving average over ``max(1, round(0.02 · L))`` episodes,
@@ -52,34 +54,11 @@ FIG6_FALLBACK: dict[str, int] = {"start": 0, "assembled": 50, "split": 90, "reas
 FIG6_LABELS = {"start": "start", "assembled": "full assembly", "split": "split",
                "reassembled": "reassembly"}
 SUMMARY_HINT = "`rruav-bench figs --profile {profile}` (it writes the summary first)"
-DEFAULT_DPI = 150
 AGENT_COLORS = ("tab:red", "tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:cyan")
 """Fig. 5 bottom: the leader in red (as in the paper), the aux in other colours."""
 
 
 # --- helpers -------------------------------------------------------------------------------
-def new_figure(figsize: tuple[float, float], nrows: int = 1, ncols: int = 1, **kw: Any):
-    """A matplotlib Figure on an Agg canvas (no pyplot state) and its axes array."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize, layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
-    return fig, axes
-
-
-def save_png(fig: Any, path: Path, dpi: int) -> Path:
-    """Write ``fig`` as PNG atomically."""
-    return atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=dpi), binary=True)
-
-
-def ordered(names: Iterable[str], reference: Iterable[str]) -> list[str]:
-    """``names`` without duplicates, those of ``reference`` first in its order, then sorted."""
-    names, ref = set(names), list(reference)
-    return [n for n in ref if n in names] + sorted(names - set(ref))
-
-
 def _tasks(keys: list[RunKey]) -> list[str]:
     return ordered((k.task for k in keys), TASKS)
 
@@ -107,19 +86,6 @@ def smooth(y: np.ndarray, window: int) -> np.ndarray:
 def smooth_window(length: int) -> int:
     """The moving-average window of a curve of ``length`` episodes (:data:`SMOOTH_FRACTION`)."""
     return max(1, round(SMOOTH_FRACTION * length))
-
-
-def seed_band(curves: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
-    """Mean over seeds (axis 0) and a band: 95 % normal CI of the mean (mean ± 1.96·sem)
-    with 3 seeds or more, min/max with 2, none with 1. Returns (mean, low, high, label)."""
-    n = curves.shape[0]
-    mean = curves.mean(axis=0)
-    if n >= 3:
-        half = 1.96 * curves.std(axis=0, ddof=1) / np.sqrt(n)
-        return mean, mean - half, mean + half, f"band: mean ± 1.96·sem over {n} seeds"
-    if n == 2:
-        return mean, curves.min(axis=0), curves.max(axis=0), "band: min/max over 2 seeds"
-    return mean, mean, mean, "1 seed: no band"
 
 
 def _curves(root: Path, keys: list[RunKey], task: str, method: str) -> pd.DataFrame | None:
@@ -324,13 +290,20 @@ def fig6_trajectories(root: str | Path, profile: str, out_dir: str | Path,
 # --- comparison ----------------------------------------------------------------------------
 def comparison_panels(metrics: Iterable[str]) -> list[tuple[str, str]]:
     """``(metric, label)`` of the four comparison panels given the metrics of summary.csv:
-    the episode collision rates when present, else the contact-step counts."""
+    the obstacle-collision rate of the episodes when present, else its contact steps; module
+    contact by depth (``module_contact_steps``, docs/results.md) when present, else the
+    any-overlap rate, else its steps (summaries written before them)."""
     metrics = set(metrics)
     panels = [("success", "success rate")]
-    for kind in ("obstacle", "module"):
-        rate = f"{kind}_collision_rate"
-        panels.append((rate, f"{kind}-collision rate (episodes)") if rate in metrics
-                      else (f"{kind}_collisions", f"{kind}-contact steps / episode"))
+    panels.append(("obstacle_collision_rate", "obstacle-collision rate (episodes)")
+                  if "obstacle_collision_rate" in metrics else
+                  ("obstacle_collisions", "obstacle-contact steps / episode"))
+    if "module_contact_steps" in metrics:
+        panels.append(("module_contact_steps", "deep module-contact steps / episode"))
+    elif "module_collision_rate" in metrics:
+        panels.append(("module_collision_rate", "module-collision rate (episodes)"))
+    else:
+        panels.append(("module_collisions", "module-contact steps / episode"))
     panels.append(("formation_ratio", "formation ratio"))
     return panels
 
@@ -395,7 +368,8 @@ def make_figures(root: str | Path, profile: str, out_dir: str | Path, dpi: int =
     errors: list[str] = []
     jobs = (lambda: _reward_figures(root, profile, out_dir, dpi, need_paper=False),
             lambda: fig6_trajectories(root, profile, out_dir, dpi),
-            lambda: [comparison(root, profile, out_dir, dpi)])
+            lambda: [comparison(root, profile, out_dir, dpi)],
+            lambda: [sample_efficiency(root, profile, out_dir, dpi)])
     for job in jobs:
         try:
             written += job()

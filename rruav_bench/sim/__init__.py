@@ -3,7 +3,7 @@ observation functions, seeded layouts and the stateful :class:`Sim`."""
 
 from .config import SimConfig
 from .formation import FORMATIONS, footprint_offsets, slot_offsets
-from .layouts import TASKS, Layout, heldout_seeds, make_layout, task_config, task_spec
+from .layouts import TASKS, Layout, heldout_seeds, make_layout, task_config, task_spec, validation_seeds
 from .metrics import agent_names, metric_names
 from .observations import ObsLayout, observations
 from .rewards import RewardTerms, reward_terms, rewards
@@ -34,4 +34,5 @@ __all__ = [
     "step",
     "task_config",
     "task_spec",
+    "validation_seeds",
 ]

@@ -40,8 +40,12 @@ Episode metrics (:func:`metric_violations`, the columns of
 - ``steps``: an integer in ``[1, max_steps]``, ``max_steps`` unless the episode was
   terminated by its first obstacle contact (``terminate_on_collision``: then
   ``obstacle_collisions`` is at most 1, and 1 for an early end);
-- ``count:<col>``: ``obstacle_collisions``, ``module_collisions``, ``splits``,
-  ``merges`` are integers in ``[0, steps]``;
+- ``count:<col>``: ``obstacle_collisions``, ``module_collisions``,
+  ``module_contact_steps``, ``splits``, ``merges`` are integers in ``[0, steps]``,
+  and ``module_contact_steps <= module_collisions`` (``deep_le_any``: a deep overlap
+  is an overlap);
+- ``module_penetration``: ``>= 0``, 0 when ``module_collisions`` is, and at most
+  ``module_collisions`` times ``N(N-1)/2 · 2 r_u`` (every pair at full depth);
 - ``ratio:<col>``: ``formation_ratio``, ``formation_ratio_tail``,
   ``docked_fraction`` in ``[0, 1]``; ``formation_ratio <= docked_fraction``
   (a fully assembled step has every aux docked) and the tail's assembled steps
@@ -234,8 +238,14 @@ def metric_violations(
     check("flag:assembled_at_goal", m["assembled_at_goal"] > m["success"], "assembled_at_goal", "success")
     check("flag:success_without_contact", (m["reached"] == 1) & (obst == 0) & (m["success"] != 1),
           "reached", "obstacle_collisions", "success")
-    for c in ("obstacle_collisions", "module_collisions", "splits", "merges"):
+    for c in ("obstacle_collisions", "module_collisions", "module_contact_steps", "splits", "merges"):
         check(f"count:{c}", ~integer(m[c]) | (m[c] < 0) | (m[c] > steps), c, "steps")
+    check("count:deep_le_any", m["module_contact_steps"] > m["module_collisions"], "module_contact_steps",
+          "module_collisions")
+    pairs = cfg.n_modules * (cfg.n_modules - 1) / 2
+    depth, anyc = m["module_penetration"], m["module_collisions"]
+    check("module_penetration", ~(depth >= 0) | ((anyc == 0) & (depth != 0))
+          | (depth > anyc * pairs * 2 * cfg.module_radius + TOL), "module_penetration", "module_collisions")
     for c in ("formation_ratio", "formation_ratio_tail", "docked_fraction"):
         check(f"ratio:{c}", ~((m[c] >= 0) & (m[c] <= 1)), c)
     fr, frt = m["formation_ratio"], m["formation_ratio_tail"]

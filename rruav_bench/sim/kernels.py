@@ -39,7 +39,15 @@ ACC_SPLITS = 8  # steps at which at least one docked aux was released
 ACC_MERGES = 9  # steps at which at least one aux docked
 ACC_CONFLICT_SUM = 10  # sum of the command spread inside the combination
 ACC_CONFLICT_STEPS = 11  # steps with at least two members in the combination
-N_ACC = 12
+ACC_MODULE_DEEP_STEPS = 12  # steps on which two modules not docked together overlap deeper than the tolerance
+ACC_MODULE_DEPTH = 13  # summed penetration depth of modules not docked together, over pairs and steps
+N_ACC = 14
+
+#: the module-contact tolerance, as a fraction of r_u: two modules not docked
+#: together are in contact on a step when they overlap deeper than this (centres
+#: closer than ``(2 - MODULE_CONTACT_DEPTH) r_u``); shallower overlaps are grazes
+#: (docs/results.md, "Module contact by depth"). A measure, not part of the model.
+MODULE_CONTACT_DEPTH = 0.2
 
 # --- flags written by the step kernel (int8 per env) ------------------------------
 FLAG_TERMINATED = 0
@@ -95,6 +103,7 @@ class KernelParams(NamedTuple):
     gap_penalty: float
     gap_whole: bool
     apart_penalty: float
+    contact_depth: float
 
 
 def kernel_params(cfg: SimConfig) -> KernelParams:
@@ -143,6 +152,7 @@ def kernel_params(cfg: SimConfig) -> KernelParams:
         gap_penalty=float(cfg.gap_penalty),
         gap_whole=cfg.gap_penalty_scope == "whole",
         apart_penalty=float(cfg.apart_penalty),
+        contact_depth=MODULE_CONTACT_DEPTH * float(cfg.module_radius),
     )
 
 
@@ -586,7 +596,14 @@ def obs_rows(rows, pos, vel, obstacles, goal, offsets, lead_obs, aux_obs):
 # ----------------------------------------------------------------------------------
 @nb.njit(**_JIT)
 def contacts_env(pos, slot_of, obstacles, p):
-    """(module-obstacle contact, overlap of modules not docked together)."""
+    """Contacts of one env's state: ``(obstacle, module, deep, depth)``.
+
+    ``obstacle``: a module touches a cylinder. For every pair of modules not
+    docked together whose centres are closer than ``2 r_u - contact_tol``, the
+    overlap ``2 r_u - distance`` is that pair's penetration depth: ``module``
+    says some pair overlaps at all, ``deep`` that some pair overlaps deeper than
+    ``p.contact_depth`` (a graze does not count), ``depth`` is the sum over the pairs.
+    """
     n = pos.shape[0]
     r_c2 = (p.r_o + p.r_u + p.contact_tol) ** 2
     obstacle = False
@@ -596,12 +613,19 @@ def contacts_env(pos, slot_of, obstacles, p):
                 obstacle = True
     r_m2 = (2.0 * p.r_u - p.contact_tol) ** 2
     module = False
+    deep = False
+    depth = 0.0
     for a in range(n):
         for b in range(a + 1, n):
             together = slot_of[b - 1] >= 0 and (a == 0 or slot_of[a - 1] >= 0)
-            if not together and (pos[a, 0] - pos[b, 0]) ** 2 + (pos[a, 1] - pos[b, 1]) ** 2 < r_m2:
+            d2 = (pos[a, 0] - pos[b, 0]) ** 2 + (pos[a, 1] - pos[b, 1]) ** 2
+            if not together and d2 < r_m2:
                 module = True
-    return obstacle, module
+                overlap = 2.0 * p.r_u - math.sqrt(d2)
+                depth += overlap
+                if overlap > p.contact_depth:
+                    deep = True
+    return obstacle, module, deep, depth
 
 
 @nb.njit(inline="always", **_JIT)
@@ -791,7 +815,7 @@ def _step_one(
         pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e], dmat[e]
     )
     combine_env(dr, gd, or_mod[e], pr[e], slot_of[e], p, rew[e])
-    hit_obstacle, hit_module = contacts_env(pos[e], slot_of[e], obstacles[e], p)
+    hit_obstacle, hit_module, deep_module, module_depth = contacts_env(pos[e], slot_of[e], obstacles[e], p)
     hit_obstacle = hit_obstacle or touched
     obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
 
@@ -811,6 +835,9 @@ def _step_one(
             a[ACC_FIRST_CONTACT] = step
     if hit_module:
         a[ACC_MODULE_STEPS] += 1.0
+    if deep_module:
+        a[ACC_MODULE_DEEP_STEPS] += 1.0
+    a[ACC_MODULE_DEPTH] += module_depth
     n_docked = 0
     for i in range(n_aux):
         if slot_of[e, i] >= 0:

@@ -482,6 +482,22 @@ def heldout_seeds(task: str, n: int = 100) -> np.ndarray:
     return np.arange(HELDOUT_SEED_BASE, HELDOUT_SEED_BASE + int(n), dtype=np.int64)
 
 
+VALIDATION_SEED_BASE = HELDOUT_SEED_BASE + MAX_HELDOUT  # 2**32: past every held-out seed
+
+
+def validation_seeds(task: str, n: int = 50) -> np.ndarray:
+    """The fixed validation seeds of ``task``: ``2**32, …, 2**32 + n − 1``, the layouts a
+    run's policy is scored on during training (its held-out learning curve).
+
+    Disjoint from the training range ``[0, 2**31)`` and from every held-out seed
+    (``[2**31, 2**32)``) by construction, so the curve never sees a test layout.
+    """
+    task_spec(task)
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or not 0 <= n <= 2**31:
+        raise ValueError(f"validation_seeds: n must be an integer in [0, 2^31], got {n!r}")
+    return np.arange(VALIDATION_SEED_BASE, VALIDATION_SEED_BASE + int(n), dtype=np.int64)
+
+
 # =====================================================================================
 # Numba kernels
 # =====================================================================================

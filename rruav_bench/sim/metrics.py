@@ -6,7 +6,12 @@ One row per finished episode:
 - ``success``: reached, and no module touched an obstacle at or before that step.
 - ``assembled_at_goal``: success and every aux docked at the episode's end.
 - ``obstacle_collisions``: steps with at least one module-obstacle contact.
-- ``module_collisions``: steps with an overlap of two modules not docked together.
+- ``module_collisions``: steps with an overlap of two modules not docked together,
+  however shallow.
+- ``module_contact_steps``: steps on which two modules not docked together overlap
+  deeper than the tolerance (``kernels.MODULE_CONTACT_DEPTH`` r_u): grazes do not count.
+- ``module_penetration``: their penetration depth (``2 r_u`` minus the centres'
+  distance), summed over the overlapping pairs and the steps.
 - ``formation_ratio``: fraction of steps fully assembled.
 - ``formation_ratio_tail``: the same over the last ``tail_window`` steps.
 - ``docked_fraction``: mean over steps of docked aux / (N−1).
@@ -34,6 +39,8 @@ BASE_METRICS: tuple[str, ...] = (
     "assembled_at_goal",
     "obstacle_collisions",
     "module_collisions",
+    "module_contact_steps",
+    "module_penetration",
     "formation_ratio",
     "formation_ratio_tail",
     "docked_fraction",
@@ -89,6 +96,8 @@ def episode_metrics(
         "assembled_at_goal": (success & all_docked).astype(np.float64),
         "obstacle_collisions": acc[:, kernels.ACC_OBSTACLE_STEPS].copy(),
         "module_collisions": acc[:, kernels.ACC_MODULE_STEPS].copy(),
+        "module_contact_steps": acc[:, kernels.ACC_MODULE_DEEP_STEPS].copy(),
+        "module_penetration": acc[:, kernels.ACC_MODULE_DEPTH].copy(),
         "formation_ratio": acc[:, kernels.ACC_ASSEMBLED_STEPS] / steps_f,
         "formation_ratio_tail": tail_bits / np.minimum(steps_f, tail_window),
         "docked_fraction": acc[:, kernels.ACC_DOCKED_SUM] / steps_f,

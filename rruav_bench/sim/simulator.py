@@ -55,7 +55,9 @@ class Sim:
     lists the envs whose episode ended this step; when it is not empty,
     ``info["final_obs"]`` holds their last observations, ``info["metrics"]``
     their episode metrics (:mod:`~rruav_bench.sim.metrics`, arrays aligned
-    with ``done_envs``) and ``info["layout_seed"]`` their layouts' seeds.
+    with ``done_envs``), ``info["layout_seed"]`` their layouts' seeds and
+    ``info["final_pos"]`` / ``info["final_slot_of"]`` their last positions and
+    slots (the state itself already holds the next episode's under autoreset).
     """
 
     def __init__(
@@ -297,6 +299,8 @@ class Sim:
                 st.slot_of[done], self.cfg.tail_window,
             )
             info["layout_seed"] = self.layout_seed[done].copy()
+            info["final_pos"] = st.pos[done].copy()  # the episodes' last states, before any reset
+            info["final_slot_of"] = st.slot_of[done].copy()
             if self.autoreset:
                 self._reset_rows(done)
                 kernels.obs_rows(done, st.pos, st.vel, st.obstacles, st.goal, self._offsets, *obs)

@@ -27,6 +27,9 @@ class StepEvents:
         obs: ``(leader (E, d_l), aux (E, N-1, d_a))`` float32 of the new state.
         obstacle_contact: ``(E,)`` a module touches an obstacle.
         module_contact: ``(E,)`` two modules not docked together overlap.
+        module_contact_deep: ``(E,)`` two modules not docked together overlap deeper
+            than ``kernels.MODULE_CONTACT_DEPTH`` r_u (what ``module_contact_steps`` counts).
+        module_penetration: ``(E,)`` the overlaps' depths summed over the pairs.
         released: ``(E,)`` at least one docked aux left the combination.
         docked: ``(E,)`` at least one aux docked.
         spread: ``(E,)`` RMS spread of the commands of the combination's members
@@ -37,6 +40,8 @@ class StepEvents:
     obs: tuple[np.ndarray, np.ndarray]
     obstacle_contact: np.ndarray
     module_contact: np.ndarray
+    module_contact_deep: np.ndarray
+    module_penetration: np.ndarray
     released: np.ndarray
     docked: np.ndarray
     spread: np.ndarray
@@ -89,6 +94,8 @@ def step(
         obs=(lead, aux),
         obstacle_contact=flags[:, kernels.FLAG_OBSTACLE_CONTACT].astype(bool),
         module_contact=flags[:, kernels.FLAG_MODULE_CONTACT].astype(bool),
+        module_contact_deep=acc[:, kernels.ACC_MODULE_DEEP_STEPS] > 0,
+        module_penetration=acc[:, kernels.ACC_MODULE_DEPTH].copy(),
         released=acc[:, kernels.ACC_SPLITS] > 0,
         docked=acc[:, kernels.ACC_MERGES] > 0,
         spread=acc[:, kernels.ACC_CONFLICT_SUM].copy(),

@@ -24,12 +24,16 @@ CONFIG_FILE = "config.json"
 PROGRESS_FILE = "progress.csv"
 EVAL_FILE = "eval.csv"
 TRAJECTORIES_FILE = "trajectories.npz"
+VALIDATION_FILE = "validation.csv"
+POLICY_DIR = "policy"
 DONE_FILE = "run.json"
 CHECKPOINT_DIR = "checkpoint"
 SUMMARY_CSV = "summary.csv"
 SUMMARY_MD = "summary.md"
 DIFFERENCES_CSV = "differences.csv"
 CLAIMS_CSV = "claims.csv"
+IMPROVEMENT_CSV = "improvement.csv"
+MARL_EVAL_JSON = "marl_eval.json"
 FAILED_FILE = "failed.json"
 
 
@@ -112,6 +116,11 @@ def read_progress(run: Path) -> pd.DataFrame:
     return _csv(run / PROGRESS_FILE)
 
 
+def read_validation(run: Path) -> pd.DataFrame:
+    """A run's ``validation.csv``: its held-out learning curve, one row per (point, layout)."""
+    return _csv(run / VALIDATION_FILE)
+
+
 def read_trajectories(run: Path) -> dict[str, np.ndarray]:
     """A run's ``trajectories.npz`` as a dict of arrays (no pickles)."""
     path = need_file(run / TRAJECTORIES_FILE)
@@ -149,11 +158,15 @@ __all__ = [
     "DONE_FILE",
     "EVAL_FILE",
     "FAILED_FILE",
+    "IMPROVEMENT_CSV",
+    "MARL_EVAL_JSON",
+    "POLICY_DIR",
     "PROGRESS_FILE",
     "RUN_FORMAT",
     "SUMMARY_CSV",
     "SUMMARY_MD",
     "TRAJECTORIES_FILE",
+    "VALIDATION_FILE",
     "RunKey",
     "find_runs",
     "need_file",
@@ -163,5 +176,6 @@ __all__ = [
     "read_failures",
     "read_progress",
     "read_trajectories",
+    "read_validation",
     "require_runs",
 ]

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from rruav_bench.algos.base import MethodConfig
-from rruav_bench.sim import TASKS, SimConfig, heldout_seeds
+from rruav_bench.sim import TASKS, SimConfig, heldout_seeds, validation_seeds
 from rruav_bench.suite.results import RUN_FORMAT, RunKey
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -45,10 +45,28 @@ class EvalSpec(MethodConfig):
     trajectory_episodes: int = 2
     """The first layouts recorded step by step in ``trajectories.npz``."""
     num_envs: int = 25
-    """Environments stepped together (the results do not depend on it)."""
+    """Environments stepped together (a learned policy's episodes can depend on it:
+    its batched products round differently at another batch size)."""
+    validation_episodes: int = 0
+    """Validation layouts the deterministic policy is scored on during training
+    (``validation.csv``); 0: no held-out learning curve."""
+    validation_seeds: tuple[int, ...] = ()
+    """Their seeds (``validation_seeds(task, validation_episodes)``: disjoint from the
+    training and the test layouts)."""
+    validation_every: int = 0
+    """Joint transitions (one step of one env) between two validations, from 0 on;
+    the budget's end is always scored. 0 without validation."""
 
     def _check_ranges(self) -> None:
         self.require("episodes", self.episodes >= 1, "[1, inf)")
+        self.require("validation_episodes", self.validation_episodes >= 0, "[0, inf)")
+        self.require("validation_seeds", len(self.validation_seeds) == self.validation_episodes
+                      and not set(self.validation_seeds) & set(self.layout_seeds)
+                      and all(0 <= s < 2**63 for s in self.validation_seeds),
+                      f"{self.validation_episodes} (= validation_episodes) integers >= 0, "
+                      "none a test layout's")
+        self.require("validation_every", (self.validation_every >= 1) == (self.validation_episodes >= 1),
+                      "[1, inf) with validation_episodes, else 0")
         self.require("layout_seeds", len(self.layout_seeds) == self.episodes
                       and all(0 <= s < 2**63 for s in self.layout_seeds),
                       f"{self.episodes} (= episodes) integers >= 0")
@@ -57,10 +75,22 @@ class EvalSpec(MethodConfig):
         self.require("num_envs", self.num_envs >= 1, "[1, inf)")
 
     @classmethod
-    def heldout(cls, task: str, episodes: int, trajectory_episodes: int, num_envs: int) -> EvalSpec:
-        """Evaluation on the first ``episodes`` held-out layouts of ``task``."""
+    def heldout(cls, task: str, episodes: int, trajectory_episodes: int, num_envs: int,
+                validation_episodes: int = 0, validation_every: int = 0) -> EvalSpec:
+        """Evaluation on the first ``episodes`` held-out layouts of ``task``, and
+        during training on the first ``validation_episodes`` validation layouts."""
         return cls(episodes=episodes, layout_seeds=tuple(int(s) for s in heldout_seeds(task, episodes)),
-                   trajectory_episodes=trajectory_episodes, num_envs=num_envs)
+                   trajectory_episodes=trajectory_episodes, num_envs=num_envs,
+                   validation_episodes=validation_episodes,
+                   validation_seeds=tuple(int(s) for s in validation_seeds(task, validation_episodes)),
+                   validation_every=validation_every if validation_episodes else 0)
+
+    def validation_points(self, budget: int) -> list[int]:
+        """The joint-transition counts at which a run of ``budget`` transitions is
+        validated: 0, every, 2 every, ... and ``budget`` (none without validation)."""
+        if not self.validation_episodes:
+            return []
+        return sorted({*range(0, budget, self.validation_every), budget})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,7 +106,12 @@ class RunSettings(MethodConfig):
     trajectory_episodes: int = 2
     """Held-out episodes recorded step by step in ``trajectories.npz``."""
     eval_num_envs: int = 25
-    """Environments stepped together in evaluation (the results do not depend on it)."""
+    """Environments stepped together in evaluation (part of a learned policy's evaluation)."""
+    validation_episodes: int = 0
+    """Validation layouts (``validation_seeds(task, n)``, disjoint from the test ones) the
+    deterministic policy is scored on during training, into ``validation.csv``; 0: none."""
+    validation_every: int = 100_000
+    """Joint transitions between two validations (from 0; the budget's end always)."""
     checkpoint_every: int = 50_000
     """Training timesteps between checkpoints (the method's unit)."""
 
@@ -87,10 +122,13 @@ class RunSettings(MethodConfig):
         self.require("trajectory_episodes", 0 <= self.trajectory_episodes <= self.eval_episodes,
                       "[0, eval_episodes]")
         self.require("eval_num_envs", self.eval_num_envs >= 1, "[1, inf)")
+        self.require("validation_episodes", self.validation_episodes >= 0, "[0, inf)")
+        self.require("validation_every", self.validation_every >= 1, "[1, inf)")
         self.require("checkpoint_every", self.checkpoint_every >= 1, "[1, inf)")
 
     def eval_spec(self, task: str) -> EvalSpec:
-        return EvalSpec.heldout(task, self.eval_episodes, self.trajectory_episodes, self.eval_num_envs)
+        return EvalSpec.heldout(task, self.eval_episodes, self.trajectory_episodes, self.eval_num_envs,
+                                self.validation_episodes, self.validation_every)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -21,6 +21,7 @@ the task's ``SimConfig``), then writes the run folder of ``docs/results.md``:
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import json
@@ -29,7 +30,7 @@ import platform
 import shutil
 import subprocess
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -50,13 +51,15 @@ from rruav_bench.io import atomic_write, atomic_write_csv, atomic_write_text
 from rruav_bench.sim import TASKS, SimConfig
 from rruav_bench.sim.metrics import metric_names
 from rruav_bench.suite.claim import claim
-from rruav_bench.suite.evaluation import evaluate, record_episodes
+from rruav_bench.suite.evaluation import evaluate, evaluate_recorded
 from rruav_bench.suite.results import (
     CONFIG_FILE,
     DONE_FILE,
     EVAL_FILE,
+    POLICY_DIR,
     PROGRESS_FILE,
     TRAJECTORIES_FILE,
+    VALIDATION_FILE,
     RunKey,
 )
 from rruav_bench.suite.runconfig import RunConfig, RunSettings, read_run_config
@@ -245,12 +248,15 @@ def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any], repor
     spec = get_method(rc.learner)
     sim_cfg, budget = rc.sim_config, rc.n_timesteps
     model = spec.factory(rc.method_config, sim_cfg, key.task, key.seed)
-    resumed_at = None
+    resumed_at, validator = None, None
     if spec.learns:
         logger = None if tensorboard is None else tensorboard_logger(Path(tensorboard), key)
+        validator = _Validator(rc, timesteps_per_transition(model))
         model, resumed_at = _train(model, key, run_dir, sim_cfg, budget, rc.checkpoint_every, report,
-                                   clock, logger)
+                                   clock, logger, validator)
         model.save(run_dir / MODEL_DIR)
+        model.save_policy(run_dir / POLICY_DIR)
+        model = spec.policy_loader(run_dir / POLICY_DIR, key.task, sim_cfg)  # scored as it is kept
     else:
         atomic_write_csv(run_dir / PROGRESS_FILE, pd.DataFrame(columns=_progress_columns(sim_cfg)))
     train_s = clock.seconds()
@@ -261,27 +267,47 @@ def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any], repor
         "wall_seconds": round(clock.seconds(), 3), "n_timesteps": budget,
         "resumed_at": resumed_at, "headline": headline,
     }
+    if validator is not None and validator.points:
+        done["validation_seconds"] = round(validator.seconds, 3)  # inside train_seconds
     atomic_write_text(run_dir / DONE_FILE, json.dumps(done, indent=2, allow_nan=False) + "\n")
     return {**done, "skipped": False}
 
 
 def _evaluate_into(model: Any, rc: RunConfig, run_dir: Path) -> dict[str, float]:
     """Score ``model`` on the run's held-out layouts: write ``eval.csv`` and
-    ``trajectories.npz``; return the headline means."""
+    ``trajectories.npz`` (its first episodes, recorded in the batch that scores
+    them); return the headline means."""
     seeds = list(rc.eval.layout_seeds)
-    ev = evaluate(model, rc.sim_config, rc.key.task, seeds, num_envs=rc.eval.num_envs)
+    with one_torch_thread():
+        ev, traj = evaluate_recorded(model, rc.sim_config, rc.key.task, seeds,
+                                     seeds[: rc.eval.trajectory_episodes], num_envs=rc.eval.num_envs)
     atomic_write_csv(run_dir / EVAL_FILE, ev)
-    if rc.eval.trajectory_episodes:
-        traj = record_episodes(model, rc.sim_config, rc.key.task, seeds[: rc.eval.trajectory_episodes])
+    if traj is not None:
         atomic_write(run_dir / TRAJECTORIES_FILE, lambda f: np.savez_compressed(f, **traj), binary=True)
     means = ev.drop(columns=["layout_seed"]).mean()
     return {k: float(means[k]) for k in HEADLINE}
 
 
+@contextlib.contextmanager
+def one_torch_thread() -> Iterator[None]:
+    """Torch on one thread inside, the caller's count after: every evaluation runs
+    so, in a sweep's worker, in ``train`` and in ``eval --rewrite`` alike, since a
+    matrix product split over other threads may round otherwise."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
 def reevaluate(run_dir: Path) -> dict[str, Any]:
     """Score a finished run again with this version's evaluation, in place: its
     ``eval.csv``, ``trajectories.npz`` and ``run.json``'s headline are rewritten
-    from its saved model (scripted methods: rebuilt from its configuration); the
+    from its kept policy (``policy/``; a run trained before policies were kept: its
+    ``model/``; scripted methods: rebuilt from its configuration); the
     training and its times stay; ``run.json`` gains ``evaluated_again`` (this
     version's commit, the seconds it took). For a fix to the evaluation that
     leaves training alone (``rruav-bench eval --rewrite``)."""
@@ -365,13 +391,18 @@ def tensorboard_logger(folder: Path, key: RunKey) -> Any:
 
 
 def run_model(run_dir: Path, rc: RunConfig, sim_cfg: SimConfig) -> Any:
-    """The policy of the run ``rc`` in ``run_dir``: its saved model, or for a
-    scripted method the method built from the run's own configuration."""
+    """The policy of the run ``rc`` in ``run_dir``: its kept policy (``policy/``,
+    committed with the run), else its saved model (``model/``, a run trained before
+    policies were kept), or for a scripted method the method built from the run's
+    own configuration."""
     spec = get_method(rc.learner)
     if not spec.learns:
         return spec.factory(rc.method_config, sim_cfg, rc.key.task, rc.key.seed)
+    if (run_dir / POLICY_DIR).is_dir():
+        return spec.policy_loader(run_dir / POLICY_DIR, rc.key.task, sim_cfg)
     if not (run_dir / MODEL_DIR).is_dir():
-        raise ValueError(f"{run_dir}: no trained model (train it first: `rruav-bench train ...`)")
+        raise ValueError(f"{run_dir}: no kept policy and no trained model (train it first: "
+                         "`rruav-bench train ...`)")
     return spec.loader(run_dir / MODEL_DIR, rc.key.task, sim_cfg)
 
 
@@ -401,31 +432,104 @@ class _RunClock:
 
 
 def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: int, every: int,
-           report: Report, clock: _RunClock, logger: Any = None) -> tuple[Any, int | None]:
-    """The trained model, and the timestep it resumed at (None: trained from 0)."""
+           report: Report, clock: _RunClock, logger: Any = None,
+           validator: _Validator | None = None) -> tuple[Any, int | None]:
+    """The trained model, and the timestep it resumed at (None: trained from 0).
+    Training stops at every checkpoint and every validation point (``validator``)."""
     ckpt_root = run_dir / CHECKPOINTS
     rows: list[dict[str, float]] = []
+    validator = validator or _Validator(None, 1)
     _sweep_discarded(ckpt_root)  # a kill midway through a discard, even after the last checkpoint
     latest = _latest_checkpoint(ckpt_root)
     resumed_at = None
     if latest is not None:
         model = type(model).load_checkpoint(latest, task=key.task, sim_cfg=sim_cfg)
         rows = _read_checkpoint_progress(latest, sim_cfg)
+        validator.resume(latest, model.num_timesteps)
         clock.resume(latest)
         resumed_at = int(model.num_timesteps)
         report(model.num_timesteps / budget, f"{RESUMED} {model.num_timesteps:,d}")
     if logger is not None:
         model.set_logger(logger)
     collector = _EpisodeCollector(model, rows, _Ticker(model, budget, report))
+    validator.validate(model)  # the point at 0 (or one a resume left unscored)
     while model.num_timesteps < budget:
-        target = min(budget, (model.num_timesteps // every + 1) * every)
-        collector.learn(target)
-        # the last one guards the evaluation; it needs no replay buffer
-        _write_checkpoint(model, ckpt_root, collector.rows, sim_cfg, final=model.num_timesteps >= budget,
-                          seconds=clock.seconds())
-        collector.ticker.tick(force=True)
+        checkpoint = min(budget, (model.num_timesteps // every + 1) * every)
+        collector.learn(min(checkpoint, validator.next_point(model.num_timesteps)))
+        validator.validate(model)
+        if model.num_timesteps >= checkpoint:
+            # the last one guards the evaluation; it needs no replay buffer
+            _write_checkpoint(model, ckpt_root, collector.rows, sim_cfg, final=model.num_timesteps >= budget,
+                              seconds=clock.seconds(), validation=validator.frame())
+            collector.ticker.tick(force=True)
     atomic_write_csv(run_dir / PROGRESS_FILE, collector.frame(sim_cfg))
+    if validator.points:
+        atomic_write_csv(run_dir / VALIDATION_FILE, validator.frame())
     return model, resumed_at
+
+
+def timesteps_per_transition(model: Any) -> int:
+    """The learner's timesteps in one joint transition (one step of one env):
+    1 for MADDPG, N for SB3, which counts every agent's step."""
+    return model.n_agents if _is_sb3(model) else 1
+
+
+class _Validator:
+    """The held-out learning curve (``validation.csv``): the deterministic policy
+    scored on the run's validation layouts at its validation points (joint
+    transitions, :meth:`EvalSpec.validation_points`), one row per point and layout:
+    ``transitions``, ``timesteps`` (the learner's unit, as ``progress.csv``), then
+    ``eval.csv``'s columns. The rows so far go into every checkpoint."""
+
+    def __init__(self, rc: RunConfig | None, per_transition: int) -> None:
+        self.rc, self.per = rc, per_transition
+        budget = 0 if rc is None else rc.n_timesteps // per_transition
+        self.points = [] if rc is None else rc.eval.validation_points(budget)
+        self.rows: list[pd.DataFrame] = []
+        self.done: set[int] = set()  # the points scored
+        self.seconds = 0.0
+
+    def next_point(self, timesteps: int) -> int:
+        """The first validation point past ``timesteps``, in the learner's unit (a
+        large number past the last)."""
+        ahead = [p * self.per for p in self.points if p * self.per > timesteps]
+        return ahead[0] if ahead else 2**62
+
+    def validate(self, model: Any) -> None:
+        """Score ``model`` where it has reached or passed a point not yet scored (at
+        most one row block per call: the points lie a chunk of training apart)."""
+        due = [p for p in self.points if p not in self.done and p * self.per <= model.num_timesteps]
+        if not due:
+            return
+        t0, rc = time.perf_counter(), self.rc
+        with one_torch_thread():
+            frame = evaluate(model, rc.sim_config, rc.key.task, list(rc.eval.validation_seeds),
+                             num_envs=rc.eval.num_envs)
+        frame.insert(0, "timesteps", int(model.num_timesteps))
+        frame.insert(0, "transitions", int(model.num_timesteps) // self.per)
+        self.rows.append(frame)
+        self.done.update(due)
+        self.seconds += time.perf_counter() - t0
+
+    def frame(self) -> pd.DataFrame | None:
+        return pd.concat(self.rows, ignore_index=True) if self.rows else None
+
+    def resume(self, ckpt: Path, timesteps: int) -> None:
+        """The rows a checkpoint saved (its :data:`VALIDATION_FILE`), checked to cover
+        exactly the points up to ``timesteps``."""
+        if not self.points:
+            return
+        path = ckpt / VALIDATION_FILE
+        try:
+            frame = pd.read_csv(path)
+        except (OSError, ValueError, UnicodeDecodeError) as err:
+            raise ValueError(f"{path}: cannot resume from this checkpoint ({err})") from None
+        scored = sorted(set(frame["transitions"])) if "transitions" in frame else None
+        expected = [p for p in self.points if p * self.per <= timesteps]
+        if scored is None or len(scored) != len(expected):
+            raise ValueError(f"{path}: cannot resume from this checkpoint (its validation points are "
+                             f"{scored}, the run's up to {timesteps:,d} are {expected})")
+        self.rows, self.done = [frame], set(expected)
 
 
 class _Ticker:
@@ -524,11 +628,13 @@ def _latest_checkpoint(root: Path) -> Path | None:
 
 
 def _write_checkpoint(model: Any, root: Path, rows: list[dict[str, float]], sim_cfg: SimConfig,
-                      final: bool, seconds: float) -> None:
+                      final: bool, seconds: float, validation: pd.DataFrame | None = None) -> None:
     path = root / f"step_{model.num_timesteps}"
     _discard(path)  # an incomplete one a kill left behind
     model.save_checkpoint(path, include_buffer=not final)
     atomic_write_csv(path / PROGRESS_FILE, pd.DataFrame(rows, columns=_progress_columns(sim_cfg)))
+    if validation is not None:
+        atomic_write_csv(path / VALIDATION_FILE, validation)
     atomic_write_text(path / TIMING_FILE, json.dumps({"seconds": round(seconds, 3)}) + "\n")
     atomic_write_text(path / "complete", f"{model.num_timesteps}\n{len(rows)}\n")  # step, curve rows
     for old in root.glob("step_*"):

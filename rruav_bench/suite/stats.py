@@ -17,6 +17,9 @@ gives the same value it is that value.
 A difference between two methods is the difference of their means, with the
 interval of the two methods resampled independently the same way; it is called a
 difference (``verdict`` ``>`` or ``<``) only where that interval excludes zero.
+The probability of improvement of ``improvement.csv`` (rliable's, with the held-out
+episodes of every seed and layout as the runs) takes its interval from the same
+resampling.
 """
 
 from __future__ import annotations
@@ -40,14 +43,17 @@ from rruav_bench.suite.results import (
 
 #: the metrics of the summary, in table order; ``*_rate`` are derived per episode
 METRICS: tuple[str, ...] = (
-    "success", "reached", "obstacle_collision_rate", "module_collision_rate", "formation_ratio",
-    "formation_ratio_tail", "docked_fraction", "path_length", "time_to_goal", "splits", "merges",
-    "conflict", "return",
+    "success", "reached", "obstacle_collision_rate", "module_collision_rate", "module_contact_steps",
+    "module_penetration", "formation_ratio", "formation_ratio_tail", "docked_fraction", "path_length",
+    "time_to_goal", "splits", "merges", "conflict", "return",
 )
-#: the columns of the Markdown table (the issue's list)
+#: eval.csv columns that runs written before them lack (NaN there: left out of their statistics)
+LATER_COLUMNS: tuple[str, ...] = ("split_rejoin", "module_contact_steps", "module_penetration")
+#: the columns of the Markdown table: module contact by depth (docs/results.md), not the
+#: any-overlap rate, which every method has on nearly every episode
 TABLE: tuple[str, ...] = (
-    "success", "obstacle_collision_rate", "module_collision_rate", "formation_ratio", "path_length",
-    "time_to_goal", "splits", "conflict", "return",
+    "success", "obstacle_collision_rate", "module_contact_steps", "module_penetration", "formation_ratio",
+    "path_length", "time_to_goal", "splits", "conflict", "return",
 )
 #: the method pairs of ``differences.csv`` (the paper's claims: the switch, learned against scripted)
 PAIRS: tuple[tuple[str, str], ...] = (
@@ -74,8 +80,7 @@ def all_episodes(root: str | Path, profile: str) -> pd.DataFrame:
         ev = read_eval(key.path(root))
         ev = ev.assign(obstacle_collision_rate=(ev["obstacle_collisions"] > 0).astype(float),
                        module_collision_rate=(ev["module_collisions"] > 0).astype(float))
-        if "split_rejoin" not in ev:  # written before the column existed
-            ev = ev.assign(split_rejoin=np.nan)
+        ev = ev.assign(**{c: np.nan for c in LATER_COLUMNS if c not in ev})  # written before them
         frames.append(ev[[*METRICS, "split_rejoin"]].assign(task=key.task, method=key.method, seed=key.seed))
     return pd.concat(frames, ignore_index=True)[["task", "method", "seed", *METRICS, "split_rejoin"]]
 
@@ -189,6 +194,113 @@ def difference(a: Sequence[np.ndarray], b: Sequence[np.ndarray], seed: int = BOO
     diff = float(np.mean([x.mean() for x in xa]) - np.mean([x.mean() for x in xb]))
     verdict = ">" if low > 0 else "<" if high < 0 else "="
     return {"diff": diff, "ci_low": low, "ci_high": high, "verdict": verdict}
+
+
+#: the method whose probability of improvement over each other method ``improvement.csv`` gives
+IMPROVEMENT_OF = "dmaddpg"
+#: its metrics (higher is better on each): success, and the return, on which it is not the difference
+IMPROVEMENT_METRICS: tuple[str, ...] = ("success", "return")
+
+
+def bootstrap_counts(samples: Sequence[np.ndarray], rng: np.random.Generator,
+                     n_resamples: int = N_RESAMPLES) -> np.ndarray:
+    """``(n_resamples, n_episodes)``: how often each replicate of the two-level bootstrap draws
+    each episode (the seeds' finite values, concatenated in seed order). The draws are those of
+    :func:`bootstrap_means` from the same ``rng`` state: where the seeds have equal numbers of
+    episodes, ``counts @ x / counts.sum(1)`` is its replicate."""
+    xs = _finite(samples)
+    sizes = np.array([len(x) for x in xs], dtype=np.int64)
+    offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    total = int(sizes.sum())
+    counts = np.zeros(n_resamples * total)
+    if not xs:
+        return counts.reshape(n_resamples, 0)
+    pick = rng.integers(0, len(xs), size=(n_resamples, len(xs)))
+    for j, n in enumerate(sizes):
+        rows, _ = np.nonzero(pick == j)
+        draws = rng.integers(0, n, size=(len(rows), n))
+        counts += np.bincount((rows[:, None] * total + offsets[j] + draws).ravel(), minlength=len(counts))
+    return counts.reshape(n_resamples, total)
+
+
+def _beats(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``[i, j]``: 1 where ``x[i] > y[j]``, ½ where they are equal, else 0."""
+    return (x[:, None] > y[None, :]) + 0.5 * (x[:, None] == y[None, :])
+
+
+def probability_of_improvement(a: Sequence[np.ndarray], b: Sequence[np.ndarray]) -> float:
+    """P(X > Y) + ½ P(X = Y) for an episode X of ``a`` and an episode Y of ``b``, each pooled over
+    its seeds and layouts (NaNs dropped): the Mann-Whitney U / (n m), what
+    ``rliable.metrics.probability_of_improvement`` gives for one task whose runs are the episodes."""
+    xa, xb = _finite(a), _finite(b)
+    if not xa or not xb:
+        return float("nan")
+    return float(_beats(np.concatenate(xa), np.concatenate(xb)).mean())
+
+
+def improvement(a: Sequence[np.ndarray], b: Sequence[np.ndarray], seed: int = BOOTSTRAP_SEED,
+                confidence: float = CONFIDENCE) -> dict[str, float | int | str]:
+    """``n_a, n_b, probability, ci_low, ci_high, verdict`` of :func:`probability_of_improvement`
+    of ``a`` over ``b`` (``a`` and ``b``: one array of per-layout values per seed). The interval
+    resamples both two-level and independently, as :func:`difference` does, and computes the
+    probability on each pair of replicates; ``verdict`` is ``>`` or ``<`` where it excludes ½."""
+    xa, xb = _finite(a), _finite(b)
+    if not xa or not xb:
+        return {"n_a": sum(map(len, xa)), "n_b": sum(map(len, xb)), "probability": np.nan,
+                "ci_low": np.nan, "ci_high": np.nan, "verdict": ""}
+    beats = _beats(np.concatenate(xa), np.concatenate(xb))
+    rng = np.random.default_rng(seed)
+    ca, cb = bootstrap_counts(xa, rng), bootstrap_counts(xb, rng)
+    replicates = ((ca @ beats) * cb).sum(axis=1) / (ca.sum(axis=1) * cb.sum(axis=1))
+    low, high = _interval(replicates, confidence)
+    verdict = ">" if low > 0.5 else "<" if high < 0.5 else "="
+    return {"n_a": beats.shape[0], "n_b": beats.shape[1], "probability": float(beats.mean()),
+            "ci_low": low, "ci_high": high, "verdict": verdict}
+
+
+def improvements(eps: pd.DataFrame, profile: str, of: str = IMPROVEMENT_OF,
+                 metrics: Sequence[str] = IMPROVEMENT_METRICS) -> pd.DataFrame:
+    """The long table of ``improvement.csv``: per task where ``of`` ran, each other method ``b``
+    (those of :data:`PAIRS` first) and metric, :func:`improvement` of ``of`` over ``b``."""
+    rows = []
+    for task, sub in eps.groupby("task", sort=True):
+        present = set(sub["method"])
+        if of not in present:
+            continue
+        paired = [b for a, b in PAIRS if a == of and b in present]
+        ga = sub[sub["method"] == of]
+        for b in paired + sorted(present - {of, *paired}):
+            gb = sub[sub["method"] == b]
+            for metric in metrics:
+                rows.append({"profile": profile, "task": task, "a": of, "b": b, "metric": metric,
+                             **improvement(seed_samples(ga, metric), seed_samples(gb, metric))})
+    return pd.DataFrame(rows, columns=["profile", "task", "a", "b", "metric", "n_a", "n_b", "probability",
+                                       "ci_low", "ci_high", "verdict"])
+
+
+def improvement_markdown(table: pd.DataFrame, summary: pd.DataFrame) -> str:
+    """Per task, one row per other method: each metric's IQM over seeds of both (``summary``:
+    :func:`summarize_episodes`) beside the probability of improvement, bold where its interval
+    excludes ½."""
+    if table.empty:
+        return ""
+    iqm = summary.set_index(["task", "method", "metric"])["iqm"]
+    parts = ["### Probability of improvement (improvement.csv): P(a > b) + ½ P(a = b), an episode of a "
+             "against one of b over every seed and layout (95 % two-level bootstrap interval; **bold**: it "
+             "excludes 0.5), beside each method's IQM over seeds\n"]
+    for task, sub in table.groupby("task", sort=True):
+        rows = {}
+        for _, r in sub.iterrows():
+            cell = "–" if not np.isfinite(r["probability"]) else (
+                f"{r['probability']:.3g} [{r['ci_low']:.3g}, {r['ci_high']:.3g}]")
+            row = rows.setdefault(f"{r['a']} vs {r['b']}", {})
+            row[f"{r['metric']} IQM (a / b)"] = (f"{iqm.get((task, r['a'], r['metric']), np.nan):.3g} / "
+                                                 f"{iqm.get((task, r['b'], r['metric']), np.nan):.3g}")
+            row[f"{r['metric']}: P(a > b)"] = f"**{cell}**" if r["verdict"] in (">", "<") else cell
+        frame = pd.DataFrame(rows).T
+        frame.index.name = task
+        parts.append(frame.to_markdown() + "\n")
+    return "\n".join(parts)
 
 
 def seed_samples(group: pd.DataFrame, metric: str) -> list[np.ndarray]:
@@ -427,9 +539,10 @@ def failures_markdown(failed: dict[str, str]) -> str:
     return "### Failed runs (not in the tables above)\n\n" + "\n".join(lines) + "\n"
 
 
-__all__ = ["METRICS", "NEAR_OBSTACLE", "PAIRS", "TABLE", "aggregate", "all_episodes", "bootstrap_means",
-           "convergence", "convergence_episode", "convergence_markdown", "difference", "differences",
-           "differences_markdown", "drop_repeated_seeds", "episodes", "failures_markdown", "markdown",
-           "repeated_markdown", "repeated_seeds", "seed_samples", "smoothing_window", "split_markdown",
-           "split_sites", "summarize", "summarize_episodes", "two_level_interval", "wall_markdown",
-           "wall_times"]
+__all__ = ["IMPROVEMENT_METRICS", "IMPROVEMENT_OF", "LATER_COLUMNS", "METRICS", "NEAR_OBSTACLE", "PAIRS",
+           "TABLE", "aggregate", "all_episodes", "bootstrap_counts", "bootstrap_means", "convergence",
+           "convergence_episode", "convergence_markdown", "difference", "differences", "differences_markdown",
+           "drop_repeated_seeds", "episodes", "failures_markdown", "improvement", "improvement_markdown",
+           "improvements", "markdown", "probability_of_improvement", "repeated_markdown", "repeated_seeds",
+           "seed_samples", "smoothing_window", "split_markdown", "split_sites", "summarize",
+           "summarize_episodes", "two_level_interval", "wall_markdown", "wall_times"]

@@ -258,6 +258,7 @@ def valid_metrics(cfg: SimConfig) -> dict[str, np.ndarray]:
     rows = {
         "reached": (1, 0), "success": (1, 0), "assembled_at_goal": (1, 0),
         "obstacle_collisions": (0, 3), "module_collisions": (2, 0),
+        "module_contact_steps": (1, 0), "module_penetration": (0.03, 0.0),
         "formation_ratio": (0.5, 0), "formation_ratio_tail": (0.8, 0), "docked_fraction": (0.7, 0),
         "path_length": (3.0, 10.0), "time_to_goal": (100, np.nan), "splits": (1, 0), "merges": (2, 0),
         "conflict": (0.3, 0), "return": (-3.0, -2.0), "steps": (250, 250),
@@ -269,6 +270,10 @@ def valid_metrics(cfg: SimConfig) -> dict[str, np.ndarray]:
 
 
 METRIC_BREAKS = [  # (column, row, bad value, invariant)
+    ("module_contact_steps", 0, 3.0, "count:deep_le_any"),
+    ("module_contact_steps", 0, 0.5, "count:module_contact_steps"),
+    ("module_penetration", 1, 0.01, "module_penetration"),
+    ("module_penetration", 0, -0.01, "module_penetration"),
     ("reached", 1, 0.5, "flag:reached"),
     ("success", 1, 1.0, "flag:success"),
     ("assembled_at_goal", 1, 1.0, "flag:assembled_at_goal"),
