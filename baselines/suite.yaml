@@ -14,11 +14,11 @@ smoke:            # the plumbing end to end in a few minutes on 2 cores (not lea
   validation_every: 1000      # joint transitions between two of its points
   checkpoint_every: 2000
 
-quick:            # four methods x 3 seeds on gate and paper at the learning work's settings (docs/learning.md): hours on 2 cores, see `--estimate`
+quick:            # four methods x 5 seeds on gate and paper at the learning work's settings (docs/learning.md): hours on 2 cores, see `--estimate`
   tasks: [gate, paper]
   method_profiles: [release, apart]   # baselines/<method>.yaml's block per task: gate trains with `release`, paper with `apart`
   methods: [dmaddpg, maddpg, iddpg, planner]
-  seeds: [0, 1, 2]
+  seeds: [0, 1, 2, 3, 4]  # 5 seeds (3 until results/archive/quick-3seeds); the planner's are one replicate
   eval_episodes: 100
   trajectory_episodes: 2
   validation_episodes: 50     # the held-out learning curve: 50 validation layouts (none a test layout) ...

@@ -59,7 +59,7 @@ def test_switch_off_the_disturbance_is_the_layouts_own():
 def test_the_recorded_episodes_are_the_scored_ones(method):
     # trajectories.npz is recorded in the batch that writes eval.csv: for a network,
     # whose batched products round differently at another batch size, an episode
-    # played alone can differ from the scored one (results/quick: 15 of 24 did)
+    # played alone can differ from the scored one (results/archive/quick-3seeds: 15 of 24 did)
     from rruav_bench.algos.registry import build
     from rruav_bench.suite.evaluation import RECORDED_METRICS, evaluate_recorded, recorded_metrics
     from rruav_bench.suite.runner import learn_until
