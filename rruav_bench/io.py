@@ -1,10 +1,12 @@
 """Atomic file output: write to a temporary file beside the target, fsync it,
 ``os.replace`` it onto the target, fsync the folder — a reader never sees a
 half-written result, and after a power loss a file is either the old one or
-the new one."""
+the new one. And the readers of the files it writes: a JSON object of a named
+format, an ``.npz`` without pickles."""
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from collections.abc import Callable, Iterator
@@ -71,6 +73,23 @@ def _fsync_dir(folder: Path) -> None:
         pass
     finally:
         os.close(fd)
+
+
+def read_format_json(file: str | os.PathLike, fmt: str, missing: str) -> dict[str, Any]:
+    """The JSON object of ``file`` whose ``format`` is ``fmt``; a ``ValueError``
+    ``missing`` when there is no file, else one that names the file when it is not
+    valid JSON or of another format."""
+    file = Path(file)
+    try:
+        meta = json.loads(file.read_text())
+    except FileNotFoundError:
+        raise ValueError(missing) from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{file}: not valid JSON ({err})") from None
+    if not isinstance(meta, dict) or meta.get("format") != fmt:
+        got = meta.get("format") if isinstance(meta, dict) else None
+        raise ValueError(f"{file}: format {got!r}, expected {fmt!r}")
+    return meta
 
 
 def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:

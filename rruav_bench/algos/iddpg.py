@@ -34,7 +34,7 @@ from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import VecEnv
 
-from rruav_bench.io import atomic_write, atomic_write_text, read_npz
+from rruav_bench.io import atomic_write, atomic_write_text, read_format_json, read_npz
 from rruav_bench.sim import TASKS, ObsLayout, SimConfig
 from rruav_bench.sim.layouts import task_spec
 from rruav_bench.sim.metrics import agent_names
@@ -517,16 +517,8 @@ def _action_noise(sigma: float) -> NormalActionNoise | None:
 
 
 def _read_meta(path: Path) -> dict[str, Any]:
-    try:
-        meta = json.loads((path / CONFIG_FILE).read_text())
-    except FileNotFoundError:
-        raise ValueError(f"Iddpg.load: {path} has no {CONFIG_FILE}; not an IDDPG checkpoint") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ValueError(f"{path / CONFIG_FILE}: not valid JSON ({err})") from None
-    if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
-        got = meta.get("format") if isinstance(meta, dict) else None
-        raise ValueError(f"Iddpg.load: {path}: format {got!r}, expected {CHECKPOINT_FORMAT!r}")
-    return meta
+    return read_format_json(path / CONFIG_FILE, CHECKPOINT_FORMAT,
+                            f"Iddpg.load: {path} has no {CONFIG_FILE}; not an IDDPG checkpoint")
 
 
 def _check_compatible(meta: dict[str, Any], task: str | None, sim_cfg: SimConfig | None) -> None:

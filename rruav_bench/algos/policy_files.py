@@ -18,7 +18,7 @@ from typing import Any
 
 import torch
 
-from rruav_bench.io import atomic_write, atomic_write_text
+from rruav_bench.io import atomic_write, atomic_write_text, read_format_json
 
 POLICY_WEIGHTS = "actor.pt"
 POLICY_META = "policy.json"
@@ -40,15 +40,7 @@ def read_policy(path: str | Path, fmt: str, task: str | None = None) -> tuple[di
     a ``ValueError`` that names the file when it is missing, damaged, of another
     format or (with ``task``) for another task."""
     path = Path(path)
-    try:
-        meta = json.loads((path / POLICY_META).read_text())
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no {POLICY_META}; not a kept policy") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ValueError(f"{path / POLICY_META}: not valid JSON ({err})") from None
-    if not isinstance(meta, dict) or meta.get("format") != fmt:
-        got = meta.get("format") if isinstance(meta, dict) else None
-        raise ValueError(f"{path / POLICY_META}: format {got!r}, expected {fmt!r}")
+    meta = read_format_json(path / POLICY_META, fmt, f"{path}: no {POLICY_META}; not a kept policy")
     if task is not None and meta.get("task") != task:
         raise ValueError(f"{path}: a policy for task {meta.get('task')!r}, not {task!r}")
     try:
