@@ -89,13 +89,70 @@ def test_every_committed_run_configuration_reads():
     before a field existed had it written in when ``absent_means`` went
     (docs/learning.md, "Options removed from the learner")."""
     from rruav_bench.suite.runconfig import read_run_config
-    from rruav_bench.suite.runner import CHECKPOINTS, MODEL_DIR
 
-    root = Path(__file__).resolve().parents[1] / "results"
-    # a run's own config.json; a saved model's (a model/ or checkpoints/ folder a local
-    # run leaves, never committed) is the learner's, another format
-    saved = {MODEL_DIR, CHECKPOINTS}
-    paths = sorted(p for p in root.rglob("config.json") if not saved & set(p.relative_to(root).parts))
+    paths = _committed_run_configs()
     assert len(paths) > 50
     for path in paths:
         read_run_config(path)
+
+
+#: results/archive/README.md: the block of baselines/<method>.yaml each task's runs of a
+#: superseded comparison trained with (its suite profile has other settings since)
+ARCHIVED = {
+    "archive/quick": {"gate": "quick", "paper": "quick"},
+    "archive/quick-3seeds/quick": {"gate": "release", "paper": "apart"},
+}
+
+
+def _committed_run_configs() -> list[Path]:
+    """Every run's own ``config.json`` under ``results/``; a saved model's (a ``model/`` or
+    ``checkpoints/`` folder a local run leaves, never committed) is the learner's, another format."""
+    from rruav_bench.suite.runner import CHECKPOINTS, MODEL_DIR
+
+    root = Path(__file__).resolve().parents[1] / "results"
+    return sorted(p for p in root.rglob("config.json")
+                  if not {MODEL_DIR, CHECKPOINTS} & set(p.relative_to(root).parts))
+
+
+def test_every_committed_run_resolves_from_baselines_as_committed():
+    """Every committed run's configuration is the one this version resolves from
+    ``baselines/`` for it, the way the sweep decides whether a finished run matches
+    (:func:`~rruav_bench.suite.runner.check_folder`): a suite run from
+    ``suite.yaml`` (where it still defines the run's profile), an ablation cell from
+    its sweep file; an archived comparison's runs, whose suite profile has moved on,
+    in their budget, learner and model, from the blocks :data:`ARCHIVED` names."""
+    from rruav_bench.algos.registry import get_method, load_profile, profile_sim, read_yaml
+    from rruav_bench.suite.ablation import ABLATIONS_DIR, expand, load_sweep
+    from rruav_bench.suite.runner import check_folder, load_suite, resolve_config
+
+    root = Path(__file__).resolve().parents[1] / "results"
+    sweeps = {s.name: s for s in map(load_sweep, sorted(ABLATIONS_DIR.glob("*.yaml")))}
+    suite = read_yaml(root.parent / "baselines" / "suite.yaml")
+    expanded: dict[str, dict] = {}
+    checked = 0
+    for path in _committed_run_configs():
+        cfg = json.loads(path.read_text())
+        key = RunKey(cfg["profile"], cfg["task"], path.parent.parent.name, cfg["seed"])
+        folder = path.parent.relative_to(root).parents[2].as_posix()  # <folder>/<task>/<method>/seed_<n>
+        assert f"seed_{key.seed}" == path.parent.name and key.task == path.parent.parent.parent.name, path
+        if folder in ARCHIVED:
+            block = ARCHIVED[folder][key.task]
+            spec = get_method(cfg["method"])
+            method_cfg, budget = load_profile(cfg["method"], block)
+            sim_cfg = spec.sim_config(key.task, **profile_sim(cfg["method"], block))
+            now = json.loads(json.dumps({"n_timesteps": budget, "method_config": method_cfg.to_dict(),
+                                         "sim_config": sim_cfg.to_dict()}))
+            then = {**cfg, "method_config": spec.config.drop_removed(cfg["method_config"])}  # as check_folder
+            assert {k: then[k] for k in now} == now, f"{path}: not the {block!r} block of {cfg['method']}"
+        elif "variant" in cfg:
+            name, _, profile = key.profile.rpartition("-")
+            if key.profile not in expanded:
+                expanded[key.profile] = {r.key: r for r in expand(sweeps[name], profile)[0]}
+            check_folder(path.parent, expanded[key.profile][key].to_dict())  # raises naming the field
+        else:
+            assert folder == key.profile, f"{path}: outside results/<profile>/, not in ARCHIVED"
+            if key.profile not in suite:
+                continue
+            check_folder(path.parent, resolve_config(key, load_suite(key.profile)).to_dict())
+        checked += 1
+    assert checked > 50
