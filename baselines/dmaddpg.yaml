@@ -1,7 +1,12 @@
 # DMADDPG: MADDPG with centralized critics on the env with the leader decision
 # switch on (rruav_bench/algos/maddpg.py, registry entry `dmaddpg`).
 # One file per method, one block per profile (rl-zoo style). Keys are
-# MaddpgConfig fields plus `n_timesteps` (transitions, summed over envs).
+# MaddpgConfig fields plus `n_timesteps` (transitions, summed over envs), `sim`
+# (SimConfig fields: the model the profile trains on, on the task's model) and
+# `extends`. A block with `extends: P` is this file's block P with the block's
+# own keys merged in (`extends: M:P`: block P of baselines/M.yaml): a key it
+# names replaces P's, its `sim` merges into P's field by field, so a block names
+# only what it changes (levers -> split -> split_dr -> apart -> release below).
 # "paper" marks a value of the paper (Table I, §III.B.3, §IV.B); every other
 # value is ours.
 
@@ -75,118 +80,26 @@ levers:           # the learning work's setting on gate and paper (docs/learning
     slot_distance: path_bound
 
 split:            # levers plus the model levers of the split (docs/learning.md G15; bench/learning.py --profile split)
-  n_timesteps: 2600000       # about 60 minutes on 2 cores (G15 at 60 minutes)
-  # MaddpgConfig defaults (128-128 tanh actors, lr 1e-3, batch 512, 32 envs) and:
-  learning_starts: 20000
-  gamma: 0.99
-  n_step: 3
-  actor_smoothing: 0.2
-  action_l2_docked: 0.02
-  action_smoothness: 0.02
-  actor_average_tau: 0.001
-  torch_threads: 2
-  demo_episodes: 400          # the planner's demonstrations (BC + Q-filter): not the paper's method
-  demo_bc: 1.0
-  demo_pretrain_updates: 2000
-  obs_sort_obstacles: true
-  release_explore: 0.05
-  shield_margin: 0.005        # the cylinder shield (rruav_bench/algos/shield.py): not the paper's method
-  sim:                        # the model levers (docs/model.md 29-37), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
+  extends: levers
+  n_timesteps: 2600000        # about 60 minutes on 2 cores (G15 at 60 minutes; the blocks that extend split: G16)
+  sim:                        # levers' model levers and these two (docs/model.md 36-37)
     lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
     start_assembled: 0.25       # a quarter of the training starts assembled (docs/model.md 36)
 
 split_dr:         # split with the leader also paid for the team's assembly (docs/learning.md G16; bench/learning.py --profile split_dr)
-  n_timesteps: 2600000       # about 60 minutes on 2 cores (G16 at 60 minutes)
-  # MaddpgConfig defaults (128-128 tanh actors, lr 1e-3, batch 512, 32 envs) and:
-  learning_starts: 20000
-  gamma: 0.99
-  n_step: 3
-  actor_smoothing: 0.2
-  action_l2_docked: 0.02
-  action_smoothness: 0.02
-  actor_average_tau: 0.001
-  torch_threads: 2
-  demo_episodes: 400          # the planner's demonstrations (BC + Q-filter): not the paper's method
-  demo_bc: 1.0
-  demo_pretrain_updates: 2000
-  obs_sort_obstacles: true
-  release_explore: 0.05
-  shield_margin: 0.005        # the cylinder shield (rruav_bench/algos/shield.py): not the paper's method
-  sim:                        # the model levers (docs/model.md 29-37), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
-    start_assembled: 0.25       # a quarter of the training starts assembled (docs/model.md 36)
+  extends: split
+  sim:
     leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
 
 apart:            # split_dr with the gap penalty of the whole "+", half the training starts assembled and the team paid for every step apart (docs/learning.md G22; bench/learning.py --profile apart)
-  n_timesteps: 2600000       # about 60 minutes on 2 cores (G16 at 60 minutes)
-  # MaddpgConfig defaults (128-128 tanh actors, lr 1e-3, batch 512, 32 envs) and:
-  learning_starts: 20000
-  gamma: 0.99
-  n_step: 3
-  actor_smoothing: 0.2
-  action_l2_docked: 0.02
-  action_smoothness: 0.02
-  actor_average_tau: 0.001
-  torch_threads: 2
-  demo_episodes: 400          # the planner's demonstrations (BC + Q-filter): not the paper's method
-  demo_bc: 1.0
-  demo_pretrain_updates: 2000
-  obs_sort_obstacles: true
-  release_explore: 0.05
-  shield_margin: 0.005        # the cylinder shield (rruav_bench/algos/shield.py): not the paper's method
-  sim:                        # the model levers (docs/model.md 29-40), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
+  extends: split_dr
+  sim:                        # split_dr's model levers and these (docs/model.md 36, 38-40)
     start_assembled: 0.5        # half the training starts assembled (docs/model.md 36)
-    leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
     gap_penalty: 0.1            # a docked module in a gap the "+" does not fit pays (docs/model.md 38)
     gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
     apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)
 
 release:          # apart with the gap penalty of the whole "+" at 0.3: the "+" releases before its front arm enters a gap it does not fit (docs/learning.md G24; bench/learning.py --profile release)
-  n_timesteps: 2600000       # about 60 minutes on 2 cores (G16 at 60 minutes)
-  # MaddpgConfig defaults (128-128 tanh actors, lr 1e-3, batch 512, 32 envs) and:
-  learning_starts: 20000
-  gamma: 0.99
-  n_step: 3
-  actor_smoothing: 0.2
-  action_l2_docked: 0.02
-  action_smoothness: 0.02
-  actor_average_tau: 0.001
-  torch_threads: 2
-  demo_episodes: 400          # the planner's demonstrations (BC + Q-filter): not the paper's method
-  demo_bc: 1.0
-  demo_pretrain_updates: 2000
-  obs_sort_obstacles: true
-  release_explore: 0.05
-  shield_margin: 0.005        # the cylinder shield (rruav_bench/algos/shield.py): not the paper's method
-  sim:                        # the model levers (docs/model.md 29-40), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
-    start_assembled: 0.5        # half the training starts assembled (docs/model.md 36)
-    leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
-    gap_penalty: 0.3            # a docked module in a gap the "+" does not fit pays (docs/model.md 38)
-    gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
-    apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)
+  extends: apart
+  sim:
+    gap_penalty: 0.3            # apart's 0.1 at 0.3 (docs/model.md 38)

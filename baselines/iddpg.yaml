@@ -2,7 +2,10 @@
 # padded plus a one-hot agent id (rruav_bench/algos/iddpg.py, registry entry
 # `iddpg`), on the env with the leader switch on. Keys are IddpgConfig fields
 # plus `n_timesteps`, counted as SB3 counts them: one step of E envs with N
-# agents is E x N timesteps (N times MADDPG's joint transitions).
+# agents is E x N timesteps (N times MADDPG's joint transitions). A block
+# with `extends: P` is block P with its own keys merged in, its `sim` field by
+# field (the format in baselines/dmaddpg.yaml's header): levers -> split ->
+# split_dr -> apart -> release below.
 # "paper" marks a value of the paper; every other value is ours.
 
 smoke:
@@ -72,118 +75,26 @@ levers:           # the learning work's levers for IDDPG: the same model, demons
     slot_distance: path_bound
 
 split:            # levers plus the model levers of the split (docs/learning.md G15; bench/learning.py --profile split)
-  n_timesteps: 13000000       # 2.6 M joint transitions x 5 agents, as dmaddpg's split
-  net_arch: [128, 128]
-  learning_rate: 0.001
-  gamma: 0.99
-  tau: 0.005
-  buffer_size: 1000000
-  batch_size: 512
-  learning_starts: 100000
-  train_freq: 1
-  gradient_steps: 1
-  noise_sigma: 0.1
-  num_envs: 32
-  route: direct               # the shield is refused on the SuperSuit route
-  device: cpu
-  demo_episodes: 400
-  shield_margin: 0.005
-  sim:                        # the model levers (docs/model.md 29-37), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
+  extends: levers
+  n_timesteps: 13000000       # 2.6 M joint transitions x 5 agents, as dmaddpg's split (and the blocks that extend it)
+  sim:                        # levers' model levers and these two (docs/model.md 36-37)
     lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
     start_assembled: 0.25       # a quarter of the training starts assembled (docs/model.md 36)
 
 split_dr:         # split with the leader also paid for the team's assembly (docs/learning.md G16; bench/learning.py --profile split_dr)
-  n_timesteps: 13000000       # 2.6 M joint transitions x 5 agents, as dmaddpg's split_dr
-  net_arch: [128, 128]
-  learning_rate: 0.001
-  gamma: 0.99
-  tau: 0.005
-  buffer_size: 1000000
-  batch_size: 512
-  learning_starts: 100000
-  train_freq: 1
-  gradient_steps: 1
-  noise_sigma: 0.1
-  num_envs: 32
-  route: direct               # the shield is refused on the SuperSuit route
-  device: cpu
-  demo_episodes: 400
-  shield_margin: 0.005
-  sim:                        # the model levers (docs/model.md 29-37), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
-    start_assembled: 0.25       # a quarter of the training starts assembled (docs/model.md 36)
+  extends: split
+  sim:
     leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
 
 apart:            # split_dr with the gap penalty of the whole "+", half the training starts assembled and the team paid for every step apart (docs/learning.md G22; bench/learning.py --profile apart)
-  n_timesteps: 13000000       # 2.6 M joint transitions x 5 agents, as dmaddpg's split_dr
-  net_arch: [128, 128]
-  learning_rate: 0.001
-  gamma: 0.99
-  tau: 0.005
-  buffer_size: 1000000
-  batch_size: 512
-  learning_starts: 100000
-  train_freq: 1
-  gradient_steps: 1
-  noise_sigma: 0.1
-  num_envs: 32
-  route: direct               # the shield is refused on the SuperSuit route
-  device: cpu
-  demo_episodes: 400
-  shield_margin: 0.005
-  sim:                        # the model levers (docs/model.md 29-40), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
+  extends: split_dr
+  sim:                        # split_dr's model levers and these (docs/model.md 36, 38-40)
     start_assembled: 0.5        # half the training starts assembled (docs/model.md 36)
-    leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
     gap_penalty: 0.1            # a docked module in a gap the "+" does not fit pays (docs/model.md 38)
     gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
     apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)
 
 release:          # apart with the gap penalty of the whole "+" at 0.3: the "+" releases before its front arm enters a gap it does not fit (docs/learning.md G24; bench/learning.py --profile release)
-  n_timesteps: 13000000       # 2.6 M joint transitions x 5 agents, as dmaddpg's split_dr
-  net_arch: [128, 128]
-  learning_rate: 0.001
-  gamma: 0.99
-  tau: 0.005
-  buffer_size: 1000000
-  batch_size: 512
-  learning_starts: 100000
-  train_freq: 1
-  gradient_steps: 1
-  noise_sigma: 0.1
-  num_envs: 32
-  route: direct               # the shield is refused on the SuperSuit route
-  device: cpu
-  demo_episodes: 400
-  shield_margin: 0.005
-  sim:                        # the model levers (docs/model.md 29-40), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
-    start_assembled: 0.5        # half the training starts assembled (docs/model.md 36)
-    leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
-    gap_penalty: 0.3            # a docked module in a gap the "+" does not fit pays (docs/model.md 38)
-    gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
-    apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)
+  extends: apart
+  sim:
+    gap_penalty: 0.3            # apart's 0.1 at 0.3 (docs/model.md 38)

@@ -1,192 +1,31 @@
 # Vanilla MADDPG: the same learner and hyper-parameters as DMADDPG on the env with the
 # leader switch off: mean command plus disturbance (DESIGN §1; registry entry `maddpg`).
-# One file per method, one block per profile (rl-zoo style). Keys are
-# MaddpgConfig fields plus `n_timesteps` (transitions, summed over envs).
-# "paper" marks a value of the paper (Table I, §III.B.3, §IV.B); every other
-# value is ours.
+# Every profile is dmaddpg's: each block extends the block of the same name in
+# baselines/dmaddpg.yaml (`extends: dmaddpg:P`, the format in that file's header)
+# and changes nothing. The switch is not a key here: the registry entry fixes
+# `leader_switch: false` (MethodSpec.sim_overrides), applied after the profile's
+# `sim` block. A key added to a block here would change maddpg's profile alone.
 
 smoke:            # seconds: checks the plumbing, not learning
-  n_timesteps: 3000
-  hidden: [32, 32]
-  num_envs: 8
-  batch_size: 64
-  buffer_size: 10000
-  learning_starts: 500
+  extends: dmaddpg:smoke
 
 quick:            # as dmaddpg's quick: about 6 minutes per run on one core
-  n_timesteps: 200000
-  hidden: [128, 128]
-  actor_output: tanh          # ours: a linear output saturates (DESIGN §5)
-  lr_actor: 0.001
-  lr_critic: 0.001
-  gamma: 0.97                 # paper
-  tau: 0.01
-  buffer_size: 1000000        # paper
-  batch_size: 512
-  num_envs: 32
-  learning_starts: 20000
-  train_freq: 1
-  gradient_steps: 1
-  noise_sigma: 0.1
-  max_grad_norm: 10.0
-  action_l2_docked: 0.02      # ours: keeps a docked aux's command where its critic is flat (docs/learning.md)
+  extends: dmaddpg:quick
 
-paper:
-  n_timesteps: 10000000       # paper: 40 000 episodes x 250 steps
-  hidden: [256, 512, 256, 64] # paper: 4 hidden layers, ReLU
-  actor_output: none          # paper: no output activation (the env clips); measured to saturate
-  lr_actor: 0.01              # paper: Adam, 0.01
-  lr_critic: 0.01             # paper
-  gamma: 0.97                 # paper
-  buffer_size: 1000000        # paper: 1e6 (about 2.2 GB for N=5)
-  batch_size: 1256            # paper
-  tau: 0.01                   # ours: not given
-  noise_sigma: 0.1            # ours: not given
-  num_envs: 32                # ours
-  learning_starts: 20000      # ours: "until the buffer reaches a certain threshold"
-  train_freq: 1               # ours: not given
-  gradient_steps: 1           # ours
-  max_grad_norm: 10.0         # ours: not given
-  torch_threads: 0            # ours: all cores at paper sizes
+paper:            # dmaddpg's paper block: Table I, §III.B.3, §IV.B
+  extends: dmaddpg:paper
 
-levers:           # the learning work's setting on gate and paper (docs/learning.md, bench/learning.py --profile levers)
-  n_timesteps: 800000         # about 20 minutes on 2 cores (G10: 0.83 M transitions in 20 minutes)
-  # MaddpgConfig defaults (128-128 tanh actors, lr 1e-3, batch 512, 32 envs) and:
-  learning_starts: 20000
-  gamma: 0.99
-  n_step: 3
-  actor_smoothing: 0.2
-  action_l2_docked: 0.02
-  action_smoothness: 0.02
-  actor_average_tau: 0.001
-  torch_threads: 2
-  demo_episodes: 400          # the planner's demonstrations (BC + Q-filter): not the paper's method
-  demo_bc: 1.0
-  demo_pretrain_updates: 2000
-  obs_sort_obstacles: true
-  release_explore: 0.05
-  shield_margin: 0.005        # the cylinder shield (rruav_bench/algos/shield.py): not the paper's method
-  sim:                        # the model levers (docs/model.md 29-35), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
+levers:
+  extends: dmaddpg:levers
 
-split:            # levers plus the model levers of the split (docs/learning.md G15; bench/learning.py --profile split)
-  n_timesteps: 2600000       # about 60 minutes on 2 cores, as dmaddpg's split
-  # MaddpgConfig defaults (128-128 tanh actors, lr 1e-3, batch 512, 32 envs) and:
-  learning_starts: 20000
-  gamma: 0.99
-  n_step: 3
-  actor_smoothing: 0.2
-  action_l2_docked: 0.02
-  action_smoothness: 0.02
-  actor_average_tau: 0.001
-  torch_threads: 2
-  demo_episodes: 400          # the planner's demonstrations (BC + Q-filter): not the paper's method
-  demo_bc: 1.0
-  demo_pretrain_updates: 2000
-  obs_sort_obstacles: true
-  release_explore: 0.05
-  shield_margin: 0.005        # the cylinder shield (rruav_bench/algos/shield.py): not the paper's method
-  sim:                        # the model levers (docs/model.md 29-37), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
-    start_assembled: 0.25       # a quarter of the training starts assembled (docs/model.md 36)
+split:            # about 60 minutes on 2 cores, as dmaddpg's split
+  extends: dmaddpg:split
 
-split_dr:         # split with the leader also paid for the team's assembly (docs/learning.md G16; bench/learning.py --profile split_dr)
-  n_timesteps: 2600000       # about 60 minutes on 2 cores, as dmaddpg's split_dr
-  # MaddpgConfig defaults (128-128 tanh actors, lr 1e-3, batch 512, 32 envs) and:
-  learning_starts: 20000
-  gamma: 0.99
-  n_step: 3
-  actor_smoothing: 0.2
-  action_l2_docked: 0.02
-  action_smoothness: 0.02
-  actor_average_tau: 0.001
-  torch_threads: 2
-  demo_episodes: 400          # the planner's demonstrations (BC + Q-filter): not the paper's method
-  demo_bc: 1.0
-  demo_pretrain_updates: 2000
-  obs_sort_obstacles: true
-  release_explore: 0.05
-  shield_margin: 0.005        # the cylinder shield (rruav_bench/algos/shield.py): not the paper's method
-  sim:                        # the model levers (docs/model.md 29-37), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
-    start_assembled: 0.25       # a quarter of the training starts assembled (docs/model.md 36)
-    leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
+split_dr:
+  extends: dmaddpg:split_dr
 
-apart:            # split_dr with the gap penalty of the whole "+", half the training starts assembled and the team paid for every step apart (docs/learning.md G22; bench/learning.py --profile apart)
-  n_timesteps: 2600000       # about 60 minutes on 2 cores, as dmaddpg's split_dr
-  # MaddpgConfig defaults (128-128 tanh actors, lr 1e-3, batch 512, 32 envs) and:
-  learning_starts: 20000
-  gamma: 0.99
-  n_step: 3
-  actor_smoothing: 0.2
-  action_l2_docked: 0.02
-  action_smoothness: 0.02
-  actor_average_tau: 0.001
-  torch_threads: 2
-  demo_episodes: 400          # the planner's demonstrations (BC + Q-filter): not the paper's method
-  demo_bc: 1.0
-  demo_pretrain_updates: 2000
-  obs_sort_obstacles: true
-  release_explore: 0.05
-  shield_margin: 0.005        # the cylinder shield (rruav_bench/algos/shield.py): not the paper's method
-  sim:                        # the model levers (docs/model.md 29-40), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
-    start_assembled: 0.5        # half the training starts assembled (docs/model.md 36)
-    leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
-    gap_penalty: 0.1            # a docked module in a gap the "+" does not fit pays (docs/model.md 38)
-    gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
-    apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)
+apart:
+  extends: dmaddpg:apart
 
-release:          # apart with the gap penalty of the whole "+" at 0.3: the "+" releases before its front arm enters a gap it does not fit (docs/learning.md G24; bench/learning.py --profile release)
-  n_timesteps: 2600000       # about 60 minutes on 2 cores, as dmaddpg's split_dr
-  # MaddpgConfig defaults (128-128 tanh actors, lr 1e-3, batch 512, 32 envs) and:
-  learning_starts: 20000
-  gamma: 0.99
-  n_step: 3
-  actor_smoothing: 0.2
-  action_l2_docked: 0.02
-  action_smoothness: 0.02
-  actor_average_tau: 0.001
-  torch_threads: 2
-  demo_episodes: 400          # the planner's demonstrations (BC + Q-filter): not the paper's method
-  demo_bc: 1.0
-  demo_pretrain_updates: 2000
-  obs_sort_obstacles: true
-  release_explore: 0.05
-  shield_margin: 0.005        # the cylinder shield (rruav_bench/algos/shield.py): not the paper's method
-  sim:                        # the model levers (docs/model.md 29-40), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
-    start_assembled: 0.5        # half the training starts assembled (docs/model.md 36)
-    leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
-    gap_penalty: 0.3            # a docked module in a gap the "+" does not fit pays (docs/model.md 38)
-    gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
-    apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)
+release:
+  extends: dmaddpg:release

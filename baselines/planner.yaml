@@ -1,6 +1,9 @@
 # The scripted planner (rruav_bench/algos/planner.py, registry entry `planner`):
 # no learning, so no budget; the keys are PlannerConfig fields. All values are
 # ours. The profiles are the same: a scripted method does not need a schedule.
+# The blocks from `levers` on hold only a `sim` block, the model the learners of
+# the same profile train on; a block with `extends: P` is block P with its own
+# `sim` merged in field by field (the format in baselines/dmaddpg.yaml's header).
 
 smoke: {}
 quick: {}
@@ -16,54 +19,25 @@ levers:           # the same planner on the levers' model (its rewards and obser
     slot_distance: path_bound
 
 split:            # levers plus the model levers of the split (docs/learning.md G15; bench/learning.py --profile split)
-  sim:                        # the model levers (docs/model.md 29-37), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
+  extends: levers
+  sim:                        # levers' model levers and these two (docs/model.md 36-37)
     lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
     start_assembled: 0.25       # a quarter of the training starts assembled (docs/model.md 36)
 
 split_dr:         # split with the leader also paid for the team's assembly (docs/learning.md G16; bench/learning.py --profile split_dr)
-  sim:                        # the model levers (docs/model.md 29-37), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
-    start_assembled: 0.25       # a quarter of the training starts assembled (docs/model.md 36)
+  extends: split
+  sim:
     leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
 
 apart:            # split_dr with the gap penalty of the whole "+", half the training starts assembled and the team paid for every step apart (docs/learning.md G22; bench/learning.py --profile apart)
-  sim:                        # the model levers (docs/model.md 29-40), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
+  extends: split_dr
+  sim:                        # split_dr's model levers and these (docs/model.md 36, 38-40)
     start_assembled: 0.5        # half the training starts assembled (docs/model.md 36)
-    leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
     gap_penalty: 0.1            # a docked module in a gap the "+" does not fit pays (docs/model.md 38)
     gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
     apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)
 
 release:          # apart with the gap penalty of the whole "+" at 0.3: the "+" releases before its front arm enters a gap it does not fit (docs/learning.md G24; bench/learning.py --profile release)
-  sim:                        # the model levers (docs/model.md 29-40), on the task's model
-    goal_distance: geodesic
-    aux_goal_weight: 1.0
-    contact_penalty: 0.3
-    contact_slide: true
-    observe_path: true
-    slot_distance: path_bound
-    lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
-    start_assembled: 0.5        # half the training starts assembled (docs/model.md 36)
-    leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
-    gap_penalty: 0.3            # a docked module in a gap the "+" does not fit pays (docs/model.md 38)
-    gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
-    apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)
+  extends: apart
+  sim:
+    gap_penalty: 0.3            # apart's 0.1 at 0.3 (docs/model.md 38)

@@ -3,8 +3,10 @@
 The CLI, the runner and the tests iterate :data:`METHODS`; a method's
 hyper-parameters come from ``baselines/<method>.yaml`` (one block per
 profile, rl-zoo style; a block's ``sim`` mapping holds the model levers the
-profile trains with). DMADDPG and vanilla MADDPG are one learner with two
-entries: the env's leader switch on or off.
+profile trains with; a block may extend another, :mod:`rruav_bench.algos.profiles`).
+DMADDPG and vanilla MADDPG are one learner with two entries: the env's leader
+switch on or off (:attr:`MethodSpec.sim_overrides`, applied last), so
+``baselines/maddpg.yaml`` extends ``dmaddpg.yaml`` block by block.
 """
 
 from __future__ import annotations
@@ -15,12 +17,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from rruav_bench.algos.base import MethodConfig
+from rruav_bench.algos.profiles import (
+    EXTENDS_KEY,
+    PROFILE_ALIASES,
+    PROFILES,
+    canonical_profile,
+    profile_block,
+    read_yaml,
+)
 from rruav_bench.sim import SimConfig, task_config
 
-PROFILES: tuple[str, ...] = ("smoke", "quick", "paper", "levers", "split", "split_dr", "apart", "release")
 #: where the hyper-parameter files live (the repository's ``baselines/``)
 BASELINES_DIR = Path(__file__).resolve().parents[2] / "baselines"
 #: the key of a profile that is not a hyper-parameter: the training budget
@@ -135,60 +142,12 @@ def get_method(name: str) -> MethodSpec:
         raise ValueError(f"unknown method {name!r}; allowed: {', '.join(METHODS)}") from None
 
 
-class _StrictLoader(yaml.SafeLoader):
-    """YAML without duplicate keys; a merge key (``<<: *anchor``) is allowed and
-    the mapping's own keys win over the merged ones."""
-
-
-_MERGE_TAG = "tag:yaml.org,2002:merge"
-
-
-def _mapping_no_duplicates(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False):
-    seen = set()
-    for key_node, _ in node.value:
-        if key_node.tag == _MERGE_TAG:  # resolved by construct_mapping
-            continue
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            raise ValueError(f"duplicate key {key!r} at line {key_node.start_mark.line + 1}")
-        seen.add(key)
-    return loader.construct_mapping(node, deep=deep)
-
-
-_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping_no_duplicates)
-
-
-def read_yaml(path: Path) -> Any:
-    """Parse a YAML file strictly: duplicate keys and syntax errors (tabs
-    included) are one-line ``ValueError``s naming the file."""
-    try:
-        return yaml.load(path.read_text(), Loader=_StrictLoader)  # a SafeLoader subclass
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise ValueError(f"{path}: is a folder, not a YAML file") from None
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark else ""
-        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
-        raise ValueError(f"{path}:{where}: {problem}") from None
-    except ValueError as err:
-        raise ValueError(f"{path}: {err}") from None
-
-
-def _profile_values(method: str, profile: str, baselines: Path) -> tuple[dict[str, Any], Path]:
-    """The raw mapping of a method's profile and the file it is in."""
+def _profile_values(method: str, profile: str, baselines: Path) -> tuple[dict[str, Any], Path, str]:
+    """The mapping of a method's profile (its ``extends`` resolved), its file and the
+    profile's name (an alias's profile)."""
     get_method(method)
-    if profile not in PROFILES:
-        raise ValueError(f"unknown profile {profile!r}; allowed: {', '.join(PROFILES)}")
-    path = baselines / f"{method}.yaml"
-    data = read_yaml(path)
-    if not isinstance(data, dict) or profile not in data:
-        raise ValueError(f"{path}: no profile {profile!r}")
-    if not isinstance(data[profile] or {}, dict):
-        raise ValueError(f"{path}[{profile}]: expected a mapping of hyper-parameters, "
-                         f"got {type(data[profile]).__name__}")
-    return dict(data[profile] or {}), path
+    profile = canonical_profile(profile)
+    return *profile_block(baselines, method, profile, METHODS), profile
 
 
 def load_profile(method: str, profile: str, overrides: Mapping[str, Any] | None = None,
@@ -196,7 +155,7 @@ def load_profile(method: str, profile: str, overrides: Mapping[str, Any] | None 
     """``(config, n_timesteps)`` of a method's profile, with ``overrides`` applied
     (the profile's ``sim`` block is :func:`profile_sim`'s)."""
     spec = get_method(method)
-    values, path = _profile_values(method, profile, baselines)
+    values, path, profile = _profile_values(method, profile, baselines)
     values.pop(SIM_KEY, None)
     values.update(overrides or {})
     budget = values.pop(BUDGET_KEY, 0)
@@ -212,7 +171,7 @@ def profile_sim(method: str, profile: str, baselines: Path = BASELINES_DIR) -> d
     without one): applied to the task's model under the method's fixed fields
     (``leader_switch``). A key that is not a ``SimConfig`` field, or a value out of
     its range, is an error naming the file and the field."""
-    values, path = _profile_values(method, profile, baselines)
+    values, path, profile = _profile_values(method, profile, baselines)
     sim = values.get(SIM_KEY) or {}
     if not isinstance(sim, dict):
         raise ValueError(f"{path}[{profile}].{SIM_KEY}: expected a mapping of SimConfig fields, "
@@ -235,3 +194,8 @@ def build(method: str, task: str, profile: str, seed: int = 0,
     levers = {**profile_sim(method, profile), **(sim_overrides or {})}
     sim_cfg = spec.sim_config(task, base=sim_base, **levers)
     return spec.factory(cfg, sim_cfg, task, seed), sim_cfg, budget
+
+
+__all__ = ["BASELINES_DIR", "BUDGET_KEY", "EXTENDS_KEY", "METHODS", "PROFILES", "PROFILE_ALIASES",
+           "SIM_KEY", "MethodSpec", "build", "canonical_profile", "get_method", "load_profile",
+           "profile_sim", "read_yaml"]

@@ -1,4 +1,5 @@
-"""The profiles of ``baselines/<method>.yaml`` resolve to the values they resolved to
+"""A profile block extends another (``extends``, a merge in depth, across files too);
+and the profiles of ``baselines/<method>.yaml`` resolve to the values they resolved to
 when ``tests/data/profiles.json`` was written: every method, every profile, its
 budget, every hyper-parameter and its ``sim`` block, bit for bit.
 
@@ -17,6 +18,7 @@ from typing import Any
 
 import pytest
 
+from rruav_bench.algos.profiles import deep_merge
 from rruav_bench.algos.registry import METHODS, PROFILES, load_profile, profile_sim
 
 GOLDEN = Path(__file__).resolve().parents[1] / "data" / "profiles.json"
@@ -45,6 +47,77 @@ def test_the_golden_file_covers_every_method_and_profile():
 def test_every_profile_resolves_as_recorded(method, profile):
     golden = json.loads(GOLDEN.read_text())
     assert resolved(method, profile) == golden[method][profile]
+
+
+def test_maddpg_is_dmaddpg_with_the_switch_off():
+    for profile in PROFILES:
+        assert load_profile("maddpg", profile) == load_profile("dmaddpg", profile)
+        assert profile_sim("maddpg", profile) == profile_sim("dmaddpg", profile)
+
+
+def test_a_merge_in_depth():
+    base = {"n": 1, "hidden": [8, 8], "sim": {"a": 1, "b": {"c": 2, "d": 3}}}
+    own = {"hidden": [4], "sim": {"b": {"d": 4}, "e": None}}
+    assert deep_merge(base, own) == {"n": 1, "hidden": [4], "sim": {"a": 1, "b": {"c": 2, "d": 4}, "e": None}}
+    assert base == {"n": 1, "hidden": [8, 8], "sim": {"a": 1, "b": {"c": 2, "d": 3}}}  # not changed
+
+
+LEVERS = ("levers:\n  n_timesteps: 10\n  gamma: 0.9\n  hidden: [8, 8]\n"
+          "  sim: {contact_penalty: 0.3, observe_path: true}\n")
+
+
+def test_a_block_names_only_what_it_changes(tmp_path):
+    (tmp_path / "dmaddpg.yaml").write_text(
+        LEVERS + "split:\n  extends: levers\n  hidden: [4]\n  sim: {start_assembled: 0.25}\n"
+        "split_dr:\n  extends: split\n  n_timesteps: 20\n  sim: {contact_penalty: 0.1}\n")
+    levers, n_levers = load_profile("dmaddpg", "levers", baselines=tmp_path)
+    split, n_split = load_profile("dmaddpg", "split_dr", baselines=tmp_path)
+    assert (n_levers, n_split) == (10, 20) and split.gamma == levers.gamma == 0.9 and split.hidden == (4,)
+    assert profile_sim("dmaddpg", "split_dr", baselines=tmp_path) == {
+        "contact_penalty": 0.1, "observe_path": True, "start_assembled": 0.25}
+
+
+def test_a_block_extends_another_methods(tmp_path):
+    (tmp_path / "dmaddpg.yaml").write_text(LEVERS)
+    (tmp_path / "maddpg.yaml").write_text("levers:\n  extends: dmaddpg:levers\n  gamma: 0.8\n")
+    cfg, budget = load_profile("maddpg", "levers", baselines=tmp_path)
+    assert (budget, cfg.gamma, cfg.hidden) == (10, 0.8, (8, 8))
+    assert profile_sim("maddpg", "levers", baselines=tmp_path)["observe_path"] is True
+
+
+@pytest.mark.parametrize(("files", "message"), [
+    ({"dmaddpg": "smoke:\n  extends: smoke\n"},
+     "dmaddpg.yaml[smoke]: extends in a cycle: dmaddpg.yaml[smoke] -> dmaddpg.yaml[smoke]"),
+    ({"dmaddpg": "smoke:\n  extends: quick\nquick:\n  extends: paper\npaper:\n  extends: smoke\n"},
+     "dmaddpg.yaml[smoke]: extends in a cycle: dmaddpg.yaml[smoke] -> dmaddpg.yaml[quick] -> "
+     "dmaddpg.yaml[paper] -> dmaddpg.yaml[smoke]"),
+    ({"dmaddpg": "smoke:\n  extends: maddpg:smoke\n", "maddpg": "smoke:\n  extends: dmaddpg:smoke\n"},
+     "dmaddpg.yaml[smoke]: extends in a cycle: dmaddpg.yaml[smoke] -> maddpg.yaml[smoke] -> "
+     "dmaddpg.yaml[smoke]"),
+    ({"dmaddpg": "smoke:\n  extends: quick\n"},
+     "dmaddpg.yaml[smoke]: no block 'quick' in "),
+    ({"dmaddpg": "smoke:\n  extends: quick\nquick:\n  extends: maddpg:quick\n", "maddpg": "paper: {}\n"},
+     "maddpg.yaml to extend (dmaddpg.yaml[smoke] -> dmaddpg.yaml[quick] -> maddpg.yaml[quick])"),
+    ({"dmaddpg": "smoke:\n  extends: quik\n"},
+     "dmaddpg.yaml[smoke].extends: unknown profile 'quik'; allowed: smoke, quick"),
+    ({"dmaddpg": "smoke:\n  extends: quick\nquick:\n  extends: quik\n"},
+     "dmaddpg.yaml[quick].extends: unknown profile 'quik'; allowed: smoke, quick"),
+    ({"dmaddpg": "smoke:\n  extends: mappo:smoke\n"},
+     "dmaddpg.yaml[smoke].extends: unknown method 'mappo'; allowed: dmaddpg, maddpg, iddpg, planner"),
+    ({"dmaddpg": "smoke:\n  extends: [quick]\n"},
+     "dmaddpg.yaml[smoke].extends: ['quick']; expected a profile or <method>:<profile>"),
+    ({"dmaddpg": "smoke:\n  extends: maddpg:smoke\n"}, "maddpg.yaml: no such file"),
+    ({"dmaddpg": "smoke:\n  n_timesteps: 10\nfast:\n  n_timesteps: 20\n"},
+     "dmaddpg.yaml: unknown profile block 'fast'; allowed: smoke, quick"),
+    ({"dmaddpg": "quick:\n  n_timesteps: 10\n  batchsize: 8\nsmoke:\n  extends: quick\n"},
+     "dmaddpg.yaml[smoke]: unknown key(s) 'batchsize'"),
+])
+def test_a_bad_extends_is_one_line_naming_the_file_the_profile_and_the_chain(tmp_path, files, message):
+    for method, text in files.items():
+        (tmp_path / f"{method}.yaml").write_text(text)
+    with pytest.raises(ValueError) as info:
+        load_profile("dmaddpg", "smoke", baselines=tmp_path)
+    assert "\n" not in str(info.value) and message in str(info.value), str(info.value)
 
 
 if __name__ == "__main__":
