@@ -6,7 +6,10 @@
 # `extends`. A block with `extends: P` is this file's block P with the block's
 # own keys merged in (`extends: M:P`: block P of baselines/M.yaml): a key it
 # names replaces P's, its `sim` merges into P's field by field, so a block names
-# only what it changes (levers -> split -> split_dr -> apart -> release below).
+# only what it changes (levers -> split -> split_dr -> assembled -> assembled_release below).
+# `assembled` and `assembled_release` were `apart` and `release` (docs/learning.md
+# G22, G24); those names still read wherever a profile is named (PROFILE_ALIASES in
+# rruav_bench/algos/profiles.py), but a block is named by its profile's name.
 # "paper" marks a value of the paper (Table I, §III.B.3, §IV.B); every other
 # value is ours.
 
@@ -91,7 +94,7 @@ split_dr:         # split with the leader also paid for the team's assembly (doc
   sim:
     leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
 
-apart:            # split_dr with the gap penalty of the whole "+", half the training starts assembled and the team paid for every step apart (docs/learning.md G22; bench/learning.py --profile apart)
+assembled:        # split_dr with the "+" kept whole: half the training starts assembled, the team paid for every step apart and the whole "+" for a gap it does not fit (docs/learning.md G22, where it was `apart`, still its alias; bench/learning.py --profile assembled)
   extends: split_dr
   sim:                        # split_dr's model levers and these (docs/model.md 36, 38-40)
     start_assembled: 0.5        # half the training starts assembled (docs/model.md 36)
@@ -99,7 +102,7 @@ apart:            # split_dr with the gap penalty of the whole "+", half the tra
     gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
     apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)
 
-release:          # apart with the gap penalty of the whole "+" at 0.3: the "+" releases before its front arm enters a gap it does not fit (docs/learning.md G24; bench/learning.py --profile release)
-  extends: apart
+assembled_release: # assembled with the gap penalty of the whole "+" at 0.3: the "+" releases before its front arm enters a gap it does not fit (docs/learning.md G24, where it was `release`, still its alias; bench/learning.py --profile assembled_release)
+  extends: assembled
   sim:
-    gap_penalty: 0.3            # apart's 0.1 at 0.3 (docs/model.md 38)
+    gap_penalty: 0.3            # assembled's 0.1 at 0.3 (docs/model.md 38)

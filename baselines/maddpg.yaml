@@ -24,8 +24,8 @@ split:            # about 60 minutes on 2 cores, as dmaddpg's split
 split_dr:
   extends: dmaddpg:split_dr
 
-apart:
-  extends: dmaddpg:apart
+assembled:
+  extends: dmaddpg:assembled
 
-release:
-  extends: dmaddpg:release
+assembled_release:
+  extends: dmaddpg:assembled_release

@@ -2,7 +2,10 @@
 # profile holds and how each is evaluated. The methods' own hyper-parameters
 # and training budgets are in baselines/<method>.yaml under the same profile
 # name, or under the block `method_profiles` names for each task. Keys are the
-# fields of rruav_bench.suite.runner.SuiteProfile.
+# fields of rruav_bench.suite.runner.SuiteProfile. A profile's old name (`apart`,
+# `release`: PROFILE_ALIASES in rruav_bench/algos/profiles.py) still reads, here
+# and on the command line; a run's config.json records the suite profile, not
+# the method blocks it resolved.
 
 smoke:            # the plumbing end to end in a few minutes on 2 cores (not learning)
   tasks: [gate]
@@ -16,7 +19,7 @@ smoke:            # the plumbing end to end in a few minutes on 2 cores (not lea
 
 quick:            # four methods x 5 seeds on gate and paper at the learning work's settings (docs/learning.md): hours on 2 cores, see `--estimate`
   tasks: [gate, paper]
-  method_profiles: [release, apart]   # baselines/<method>.yaml's block per task: gate trains with `release`, paper with `apart`
+  method_profiles: [assembled_release, assembled]   # baselines/<method>.yaml's block per task: gate trains with `assembled_release` (was `release`), paper with `assembled` (was `apart`)
   methods: [dmaddpg, maddpg, iddpg, planner]
   seeds: [0, 1, 2, 3, 4]  # 5 seeds (3 until results/archive/quick-3seeds); the planner's are one replicate
   eval_episodes: 100
@@ -59,7 +62,7 @@ split_dr:         # the methods on split_dr's model levers (baselines/<method>.y
   trajectory_episodes: 2
   checkpoint_every: 50000
 
-apart:            # the methods on apart's model levers (baselines/<method>.yaml[apart])
+assembled:        # the methods on assembled's model levers (baselines/<method>.yaml[assembled]; was `apart`)
   tasks: [gate, paper]
   methods: [dmaddpg, maddpg, iddpg, planner]
   seeds: [0, 1, 2]

@@ -88,12 +88,13 @@ def cmd_list(args: argparse.Namespace) -> int:
     for name, spec in TASKS.items():
         print(f"{name:8s} {spec.n_modules:2d} {spec.n_obstacles:3d}  {spec.formation:9s}  "
               f"{spec.description}")
-    from rruav_bench.algos.registry import METHODS, PROFILES
+    from rruav_bench.algos.registry import METHODS, PROFILE_ALIASES, PROFILES
 
     print(f"\n{'method':8s} learns  description")
     for name, spec in METHODS.items():
         print(f"{name:8s} {'yes' if spec.learns else 'no ':6s}  {spec.description}")
     print(f"\nprofiles: {', '.join(PROFILES)} (baselines/<method>.yaml)")
+    print(f"profile aliases: {', '.join(f'{a} = {p}' for a, p in PROFILE_ALIASES.items())}")
     print(f"policies (rollout): {', '.join(POLICIES)}")
     return 0
 
@@ -457,10 +458,23 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_suite_args(p: argparse.ArgumentParser) -> None:
-    from rruav_bench.algos.registry import PROFILES
+def _profile_name(value: str) -> str:
+    """A ``--profile`` value: an alias reads as its profile (argparse then checks the choices)."""
+    from rruav_bench.algos.registry import PROFILE_ALIASES
 
-    p.add_argument("--profile", choices=PROFILES, default="smoke", help="profile (default smoke)")
+    return PROFILE_ALIASES.get(value, value)
+
+
+def _add_profile_arg(p: argparse.ArgumentParser, default: str | None) -> None:
+    from rruav_bench.algos.registry import PROFILE_ALIASES, PROFILES
+
+    aliases = ", ".join(f"{a} = {b}" for a, b in PROFILE_ALIASES.items())
+    p.add_argument("--profile", type=_profile_name, choices=PROFILES, default=default,
+                   help=f"profile (default smoke; old names: {aliases})")
+
+
+def _add_suite_args(p: argparse.ArgumentParser) -> None:
+    _add_profile_arg(p, "smoke")
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder (default results/)")
 
 
@@ -516,7 +530,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"rruav-bench {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    from rruav_bench.algos.registry import METHODS, PROFILES
+    from rruav_bench.algos.registry import METHODS
     from rruav_bench.sim import TASKS
 
     p = sub.add_parser("list", help="list the tasks, methods, profiles and hand policies")
@@ -527,7 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "--from-config)")
     p.add_argument("--task", choices=list(TASKS), help="task (required without --from-config)")
     p.add_argument("--seed", type=int, default=None, help="training seed (default 0)")
-    p.add_argument("--profile", choices=PROFILES, default=None, help="profile (default smoke)")
+    _add_profile_arg(p, None)
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder (default results/)")
     p.add_argument("--from-config", type=Path, default=None, metavar="CONFIG_JSON",
                    help="rerun the run a config.json describes (from the file alone, not baselines/); "

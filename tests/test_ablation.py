@@ -69,10 +69,10 @@ def test_cells_override_the_one_learner_and_env():
     assert by_cell["levers_on"].sim_config.apart_penalty == 0.05
     assert by_cell["revert_apart_penalty"].sim_config.apart_penalty == 0.0
     assert by_cell["revert_apart_penalty"].sim_config.gap_penalty_scope == "whole"
-    # the `levers` group's all-on cell is the `release` profile's model
+    # the `levers` group's all-on cell is the `assembled_release` profile's model
     from rruav_bench.algos.registry import profile_sim
-    assert {k: getattr(by_cell["levers_on"].sim_config, k) for k in profile_sim("dmaddpg", "release")} \
-        == profile_sim("dmaddpg", "release")
+    levers = profile_sim("dmaddpg", "assembled_release")
+    assert {k: getattr(by_cell["levers_on"].sim_config, k) for k in levers} == levers
     assert len(runs) == (43 - 3) * 2 and all(rc.n_timesteps == 60_000 for rc in runs)
 
 

@@ -16,6 +16,18 @@ def test_list(capsys):
     out = capsys.readouterr().out
     for word in ("gate", "lab", "dmaddpg", "planner", "smoke"):
         assert word in out
+    assert "assembled_release" in out
+    assert "profile aliases: apart = assembled, release = assembled_release" in out
+
+
+@pytest.mark.parametrize(("given", "profile"), [("release", "assembled_release"), ("apart", "assembled"),
+                                                ("split", "split")])
+def test_a_profile_s_old_name_reads_as_the_profile(given, profile):
+    from rruav_bench.cli import build_parser
+
+    assert build_parser().parse_args(["reproduce", "--profile", given]).profile == profile
+    assert build_parser().parse_args(["train", "--method", "dmaddpg", "--task", "gate",
+                                      "--profile", given]).profile == profile
 
 
 def test_rollout_writes_metrics(tmp_path, capsys):

@@ -100,7 +100,7 @@ def test_every_committed_run_configuration_reads():
 #: superseded comparison trained with (its suite profile has other settings since)
 ARCHIVED = {
     "archive/quick": {"gate": "quick", "paper": "quick"},
-    "archive/quick-3seeds/quick": {"gate": "release", "paper": "apart"},
+    "archive/quick-3seeds/quick": {"gate": "assembled_release", "paper": "assembled"},  # `release`, `apart`
 }
 
 

@@ -61,17 +61,17 @@ groups:
       sim: {lambda2: 0.4}
   k:                     # the similarity threshold of the switch
     - grid: {k: [0.0, 0.5, 0.8, 0.9, 0.97]}
-  levers:                # the learning work's model levers (docs/model.md 29-40) at the `release` profile's values: all on, and each reverted to its paper value
-    - {name: levers_on, sim: &release {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0, lone_leader_speed_ratio: 0.35, start_assembled: 0.5, gap_penalty: 0.3, gap_penalty_scope: whole, apart_penalty: 0.05}}
-    - {name: revert_geodesic, sim: {<<: *release, goal_distance: euclidean}}
-    - {name: revert_team_goal, sim: {<<: *release, aux_goal_weight: 0.0}}
-    - {name: revert_contact_penalty, sim: {<<: *release, contact_penalty: 0.0}}
-    - {name: revert_contact_slide, sim: {<<: *release, contact_slide: false}}
-    - {name: revert_observe_path, sim: {<<: *release, observe_path: false}}
-    - {name: revert_slot_distance, sim: {<<: *release, slot_distance: euclidean}}
-    - {name: revert_leader_dr, sim: {<<: *release, leader_dr_weight: 0.0}}
-    - {name: revert_lone_speed, sim: {<<: *release, lone_leader_speed_ratio: null}}
-    - {name: revert_start_assembled, sim: {<<: *release, start_assembled: 0.0}}
-    - {name: revert_gap_penalty, sim: {<<: *release, gap_penalty: 0.0}}
-    - {name: revert_gap_scope, sim: {<<: *release, gap_penalty_scope: docked}}
-    - {name: revert_apart_penalty, sim: {<<: *release, apart_penalty: 0.0}}
+  levers:                # the learning work's model levers (docs/model.md 29-40) at the `assembled_release` profile's values (was `release`): all on, and each reverted to its paper value
+    - {name: levers_on, sim: &assembled_release {goal_distance: geodesic, aux_goal_weight: 1.0, contact_penalty: 0.3, contact_slide: true, observe_path: true, slot_distance: path_bound, leader_dr_weight: 1.0, lone_leader_speed_ratio: 0.35, start_assembled: 0.5, gap_penalty: 0.3, gap_penalty_scope: whole, apart_penalty: 0.05}}
+    - {name: revert_geodesic, sim: {<<: *assembled_release, goal_distance: euclidean}}
+    - {name: revert_team_goal, sim: {<<: *assembled_release, aux_goal_weight: 0.0}}
+    - {name: revert_contact_penalty, sim: {<<: *assembled_release, contact_penalty: 0.0}}
+    - {name: revert_contact_slide, sim: {<<: *assembled_release, contact_slide: false}}
+    - {name: revert_observe_path, sim: {<<: *assembled_release, observe_path: false}}
+    - {name: revert_slot_distance, sim: {<<: *assembled_release, slot_distance: euclidean}}
+    - {name: revert_leader_dr, sim: {<<: *assembled_release, leader_dr_weight: 0.0}}
+    - {name: revert_lone_speed, sim: {<<: *assembled_release, lone_leader_speed_ratio: null}}
+    - {name: revert_start_assembled, sim: {<<: *assembled_release, start_assembled: 0.0}}
+    - {name: revert_gap_penalty, sim: {<<: *assembled_release, gap_penalty: 0.0}}
+    - {name: revert_gap_scope, sim: {<<: *assembled_release, gap_penalty_scope: docked}}
+    - {name: revert_apart_penalty, sim: {<<: *assembled_release, apart_penalty: 0.0}}

@@ -18,9 +18,11 @@ from typing import Any
 import yaml
 
 #: every profile, in the order the CLI lists them
-PROFILES: tuple[str, ...] = ("smoke", "quick", "paper", "levers", "split", "split_dr", "apart", "release")
-#: other names that still read: alias -> profile
-PROFILE_ALIASES: dict[str, str] = {}
+PROFILES: tuple[str, ...] = ("smoke", "quick", "paper", "levers", "split", "split_dr", "assembled",
+                             "assembled_release")
+#: the names these profiles had, milestones of the learning log (docs/learning.md G22, G24),
+#: which still read everywhere a profile is named: alias -> profile
+PROFILE_ALIASES: dict[str, str] = {"apart": "assembled", "release": "assembled_release"}
 #: the key of a block that names the block it extends
 EXTENDS_KEY = "extends"
 
@@ -139,10 +141,12 @@ def _parent(value: Any, method: str, methods: Collection[str]) -> tuple[str, str
 
 
 def _profiles_of(path: Path) -> dict[str, Any]:
-    """A method file's blocks: every top-level key a profile's name, none an alias."""
     data = read_yaml(path)
-    if not isinstance(data, dict):
-        return {}
+    return check_block_names(path, data) if isinstance(data, dict) else {}
+
+
+def check_block_names(path: Path, data: dict[str, Any]) -> dict[str, Any]:
+    """``data``, a file's blocks, once every top-level key is a profile's name (none an alias)."""
     for name in data:
         if name in PROFILE_ALIASES:
             raise ValueError(f"{path}: the block {name!r} is named by an alias; "

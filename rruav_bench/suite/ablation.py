@@ -30,6 +30,7 @@ from typing import Any
 
 from rruav_bench.algos.registry import (
     BASELINES_DIR,
+    PROFILE_ALIASES,
     PROFILES,
     get_method,
     load_profile,
@@ -88,13 +89,13 @@ class SweepFile:
     cells: tuple[Cell, ...]
 
     def profile(self, profile: str) -> SweepProfile:
-        if profile not in self.profiles:
+        if PROFILE_ALIASES.get(profile, profile) not in self.profiles:
             raise ValueError(f"{self.path.name}: no profile {profile!r}; it has {', '.join(self.profiles)}")
-        return self.profiles[profile]
+        return self.profiles[PROFILE_ALIASES.get(profile, profile)]
 
     def results_profile(self, profile: str) -> str:
-        """The profile folder of its runs under ``results/``."""
-        return f"{self.name}-{profile}"
+        """The profile folder of its runs under ``results/`` (an alias's profile's)."""
+        return f"{self.name}-{PROFILE_ALIASES.get(profile, profile)}"
 
 
 # --- reading --------------------------------------------------------------------------------
@@ -123,6 +124,8 @@ def load_sweep(path: str | Path = DEFAULT_ABLATION) -> SweepFile:
         raise ValueError(f"{where}.profiles: expected a mapping of profile -> settings")
     checked_profiles = {}
     for prof, values in profiles.items():
+        if prof in PROFILE_ALIASES:
+            raise ValueError(f"{where}.profiles: {prof!r} is an alias; name it {PROFILE_ALIASES[prof]!r}")
         if prof not in PROFILES:
             raise ValueError(f"{where}.profiles: unknown profile {prof!r}; allowed: {', '.join(PROFILES)}")
         checked_profiles[prof] = SweepProfile.from_dict(values or {}, where=f"{where}.profiles.{prof}")

@@ -39,9 +39,12 @@ import pandas as pd
 
 from rruav_bench import __version__
 from rruav_bench.algos.maddpg import LOGGED_EPISODE_METRICS
+from rruav_bench.algos.profiles import check_block_names
 from rruav_bench.algos.registry import (
     BASELINES_DIR,
+    PROFILE_ALIASES,
     PROFILES,
+    canonical_profile,
     get_method,
     load_profile,
     profile_sim,
@@ -87,9 +90,10 @@ class SuiteProfile(RunSettings):
     """Methods of the registry."""
     method_profiles: tuple[str, ...] = ()
     """The block of ``baselines/<method>.yaml`` each task's runs train with, one per
-    task in the order of ``tasks`` (``quick``: ``release`` on ``gate``, ``apart`` on
-    ``paper``, the learning work's settings); empty: the block of the suite
-    profile's own name. The results folder is the suite profile's either way."""
+    task in the order of ``tasks`` (``quick``: ``assembled_release`` on ``gate``,
+    ``assembled`` on ``paper``, the learning work's settings; an alias reads as its
+    profile); empty: the block of the suite profile's own name. The results folder
+    is the suite profile's either way."""
 
     def _check_ranges(self) -> None:
         self.require("tasks", len(self.tasks) > 0 and all(t in TASKS for t in self.tasks),
@@ -100,18 +104,18 @@ class SuiteProfile(RunSettings):
                       f"a non-empty list of {', '.join(METHODS)}")
         self.require("method_profiles", not self.method_profiles
                       or (len(self.method_profiles) == len(self.tasks)
-                          and all(p in PROFILES for p in self.method_profiles)),
+                          and all(p in PROFILES or p in PROFILE_ALIASES for p in self.method_profiles)),
                       f"empty, or one of {', '.join(PROFILES)} per task ({len(self.tasks)})")
         super()._check_ranges()
 
     def method_profile(self, key: RunKey) -> str:
         """The block of ``baselines/<method>.yaml`` the run ``key`` trains with."""
         if not self.method_profiles:
-            return key.profile
+            return canonical_profile(key.profile)
         if key.task not in self.tasks:
             raise ValueError(f"task {key.task!r} is not in the suite profile {key.profile!r}; "
                              f"allowed: {', '.join(self.tasks)}")
-        return self.method_profiles[self.tasks.index(key.task)]
+        return canonical_profile(self.method_profiles[self.tasks.index(key.task)])
 
     def keys(self, profile: str) -> list[RunKey]:
         """Every run of the profile, tasks x methods x seeds, in that order."""
@@ -119,12 +123,11 @@ class SuiteProfile(RunSettings):
 
 
 def load_suite(profile: str, baselines: Path = BASELINES_DIR) -> SuiteProfile:
-    """The suite profile ``profile`` of ``baselines/suite.yaml``."""
-    if profile not in PROFILES:
-        raise ValueError(f"unknown profile {profile!r}; allowed: {', '.join(PROFILES)}")
+    """The suite profile ``profile`` (or its alias) of ``baselines/suite.yaml``."""
+    profile = canonical_profile(profile)
     path = baselines / "suite.yaml"
     data = read_yaml(path)
-    if not isinstance(data, dict) or profile not in data:
+    if not isinstance(data, dict) or profile not in check_block_names(path, data):
         raise ValueError(f"{path}: no profile {profile!r}")
     return SuiteProfile.from_dict(data[profile] or {}, where=f"{path.name}[{profile}]")
 

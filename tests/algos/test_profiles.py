@@ -120,6 +120,34 @@ def test_a_bad_extends_is_one_line_naming_the_file_the_profile_and_the_chain(tmp
     assert "\n" not in str(info.value) and message in str(info.value), str(info.value)
 
 
+@pytest.mark.parametrize(("alias", "profile"), [("apart", "assembled"), ("release", "assembled_release")])
+def test_a_profile_s_old_name_still_reads(alias, profile):
+    from rruav_bench.algos.registry import PROFILE_ALIASES
+    from rruav_bench.suite.results import RunKey
+    from rruav_bench.suite.runner import SuiteProfile, load_suite, resolve_config
+
+    assert PROFILE_ALIASES[alias] == profile
+    for method in METHODS:
+        assert load_profile(method, alias) == load_profile(method, profile)
+        assert profile_sim(method, alias) == profile_sim(method, profile)
+    assert load_suite("apart") == load_suite("assembled")
+    quick = load_suite("quick")
+    before = SuiteProfile.from_dict({**quick.to_dict(), "method_profiles": ["release", "apart"]})
+    for task in quick.tasks:
+        key = RunKey("quick", task, "dmaddpg", 0)
+        assert resolve_config(key, before) == resolve_config(key, quick)
+
+
+def test_a_block_is_named_by_its_profile_not_an_alias(tmp_path):
+    (tmp_path / "dmaddpg.yaml").write_text("smoke:\n  n_timesteps: 10\nrelease:\n  n_timesteps: 20\n")
+    with pytest.raises(ValueError, match=r"dmaddpg\.yaml: the block 'release' is named by an alias; "
+                                         r"name it 'assembled_release'"):
+        load_profile("dmaddpg", "smoke", baselines=tmp_path)
+    with pytest.raises(ValueError, match=r"unknown profile 'huge'; allowed: .*assembled_release "
+                                         r"\(aliases: apart = assembled, release = assembled_release\)"):
+        load_profile("dmaddpg", "huge")
+
+
 if __name__ == "__main__":
     if sys.argv[1:] != ["--write"]:
         sys.exit("usage: PYTHONPATH=. python tests/algos/test_profiles.py --write")

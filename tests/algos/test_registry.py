@@ -122,15 +122,15 @@ def test_the_levers_profile_trains_with_its_sim_block():
 @pytest.mark.parametrize("method", list(METHODS))
 def test_the_quick_suite_trains_each_task_with_the_learning_works_setting(method):
     """``quick`` names a block per task (``SuiteProfile.method_profiles``): ``gate``
-    trains with ``release`` (gap penalty 0.3), ``paper`` with ``apart`` (0.1); its
-    results stay under ``quick/``."""
+    trains with ``assembled_release`` (gap penalty 0.3), ``paper`` with ``assembled``
+    (0.1); its results stay under ``quick/``."""
     from rruav_bench.algos.registry import profile_sim
     from rruav_bench.suite.results import RunKey
     from rruav_bench.suite.runner import load_suite, resolve_config
 
     suite = load_suite("quick")
-    assert suite.tasks == ("gate", "paper") and suite.method_profiles == ("release", "apart")
-    for task, block, gap in (("gate", "release", 0.3), ("paper", "apart", 0.1)):
+    assert suite.tasks == ("gate", "paper") and suite.method_profiles == ("assembled_release", "assembled")
+    for task, block, gap in (("gate", "assembled_release", 0.3), ("paper", "assembled", 0.1)):
         key = RunKey("quick", task, method, 2)
         rc = resolve_config(key, suite)
         cfg, budget = load_profile(method, block)
@@ -163,35 +163,36 @@ def test_the_split_dr_profile_is_split_with_the_leader_paid_for_dr():
             assert load_profile(method, "split_dr") == load_profile(method, "split")
 
 
-def test_the_apart_profile_is_split_dr_with_the_gap_and_apart_penalties():
+def test_the_assembled_profile_is_split_dr_with_the_gap_and_apart_penalties():
     from rruav_bench.algos.registry import profile_sim
 
     for method in METHODS:
         levers = {"start_assembled": 0.5, "gap_penalty": 0.1, "gap_penalty_scope": "whole",
                   "apart_penalty": 0.05}
-        assert profile_sim(method, "apart") == {**profile_sim(method, "split_dr"), **levers}
+        assert profile_sim(method, "assembled") == {**profile_sim(method, "split_dr"), **levers}
         if method != "planner":
-            assert load_profile(method, "apart") == load_profile(method, "split_dr")
+            assert load_profile(method, "assembled") == load_profile(method, "split_dr")
 
 
-def test_the_release_profile_is_apart_with_a_heavier_gap_penalty():
+def test_the_assembled_release_profile_is_assembled_with_a_heavier_gap_penalty():
     from rruav_bench.algos.registry import profile_sim
 
     for method in METHODS:
-        assert profile_sim(method, "release") == {**profile_sim(method, "apart"), "gap_penalty": 0.3}
+        heavier = {**profile_sim(method, "assembled"), "gap_penalty": 0.3}
+        assert profile_sim(method, "assembled_release") == heavier
         if method != "planner":
-            assert load_profile(method, "release") == load_profile(method, "apart")
+            assert load_profile(method, "assembled_release") == load_profile(method, "assembled")
 
 
 @pytest.mark.parametrize("profile, attempt", [
     ("split", "attempt_g15_60min_seed0.json"),     # G15, the run the profile is named for
     ("split_dr", "attempt_g16_60min_seed1.json"),  # G16: --profile split --sim leader_dr_weight=1
     ("split_dr", "attempt_g16_60min_seed2.json"),  # --profile split_dr itself
-    ("apart", "attempt_g22_60min_seed2.json"),     # G22, the run the profile is named for
-    ("apart", "attempt_g23_60min_seed0.json"),     # --profile apart itself
-    ("release", "attempt_g24_60min_seed0.json"),   # G24: --profile apart --sim gap_penalty=0.3
-    ("release", "attempt_g25_60min_seed1.json"),   # G25: the same on seed 1
-    ("release", "attempt_g26_60min_seed2.json"),   # G26: --profile release itself, seed 2
+    ("assembled", "attempt_g22_60min_seed2.json"),          # G22, the run the profile was named for (`apart`)
+    ("assembled", "attempt_g23_60min_seed0.json"),          # --profile apart itself
+    ("assembled_release", "attempt_g24_60min_seed0.json"),  # G24: --profile apart --sim gap_penalty=0.3
+    ("assembled_release", "attempt_g25_60min_seed1.json"),  # G25: the same on seed 1
+    ("assembled_release", "attempt_g26_60min_seed2.json"),  # G26: --profile release itself, seed 2
 ])
 def test_the_split_profiles_are_the_recorded_settings(profile, attempt):
     import json
