@@ -2,14 +2,15 @@
 # switch on (rruav_bench/algos/maddpg.py, registry entry `dmaddpg`).
 # One file per method, one block per profile (rl-zoo style). Keys are
 # MaddpgConfig fields plus `n_timesteps` (transitions, summed over envs), `sim`
-# (SimConfig fields: the model the profile trains on, on the task's model) and
-# `extends`. A block with `extends: P` is this file's block P with the block's
-# own keys merged in (`extends: M:P`: block P of baselines/M.yaml): a key it
-# names replaces P's, its `sim` merges into P's field by field, so a block names
-# only what it changes (levers -> split -> split_dr -> assembled -> assembled_release below).
-# `assembled` and `assembled_release` were `apart` and `release` (docs/learning.md
-# G22, G24); those names still read wherever a profile is named (PROFILE_ALIASES in
-# rruav_bench/algos/profiles.py), but a block is named by its profile's name.
+# (SimConfig fields set on the task's model: the model the profile trains on)
+# and `extends`. A block with `extends: P` is this file's block P with the
+# block's own keys merged in (`extends: M:P`: block P of baselines/M.yaml): a key
+# it names replaces P's, its `sim` merges into P's field by field, so a block
+# names only what it changes (below: levers -> split -> split_dr -> assembled ->
+# assembled_release). `assembled` and `assembled_release` were `apart` and
+# `release` (docs/learning.md G22, G24); those names still read wherever a
+# profile is named (PROFILE_ALIASES in rruav_bench/algos/profiles.py), but a
+# block is named by its profile's name.
 # "paper" marks a value of the paper (Table I, §III.B.3, §IV.B); every other
 # value is ours.
 

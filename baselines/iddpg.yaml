@@ -5,7 +5,8 @@
 # agents is E x N timesteps (N times MADDPG's joint transitions). A block
 # with `extends: P` is block P with its own keys merged in, its `sim` field by
 # field (the format in baselines/dmaddpg.yaml's header): levers -> split ->
-# split_dr -> assembled -> assembled_release below.
+# split_dr -> assembled -> assembled_release below (the last two once `apart`
+# and `release`, names that still read as aliases).
 # "paper" marks a value of the paper; every other value is ours.
 
 smoke:

@@ -5,6 +5,7 @@
 # and changes nothing. The switch is not a key here: the registry entry fixes
 # `leader_switch: false` (MethodSpec.sim_overrides), applied after the profile's
 # `sim` block. A key added to a block here would change maddpg's profile alone.
+# (`assembled` and `assembled_release` were `apart` and `release`, still aliases.)
 
 smoke:            # seconds: checks the plumbing, not learning
   extends: dmaddpg:smoke

@@ -3,7 +3,8 @@
 # ours. The profiles are the same: a scripted method does not need a schedule.
 # The blocks from `levers` on hold only a `sim` block, the model the learners of
 # the same profile train on; a block with `extends: P` is block P with its own
-# `sim` merged in field by field (the format in baselines/dmaddpg.yaml's header).
+# `sim` merged in field by field (the format in baselines/dmaddpg.yaml's header;
+# `assembled` and `assembled_release` were `apart` and `release`, still aliases).
 
 smoke: {}
 quick: {}
