@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 import time
 from collections.abc import Sequence
@@ -25,6 +26,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from rruav_bench.suite.results import RunKey
+    from rruav_bench.suite.runconfig import Overrides, RunConfig
     from rruav_bench.suite.runner import SuiteProfile
 
 POLICIES = ("homing", "random", "still")
@@ -44,29 +46,56 @@ def _check_results(path: Path) -> None:
         raise ValueError(f"--results {path}: not a folder")
 
 
-def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+#: a number in exponent form without a dot (``3e-4``): YAML 1.1, PyYAML's, reads it as a string
+_EXPONENT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
+
+
+def parse_overrides(items: Sequence[str], option: str = "--set") -> dict[str, Any]:
+    """``KEY=VALUE`` items as a mapping, each value a YAML scalar (or flow list):
+    ``3e-4`` a number as YAML 1.2 reads it, ``true``, ``null``, ``[64, 64]``."""
     import yaml
 
     out: dict[str, Any] = {}
     for item in items:
         key, sep, raw = item.partition("=")
         if not sep or not key:
-            raise ValueError(f"--set: expected KEY=VALUE, got {item!r}")
+            raise ValueError(f"{option}: expected KEY=VALUE, got {item!r}")
         if key.strip() in out:
-            raise ValueError(f"--set {key.strip()}: given twice")
+            raise ValueError(f"{option} {key.strip()}: given twice")
         try:
             value = yaml.safe_load(raw)
         except yaml.YAMLError:
-            raise ValueError(f"--set {key}: cannot parse value {raw!r}") from None
+            raise ValueError(f"{option} {key}: cannot parse value {raw!r}") from None
+        if isinstance(value, str) and _EXPONENT.match(raw.strip()):
+            value = float(raw)
         out[key.strip()] = value
     return out
+
+
+def _model_changes(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``SimConfig`` changes of ``eval``, ``rollout`` and ``render``: ``--sim``,
+    and ``--set``, its older name there (those commands have no learner to set)."""
+    sim, old = parse_overrides(args.sim, "--sim"), parse_overrides(args.set, "--set")
+    both = sorted(set(sim) & set(old))
+    if both:
+        raise ValueError(f"--sim {both[0]} and --set {both[0]}: given twice "
+                         "(--set is --sim's older name here)")
+    return {**old, **sim}
+
+
+def _run_overrides(args: argparse.Namespace) -> Overrides:
+    """``--set`` (learner fields, ``n_timesteps``) and ``--sim`` (model fields) of the
+    commands that train."""
+    from rruav_bench.suite.runconfig import Overrides
+
+    return Overrides(parse_overrides(args.set, "--set"), parse_overrides(args.sim, "--sim"))
 
 
 def _config(args: argparse.Namespace):
     from rruav_bench.sim import SimConfig, task_config
 
     base = SimConfig.paper_literal() if args.literal else None
-    return task_config(args.task, base=base, **_parse_overrides(args.set))
+    return task_config(args.task, base=base, **_model_changes(args))
 
 
 def _policy(name: str, cfg, n_obstacles: int, seed: int):
@@ -189,8 +218,10 @@ def cmd_train(args: argparse.Namespace) -> int:
     from rruav_bench.suite.sweep import headline
 
     _check_results(args.results)
+    overrides = _run_overrides(args)
     if args.from_config is not None:
         given = [f"--{k}" for k in ("method", "task", "seed", "profile") if getattr(args, k) is not None]
+        given += [option for option in ("--set", "--sim") if getattr(args, option[2:])]
         if given:
             raise ValueError(f"--from-config takes the run from the file; drop {', '.join(given)}")
         rc, prov = read_run_config(args.from_config)
@@ -206,7 +237,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         args.seed = 0 if args.seed is None else args.seed
         args.profile = args.profile or "smoke"
         key = _key(args)
-        rc = resolve_config(key, load_suite(args.profile))
+        rc = overrides.apply(resolve_config(key, load_suite(args.profile)))
     key = rc.key
     started = time.perf_counter()
 
@@ -231,10 +262,11 @@ def cmd_eval(args: argparse.Namespace) -> int:
     key = _key(args)
     _check_int("--episodes", args.episodes, 1)
     run_dir = key.path(args.results)
+    changes = _model_changes(args)
     if args.rewrite:
-        if args.episodes or args.out or args.set:
+        if args.episodes or args.out or args.set or args.sim:
             raise ValueError("eval --rewrite: scores the run's own held-out layouts into its folder; "
-                             "it takes neither --episodes, --out nor --set")
+                             "it takes neither --episodes, --out nor --sim")
         from rruav_bench.suite.runner import reevaluate
 
         done = reevaluate(run_dir)
@@ -245,7 +277,6 @@ def cmd_eval(args: argparse.Namespace) -> int:
               "(the summary and the figures)")
         return 0
     rc = read_run_config(need_file(run_dir / CONFIG_FILE))[0]
-    changes = _parse_overrides(args.set)
     sim_cfg = rc.sim_config.replace(**changes) if changes else rc.sim_config
     model = run_model(run_dir, rc, sim_cfg)
     n = args.episodes or rc.eval.episodes
@@ -298,12 +329,13 @@ def _load_writers(*modules: str) -> None:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from rruav_bench.suite.runner import load_suite
-    from rruav_bench.suite.sweep import sweep
+    from rruav_bench.suite.runner import load_suite, resolve_config
+    from rruav_bench.suite.sweep import sweep_runs
 
     _load_writers("rruav_bench.plots.figures")
     _check_int("--jobs", args.jobs, 1)
     _check_results(args.results)
+    overrides = _run_overrides(args)
     suite = load_suite(args.profile)
     keys = [k for k in suite.keys(args.profile)
             if (not args.methods or k.method in args.methods) and (not args.tasks or k.task in args.tasks)
@@ -312,18 +344,27 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         raise ValueError(f"--tasks/--methods/--seeds: no run of profile {args.profile!r} (tasks: "
                          f"{', '.join(suite.tasks)}; methods: {', '.join(suite.methods)}; seeds: "
                          f"{', '.join(map(str, suite.seeds))})")
+    runs = [overrides.apply(resolve_config(k, suite)) for k in keys]  # every run checked before any trains
+    name = overrides.folder(args.profile)
+    if overrides:
+        print(f"{args.profile} with {_overrides_text(overrides)}: its runs go to {args.results / name}",
+              file=sys.stderr)
     priors = None
     if args.estimate or args.profile not in QUICK_PROFILES:  # a long sweep: its ETA from the start
-        priors = _estimate(keys, suite)
-        print(_estimate_line(args.profile, priors, args.jobs, _finished_seconds(keys, suite, args.results)),
+        priors = _estimate(runs, suite)
+        print(_estimate_line(name, priors, args.jobs, _finished_seconds(runs, args.results)),
               file=sys.stderr)
         if args.estimate:
             return 0
     started = time.perf_counter()
-    result = sweep(keys, args.results, suite, jobs=args.jobs, backend=args.backend,
-                   ray_address=args.ray_address, priors=priors, tensorboard=args.tensorboard)
-    return _sweep_outcome(result, args.profile, started,
-                          lambda: _write_figs(args.results, args.profile, args.figs))
+    result = sweep_runs(runs, args.results, jobs=args.jobs, backend=args.backend,
+                        ray_address=args.ray_address, priors=priors, tensorboard=args.tensorboard)
+    return _sweep_outcome(result, name, started, lambda: _write_figs(args.results, name, args.figs))
+
+
+def _overrides_text(overrides: Overrides) -> str:
+    return " ".join([*(f"--set {k}={v!r}" for k, v in sorted(overrides.learner.items())),
+                     *(f"--sim {k}={v!r}" for k, v in sorted(overrides.sim.items()))])
 
 
 def _sweep_outcome(result: Any, name: str, started: float, write: Any) -> int:
@@ -346,11 +387,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     _load_writers("rruav_bench.plots.ablation")
     _check_int("--jobs", args.jobs, 1)
     _check_results(args.results)
+    overrides = _run_overrides(args)
     grid = load_sweep(args.file)  # every cell checked before anything runs
+    for cell in grid.cells:  # an override of what a cell sets would make the cells alike
+        for option, given, own in (("--set", overrides.learner, cell.method),
+                                   ("--sim", overrides.sim, cell.sim)):
+            both = sorted(set(given) & set(own))
+            if both:
+                raise ValueError(f"{option} {both[0]}: cell {cell.name!r} of {args.file} sets it; an "
+                                 "override of every cell would undo it (edit a copy of the file instead)")
     runs, aliases = expand(grid, args.profile, tuple(args.tasks) if args.tasks else None)
-    name = grid.results_profile(args.profile)
+    runs = [overrides.apply(rc) for rc in runs]
+    name = overrides.folder(grid.results_profile(args.profile))
     print(f"{args.file}: {len(grid.cells)} cell(s), {len(aliases)} sharing another's configuration, "
-          f"{len(runs)} run(s) in {args.results / name}", file=sys.stderr)
+          f"{len(runs)} run(s) in {args.results / name}"
+          + (f" ({_overrides_text(overrides)})" if overrides else ""), file=sys.stderr)
     started = time.perf_counter()
     result = sweep_runs(runs, args.results, jobs=args.jobs, backend=args.backend,
                         ray_address=args.ray_address, tensorboard=args.tensorboard)
@@ -358,9 +409,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     def write() -> None:
         from rruav_bench.plots.ablation import make_ablation_figures
 
-        print(f"wrote {write_cells(grid, args.profile, args.results, aliases)}")
+        print(f"wrote {write_cells(grid, args.profile, args.results, aliases, overrides)}")
         _write_summary(args.results, name)
-        figs = args.figs or default_figs_dir(args.profile, name)
+        figs = args.figs or default_figs_dir(name if overrides else args.profile, name)
         task = args.tasks[0] if args.tasks else None
         for path in make_ablation_figures(args.results, name, figs, task=task):
             print(f"wrote {path}")
@@ -387,7 +438,7 @@ the CPU (measured: a leftover training process beside the probe made one run's
 estimate 6.1 h against 0.83 h alone)."""
 
 
-def _estimate(keys: list[RunKey], suite: SuiteProfile) -> dict[RunKey, float]:
+def _estimate(runs: list[RunConfig], suite: SuiteProfile) -> dict[RunKey, float]:
     """Each run's estimated training seconds on this machine (one short probe per
     (task, method), printed), for the sweep's ETA and ``--estimate``."""
     from rruav_bench.suite.runner import estimate_seconds
@@ -398,25 +449,26 @@ def _estimate(keys: list[RunKey], suite: SuiteProfile) -> dict[RunKey, float]:
               "processes share the CPU, so the times below are longer than this machine alone gives",
               file=sys.stderr)
     per: dict[tuple[str, str], float] = {}
-    for key in keys:
+    for rc in runs:
+        key = rc.key
         if (key.task, key.method) not in per:
-            per[key.task, key.method] = estimate_seconds(key, suite=suite)
+            per[key.task, key.method] = estimate_seconds(key, suite=suite, rc=rc)
             print(f"estimate: {key.task}/{key.method}: {per[key.task, key.method] / 3600:.2f} h per run "
                   "(training, from a short probe on this machine)", file=sys.stderr)
-    return {key: per[key.task, key.method] for key in keys}
+    return {rc.key: per[rc.key.task, rc.key.method] for rc in runs}
 
 
-def _finished_seconds(keys: list[RunKey], suite: SuiteProfile, root: str) -> dict[RunKey, float]:
-    """The runs of ``keys`` finished under ``root`` with this version's configuration
+def _finished_seconds(runs: list[RunConfig], root: str) -> dict[RunKey, float]:
+    """The runs of ``runs`` finished under ``root`` with this version's configuration
     (those the sweep skips), with the wall seconds their ``run.json`` records."""
     from rruav_bench.suite.results import read_done
-    from rruav_bench.suite.runner import check_folder, resolve_config
+    from rruav_bench.suite.runner import check_folder
 
     done = {}
-    for key in keys:
-        run_dir = key.path(root)
-        if check_folder(run_dir, resolve_config(key, suite).to_dict()):
-            done[key] = float(read_done(run_dir).get("wall_seconds", 0.0))
+    for rc in runs:
+        run_dir = rc.key.path(root)
+        if check_folder(run_dir, rc.to_dict()):
+            done[rc.key] = float(read_done(run_dir).get("wall_seconds", 0.0))
     return done
 
 
@@ -457,10 +509,31 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_suite_args(p: argparse.ArgumentParser) -> None:
+def _results_profile(value: str) -> str:
+    """``--profile`` of the commands that read ``results/``: a profile, or the folder
+    of a profile's runs with overrides (``quick+lr_actor=0.0003``, ``quick~3f2a1c9b0d``)."""
+    from rruav_bench.algos.registry import PROFILES
+    from rruav_bench.suite.runconfig import split_overridden
+
+    parts = split_overridden(value)
+    if value in PROFILES or (parts is not None and parts[0] in PROFILES):
+        return value
+    raise argparse.ArgumentTypeError(
+        f"invalid choice: {value!r} (choose from {', '.join(PROFILES)}, or the folder of a profile's runs "
+        "with overrides: <profile>+KEY=VALUE... or <profile>~HASH)")
+
+
+def _add_suite_args(p: argparse.ArgumentParser, overridden: bool = False) -> None:
+    """``--profile`` and ``--results``; ``overridden``: ``--profile`` may name the folder
+    of a profile's runs with overrides (the commands that read ``results/``)."""
     from rruav_bench.algos.registry import PROFILES
 
-    p.add_argument("--profile", choices=PROFILES, default="smoke", help="profile (default smoke)")
+    if overridden:
+        p.add_argument("--profile", type=_results_profile, default="smoke", metavar="PROFILE",
+                       help=f"profile ({', '.join(PROFILES)}; default smoke), or the folder of its runs with "
+                       "overrides, e.g. quick+lr_actor=0.0003 (README: Command line)")
+    else:
+        p.add_argument("--profile", choices=PROFILES, default="smoke", help="profile (default smoke)")
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder (default results/)")
 
 
@@ -471,7 +544,27 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=list(METHODS), required=True, help="method of the registry")
     p.add_argument("--task", choices=list(TASKS), required=True, help="task")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
-    _add_suite_args(p)
+    _add_suite_args(p, overridden=True)
+
+
+def _add_override_args(p: argparse.ArgumentParser) -> None:
+    """``--set`` and ``--sim`` of the commands that train."""
+    p.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="learner fields over the profile's (its config dataclass; n_timesteps: the budget), "
+                   "e.g. --set lr_actor=3e-4 batch_size=256; values are YAML scalars. Runs with overrides go "
+                   "to a profile folder of their own, <profile>+KEY=VALUE... (README: Command line)")
+    p.add_argument("--sim", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="SimConfig fields over the run's model, e.g. --sim gap_penalty=0.2 "
+                   "(not n_modules, formation: the task's; nor leader_switch: the method's)")
+
+
+def _add_sim_args(p: argparse.ArgumentParser, what: str) -> None:
+    """``--sim`` of the commands that play a model, and ``--set``, its older name there."""
+    p.add_argument("--sim", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
+                   help=f"SimConfig overrides {what}")
+    p.add_argument("--set", action="extend", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="the same as --sim (its older name, kept here: this command has no learner fields; "
+                   "in train, reproduce, ablate and sweep --set sets the learner's)")
 
 
 def _add_backend_args(p: argparse.ArgumentParser) -> None:
@@ -501,8 +594,7 @@ def _add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", default="gate", help="task (see `rruav-bench list`); default gate")
     p.add_argument("--literal", action="store_true",
                    help="the paper's literal model (SimConfig.paper_literal()) instead of the corrected one")
-    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="SimConfig overrides, e.g. --set leader_switch=false k=0.8")
+    _add_sim_args(p, "of the task's model, e.g. --sim leader_switch=false k=0.8")
     p.add_argument("--policy", choices=POLICIES, default="homing",
                    help="hand policy: homing (leader to goal, aux to assigned slots), random, still")
 
@@ -535,15 +627,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tensorboard", type=Path, default=None, metavar="DIR",
                    help="also write the learners' training scalars as TensorBoard events under "
                    "DIR/<profile>/<task>/<method>/seed_<n> (SB3's logger; pip install -e '.[tensorboard]')")
+    _add_override_args(p)
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("eval", help="evaluate a trained run on its task's held-out layouts")
     _add_run_args(p)
     p.add_argument("--episodes", type=int, default=None, help="held-out layouts (default: the run's)")
     p.add_argument("--out", type=Path, help="write one CSV row per layout here (results/ is not touched)")
-    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="score under a changed model: SimConfig overrides of the run's, e.g. "
-                        "--set conflict_gain=0 (results/ is not touched)")
+    _add_sim_args(p, "of the run's: score it under a changed model, e.g. --sim conflict_gain=0 "
+                  "(results/ is not touched)")
     p.add_argument("--rewrite", action="store_true",
                    help="score the finished run again with this version's evaluation, in its folder "
                         "(eval.csv, trajectories.npz, run.json's headline; training untouched)")
@@ -557,12 +649,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "in parts: docs/results.md)")
     p.add_argument("--estimate", action="store_true",
                    help="only estimate the training time on this machine (always done for paper)")
+    _add_override_args(p)
     _add_sweep_args(p, figs_folder="<profile>")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("ablate", help="the DMADDPG ablation grid (baselines/ablations/dmaddpg.yaml)")
     _add_suite_args(p)
     p.add_argument("--task", choices=list(TASKS), default=None, help="only this task of the grid")
+    _add_override_args(p)
     _add_sweep_args(p)
     p.set_defaults(func=cmd_ablate)
 
@@ -570,17 +664,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", type=Path, help="a sweep file, e.g. baselines/ablations/dmaddpg.yaml")
     _add_suite_args(p)
     p.add_argument("--tasks", nargs="*", choices=list(TASKS), help="only these of the file's tasks")
+    _add_override_args(p)
     _add_sweep_args(p)
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("figs", help="summary and figures of a profile from results/ only")
-    _add_suite_args(p)
+    _add_suite_args(p, overridden=True)
     p.add_argument("--figs", type=Path, default=None,
                    help="figures folder (default paper_figs/ for quick, paper_figs/<profile>/ otherwise)")
     p.set_defaults(func=cmd_figs)
 
     p = sub.add_parser("export", help="a profile's results in marl-eval's JSON format (docs/results.md)")
-    _add_suite_args(p)
+    _add_suite_args(p, overridden=True)
     p.add_argument("--out", type=Path, default=None,
                    help="JSON file to write (default <results>/<profile>/marl_eval.json)")
     p.set_defaults(func=cmd_export)

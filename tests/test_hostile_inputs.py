@@ -301,6 +301,28 @@ CASES = {
     "cfg-folder-holds-another-config": Case(FROM, "holds a run with a different configuration "
                                             "(checkpoint_every: 2000 there, 1000 now)",
                                             config_file(lambda c: c.update(checkpoint_every=1000))),
+    # --- config.json's overrides (an overridden run's folder: <profile>+<overrides>) ----------------
+    "cfg-overrides-disagree": Case(FROM, "config.json.overrides.set.lr_actor: 0.5, but the configuration "
+                                   "has ",
+                                   config_file(lambda c: c.update(
+                                       profile="smoke+lr_actor=0.5",
+                                       overrides={"base": "smoke", "set": {"lr_actor": 0.5}, "sim": {}}))),
+    "cfg-overrides-not-a-mapping": Case(FROM, "config.json.overrides: 3; expected {{\"base\": profile",
+                                        config_file(lambda c: c.update(profile="smoke+x=1", overrides=3))),
+    "cfg-overridden-profile-without-overrides": Case(
+        FROM, "config.json.profile: 'smoke+lr_actor=0.5'; expected a name",
+        config_file(lambda c: c.update(profile="smoke+lr_actor=0.5"))),
+    # --- train --set / --sim --------------------------------------------------------------------------
+    "train-set-unknown-key": Case("train --method dmaddpg --task open --results {R} --set lr=0.1",
+                                  "--set: unknown key(s) 'lr' for dmaddpg (MaddpgConfig); allowed: "
+                                  "n_timesteps"),
+    "train-set-nan": Case("train --method dmaddpg --task open --results {R} --set tau=.nan",
+                          "--set: MaddpgConfig.tau: expected a finite number, got nan"),
+    "train-sim-unknown-key": Case("train --method planner --task open --results {R} --sim gap=0.2",
+                                  "--sim: SimConfig: unknown key(s) 'gap'"),
+    "train-sim-fixed-by-method": Case(
+        "train --method maddpg --task open --results {R} --sim leader_switch=true",
+        "--sim leader_switch: fixed by the method maddpg (leader_switch=False)"),
     # --- rollout --set ------------------------------------------------------------------------------
     "set-nan": Case(_set("k=.nan"), "SimConfig.k: expected a finite number, got nan"),
     "set-inf": Case(_set("sigma=.inf"), "SimConfig.sigma: expected a finite number, got inf"),

@@ -156,7 +156,7 @@ WRITERS_CHECK = textwrap.dedent("""
         print("at the sweep:", loaded())
         raise SystemExit(0)
 
-    sweep_module.sweep = stand_in
+    sweep_module.sweep_runs = stand_in  # what reproduce calls with its resolved runs
     from rruav_bench.cli import main
     print("before:", loaded())
     main(["reproduce", "--profile", "smoke", "--results", sys.argv[1]])

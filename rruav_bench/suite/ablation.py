@@ -39,7 +39,7 @@ from rruav_bench.algos.registry import (
 from rruav_bench.io import atomic_write_text
 from rruav_bench.sim import TASKS, SimConfig, task_config
 from rruav_bench.suite.results import RunKey
-from rruav_bench.suite.runconfig import RunConfig, RunSettings, check_name
+from rruav_bench.suite.runconfig import Overrides, RunConfig, RunSettings, check_name
 
 ABLATIONS_DIR = BASELINES_DIR / "ablations"
 DEFAULT_ABLATION = ABLATIONS_DIR / "dmaddpg.yaml"
@@ -233,13 +233,21 @@ def expand(sweep: SweepFile, profile: str, tasks: tuple[str, ...] | None = None)
     return runs, aliases
 
 
-def write_cells(sweep: SweepFile, profile: str, root: str | Path, aliases: Mapping[str, str]) -> Path:
+def write_cells(sweep: SweepFile, profile: str, root: str | Path, aliases: Mapping[str, str],
+                overrides: Overrides | None = None) -> Path:
     """``results/<name>-<profile>/cells.json``: every cell with its group, base,
-    overrides, grid point and (for an alias) the cell whose runs it shares."""
+    overrides, grid point and (for an alias) the cell whose runs it shares.
+    ``overrides``: the command line's over every cell (``--set``, ``--sim``): the
+    file goes to their folder (:meth:`Overrides.folder`) and records them."""
     table = [{"name": c.name, "group": c.group, "base": c.base, "sim": dict(c.sim), "method": dict(c.method),
               "grid": dict(c.grid), "alias_of": aliases.get(c.name)} for c in sweep.cells]
-    doc = {"file": sweep.path.name, "method": sweep.method, "profile": profile, "cells": table}
-    return atomic_write_text(Path(root) / sweep.results_profile(profile) / CELLS_FILE,
+    doc: dict[str, Any] = {"file": sweep.path.name, "method": sweep.method, "profile": profile,
+                           "cells": table}
+    folder = sweep.results_profile(profile)
+    if overrides:
+        doc["overrides"] = {k: v for k, v in overrides.to_dict().items() if k != "base"}
+        folder = overrides.folder(folder)
+    return atomic_write_text(Path(root) / folder / CELLS_FILE,
                              json.dumps(doc, indent=2, allow_nan=False) + "\n")
 
 

@@ -8,13 +8,21 @@ checkpoint interval. The runner writes it first into every run folder
 ``rruav-bench train --from-config FILE`` reruns a run from it alone, without
 reading ``baselines/``. Reading one checks every key and value: an unknown or
 missing key, a wrong type or a value out of range is an error naming the field.
+
+:class:`Overrides` are the command line's changes to a resolved run (``--set``:
+learner fields and the budget, ``--sim``: model fields): applied by
+:meth:`Overrides.apply`, checked by the same dataclasses as the YAML, recorded
+in ``config.json`` (``overrides``) and given a profile folder of their own
+(:meth:`Overrides.folder`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import re
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +38,150 @@ def check_name(value: Any, where: str) -> str:
     if not isinstance(value, str) or not _NAME.match(value):
         raise ValueError(f"{where}: {value!r}; expected a name of letters, digits, '_', '-' and '.'")
     return value
+
+
+#: an overridden run's profile folder: the profile's name, then ``+`` and its overrides
+#: as ``key=value`` joined by ``+`` (model fields as ``sim.key=value``), or ``~`` and a
+#: hash of them where that text would not be a safe or short name (:meth:`Overrides.folder`)
+READABLE, HASHED = "+", "~"
+#: the characters of a readable suffix (after the profile's name and ``+``)
+_SUFFIX = re.compile(r"^[A-Za-z0-9_.,=+-]+$")
+#: the longest readable suffix; a longer one is a hash
+SUFFIX_MAX = 96
+HASH_DIGITS = 10
+_OVERRIDDEN = re.compile(rf"^{_NAME.pattern[1:-1]}(\+[A-Za-z0-9_.,=+-]+|~[0-9a-f]{{{HASH_DIGITS}}})$")
+
+
+def split_overridden(name: str) -> tuple[str, str] | None:
+    """``(profile, suffix)`` of an overridden run's profile folder
+    (``quick+lr_actor=0.0003``: ``("quick", "+lr_actor=0.0003")``); None for any other name."""
+    if not isinstance(name, str) or not _OVERRIDDEN.match(name):
+        return None
+    cut = min(i for i in (name.find(READABLE), name.find(HASHED)) if i >= 0)
+    return name[:cut], name[cut:]
+
+
+def _text(value: Any) -> str | None:
+    """A value as the folder name writes it (None: it has no short form)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return "null"
+    if isinstance(value, (int, float, str)):
+        return repr(value) if isinstance(value, float) else str(value)
+    if isinstance(value, (list, tuple)) and value and all(
+            isinstance(v, (int, float, str)) and not isinstance(v, bool) for v in value):
+        return ",".join(_text(v) or "" for v in value)
+    return None
+
+
+@dataclasses.dataclass(frozen=True)
+class Overrides:
+    """The command line's changes to a run: ``learner`` (``--set``: fields of the
+    method's config dataclass, and ``n_timesteps``, the training budget) and ``sim``
+    (``--sim``: fields of :class:`SimConfig`), over the resolved run of a profile
+    (``base``: that profile's folder, filled by :meth:`apply`)."""
+
+    learner: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    sim: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    base: str = ""
+
+    def __bool__(self) -> bool:
+        return bool(self.learner or self.sim)
+
+    def __hash__(self) -> int:  # the mappings are not hashable; their JSON is
+        return hash(json.dumps(self.to_dict(), sort_keys=True))
+
+    def to_dict(self) -> dict[str, Any]:
+        """``config.json``'s ``overrides``: ``{"base", "set", "sim"}``, keys sorted."""
+        return {"base": self.base, "set": dict(sorted(self.learner.items())),
+                "sim": dict(sorted(self.sim.items()))}
+
+    def suffix(self) -> str:
+        """What :meth:`folder` adds to the profile's name ("" without overrides)."""
+        if not self:
+            return ""
+        texts = [(k, _text(v)) for k, v in sorted(self.learner.items())]
+        texts += [(f"sim.{k}", _text(v)) for k, v in sorted(self.sim.items())]
+        readable = "+".join(f"{k}={t}" for k, t in texts)
+        if all(t is not None for _, t in texts) and len(readable) <= SUFFIX_MAX and _SUFFIX.match(readable):
+            return READABLE + readable
+        canonical = json.dumps({"set": self.to_dict()["set"], "sim": self.to_dict()["sim"]},
+                               sort_keys=True, separators=(",", ":"))
+        return HASHED + hashlib.sha256(canonical.encode()).hexdigest()[:HASH_DIGITS]
+
+    def folder(self, profile: str) -> str:
+        """The profile folder of the runs of ``profile`` with these overrides:
+        ``profile`` itself without any, else ``<profile>+<key>=<value>+...`` (learner
+        keys sorted, then ``sim.<key>=<value>`` sorted; a number as Python writes it,
+        ``true``/``false``/``null``, a list as its items joined by ``,``), or
+        ``<profile>~<hash>`` (10 hex digits of the SHA-256 of the overrides as sorted
+        JSON) where that text would hold another character than letters, digits and
+        ``_.,=+-`` or be longer than :data:`SUFFIX_MAX`."""
+        return profile + self.suffix()
+
+    def apply(self, rc: RunConfig) -> RunConfig:
+        """``rc`` with these overrides: its method config and budget changed by
+        ``learner``, its model by ``sim`` (both checked by their dataclasses: an
+        unknown key or a bad value is an error naming it), its profile folder
+        :meth:`folder`'s, and the overrides recorded. A model field the task
+        (``n_modules``, ``formation``) or the method (``leader_switch``) fixes is refused."""
+        if not self:
+            return rc
+        from rruav_bench.algos.registry import BUDGET_KEY, METHODS
+
+        if rc.overrides:
+            raise ValueError(f"{rc.key}: already overridden")
+        spec = METHODS[rc.learner]
+        learner, budget = dict(self.learner), rc.n_timesteps
+        if BUDGET_KEY in learner:
+            if not spec.learns:
+                raise ValueError(f"--set {BUDGET_KEY}: {rc.learner} does not learn (no training budget); "
+                                 "leave it out of --methods")
+            budget = _integer(learner.pop(BUDGET_KEY), f"--set {BUDGET_KEY}", 1, None)
+        fields = sorted(f.name for f in dataclasses.fields(spec.config))
+        unknown = sorted(set(learner) - set(fields))
+        if unknown:
+            raise ValueError(f"--set: unknown key(s) {', '.join(map(repr, unknown))} for {rc.learner} "
+                             f"({spec.config.__name__}); allowed: {', '.join([BUDGET_KEY, *fields])}")
+        method_cfg = (spec.config.from_dict({**rc.method_config.to_dict(), **learner}, where="--set")
+                      if learner else rc.method_config)
+        fixed = {"n_modules": f"the task {rc.key.task}", "formation": f"the task {rc.key.task}",
+                 **{k: f"the method {rc.learner}" for k in spec.sim_overrides}}
+        for k in sorted(self.sim):
+            if k in fixed:
+                raise ValueError(f"--sim {k}: fixed by {fixed[k]} ({k}={getattr(rc.sim_config, k)!r}): "
+                                 "choose the task or method that has the value instead")
+        try:
+            sim_cfg = rc.sim_config.replace(**self.sim) if self.sim else rc.sim_config
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"--sim: {err}") from None
+        key = dataclasses.replace(rc.key, profile=self.folder(rc.key.profile))
+        recorded = dataclasses.replace(self, base=rc.key.profile)
+        return dataclasses.replace(rc, key=key, n_timesteps=budget, method_config=method_cfg,
+                                   sim_config=sim_cfg, overrides=recorded)
+
+    @classmethod
+    def from_record(cls, data: Any, rc: RunConfig, where: str) -> Overrides:
+        """``config.json``'s ``overrides``, checked against the configuration beside it
+        (each overridden field has the recorded value)."""
+        from rruav_bench.algos.registry import BUDGET_KEY
+
+        parts = ("set", "sim")
+        if not isinstance(data, dict) or set(data) != {"base", *parts} or not all(
+                isinstance(data[k], dict) and all(isinstance(x, str) for x in data[k]) for k in parts):
+            raise ValueError(f"{where}: {data!r}; expected {{\"base\": profile, \"set\": {{field: value}}, "
+                             "\"sim\": {field: value}}")
+        check_name(data["base"], f"{where}.base")
+        if not (data["set"] or data["sim"]):
+            raise ValueError(f"{where}: no override; drop the key")
+        now = {**rc.method_config.to_dict(), BUDGET_KEY: rc.n_timesteps}
+        for part, values in (("set", now), ("sim", rc.sim_config.to_dict())):
+            for k, v in data[part].items():
+                if k not in values or json.loads(json.dumps(values[k])) != v:
+                    raise ValueError(f"{where}.{part}.{k}: {v!r}, but the configuration has "
+                                     f"{values.get(k, '<missing>')!r}")
+        return cls(dict(data["set"]), dict(data["sim"]), data["base"])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -152,10 +304,12 @@ class RunConfig:
     """The registry method, when ``key.method`` names a variant (default: ``key.method``)."""
     group: str | None = None
     """The variant's group in its sweep file."""
+    overrides: Overrides | None = None
+    """The command line's overrides it was made with (:meth:`Overrides.apply`)."""
 
     FIELDS = ("format", "profile", "task", "method", "seed", "n_timesteps", "method_config",
-              "sim_config", "eval", "checkpoint_every", "variant", "provenance")
-    OPTIONAL = ("variant", "provenance")
+              "sim_config", "eval", "checkpoint_every", "overrides", "variant", "provenance")
+    OPTIONAL = ("overrides", "variant", "provenance")
 
     @property
     def learner(self) -> str:
@@ -179,6 +333,8 @@ class RunConfig:
             "eval": self.eval.to_dict(),
             "checkpoint_every": self.checkpoint_every,
         }
+        if self.overrides:
+            out["overrides"] = self.overrides.to_dict()
         if self.is_variant:
             out["variant"] = {"name": self.key.method, "group": self.group or ""}
         return out
@@ -201,7 +357,10 @@ class RunConfig:
         if data["format"] != RUN_FORMAT:
             raise ValueError(f"{where}.format: {data['format']!r}; this version reads {RUN_FORMAT!r}")
         profile, task, method, seed = (data[k] for k in ("profile", "task", "method", "seed"))
-        check_name(profile, f"{where}.profile")
+        if "overrides" in data and split_overridden(profile) is not None:
+            pass  # an overridden run's folder: <profile>+<overrides> or <profile>~<hash>
+        else:
+            check_name(profile, f"{where}.profile")
         if task not in TASKS:
             raise ValueError(f"{where}.task: unknown task {task!r}; allowed: {', '.join(TASKS)}")
         if method not in METHODS:
@@ -219,15 +378,19 @@ class RunConfig:
         if sim_cfg.n_modules < 2:
             raise ValueError(f"{where}.sim_config.n_modules: a run needs a leader and at least one aux")
         ev = EvalSpec.from_dict(data["eval"], where=f"{where}.eval")
+        out = cls(RunKey(profile, task, method, seed), budget, method_cfg, sim_cfg, ev, every)
+        if "overrides" in data:
+            out = dataclasses.replace(out, overrides=Overrides.from_record(data["overrides"], out,
+                                                                           f"{where}.overrides"))
         if "variant" not in data:
-            return cls(RunKey(profile, task, method, seed), budget, method_cfg, sim_cfg, ev, every)
+            return out
         variant = data["variant"]
         if not isinstance(variant, dict) or set(variant) != {"name", "group"} or not all(
                 isinstance(v, str) for v in variant.values()) or not _NAME.match(variant["name"]):
             raise ValueError(f"{where}.variant: {variant!r}; expected {{\"name\": cell name, "
                              "\"group\": its group}")
-        return cls(RunKey(profile, task, variant["name"], seed), budget, method_cfg, sim_cfg, ev, every,
-                   method=method, group=variant["group"] or None)
+        return dataclasses.replace(out, key=RunKey(profile, task, variant["name"], seed), method=method,
+                                   group=variant["group"] or None)
 
 
 def _integer(value: Any, name: str, lo: int, hi: int | None) -> int:
@@ -289,4 +452,5 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return out
 
 
-__all__ = ["EvalSpec", "RunConfig", "RunSettings", "check_name", "read_run_config"]
+__all__ = ["EvalSpec", "Overrides", "RunConfig", "RunSettings", "check_name", "read_run_config",
+           "split_overridden"]

@@ -338,7 +338,8 @@ def _progress_columns(sim_cfg: SimConfig) -> list[str]:
 
 
 # --- how long a profile takes ------------------------------------------------------------------
-def estimate_seconds(key: RunKey, probe_seconds: float = 5.0, suite: SuiteProfile | None = None) -> float:
+def estimate_seconds(key: RunKey, probe_seconds: float = 5.0, suite: SuiteProfile | None = None,
+                     rc: RunConfig | None = None) -> float:
     """The training time of a run on this machine, from a short probe: the
     method built with its profile's sizes (networks, batch, envs) and model,
     learning from the first batch on, trained until ``probe_seconds`` have passed
@@ -348,11 +349,12 @@ def estimate_seconds(key: RunKey, probe_seconds: float = 5.0, suite: SuiteProfil
     checkpoints and a warm start (collecting the demonstrations, pre-training on
     them: a minute or two) are not counted. 0 for the planner.
     ``suite``: the suite profile that names the method's block (default
-    ``key.profile``'s)."""
-    spec = get_method(key.method)
+    ``key.profile``'s); ``rc``: the run itself, resolved already (with its
+    command-line overrides)."""
+    spec = get_method(rc.learner if rc is not None else key.method)
     if not spec.learns:
         return 0.0
-    rc = resolve_config(key, suite or load_suite(key.profile))
+    rc = rc or resolve_config(key, suite or load_suite(key.profile))
     fields = rc.method_config.to_dict()
     batch = fields["batch_size"]
     probe_cfg = {"learning_starts": batch, "buffer_size": max(10 * batch, 10_000)}
