@@ -129,6 +129,132 @@ def test_a_kill_inside_the_last_discard_leaves_nothing_behind(tmp_path):
     assert [p.name for p in last.parent.iterdir()] == ["step_3000"]
 
 
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_the_eta_comes_from_the_training_rate_alone():
+    """The issue's run: nothing while the demonstrations were collected and the actors
+    pretrained, then "ETA 176196.0 min" from its first report. Here each phase is named
+    as it begins, and the ETA is the budget left at the rate of the training phase alone,
+    printed once that rate is timed over 1 % of the budget or 30 s."""
+    from rruav_bench.suite.runner import ETA_MIN_SECONDS, Ticker, phase_of
+
+    clock, model, seen = FakeClock(), SimpleNamespace(num_timesteps=0), []
+    ticker = Ticker(model, 2_600_000, lambda f, m: seen.append((clock.now, f, m)), every=5.0, clock=clock)
+
+    def steps(n: int, per_second: float, every: float = 1.0) -> None:  # the learner's steps
+        for _ in range(int(n / (per_second * every))):
+            clock.now += every
+            model.num_timesteps += int(per_second * every)
+            ticker.tick()
+
+    ticker.enter("validation", "50 held-out validation layouts, point 1/21")
+    clock.now += 20.0
+    ticker.enter("demonstrations", "400 planner episodes")
+    clock.now += 600.0
+    ticker.enter("pretraining", "2,000 updates on the demonstrations alone")
+    clock.now += 300.0
+    ticker.enter("warm-up", "random actions until 20,000 steps, no updates before")
+    steps(20_000, per_second=4000.0)  # no update: fast steps, 5 s
+    ticker.enter("training")
+    steps(20_000, per_second=2000.0)  # 10 s of training: not yet 1 % of the budget (26,000) nor 30 s
+    ticker.pause()
+    ticker.enter("validation", "50 held-out validation layouts, point 2/21")
+    clock.now += 90.0
+    ticker.enter("checkpoint", "step_30000")
+    clock.now += 40.0
+    ticker.enter("training")
+    steps(20_000, per_second=2000.0)
+    messages = [m for _, _, m in seen]
+    assert [phase_of(m) for m in messages[:5]] == ["validation", "demonstrations", "pretraining", "warm-up",
+                                                   "warm-up"]
+    assert messages[0] == "validation: 50 held-out validation layouts, point 1/21"
+    assert messages[1] == "demonstrations: 400 planner episodes"
+    assert all(phase_of(m) is not None for m in messages)
+    training = [(t, m) for t, _, m in seen if m.startswith("training:")]
+    timed = [(t, m) for t, m in training if "ETA" in m and "after" not in m]
+    assert timed, messages
+    first_at, first = timed[0]
+    # the first ETA: 30,000 training steps (past 1 %) timed over their 15 s, 5 s into the second
+    # span; never from the 1,000 s of validation, demonstrations, pretraining, warm-up and
+    # checkpoint before it, nor from the 20,000 fast steps of the warm-up
+    assert first_at == pytest.approx(20 + 600 + 300 + 5 + 10 + 90 + 40 + 5)
+    assert "50,000/2,600,000 steps" in first and "2,000 steps/s" in first
+    assert f"ETA {(2_600_000 - 50_000) / 2000 / 60:.1f} min of training" in first
+    before = [m for t, m in training if t < first_at]
+    assert before and all("timing the training rate" in m for m in before)
+    assert not any("min of training" in m for m in messages if m.startswith("warm-up"))
+    last = training[-1][1]
+    assert "60,000/2,600,000 steps" in last and f"{(2_600_000 - 60_000) / 2000 / 60:.1f} min" in last
+    assert ETA_MIN_SECONDS == 30.0
+
+
+def test_thirty_seconds_of_training_are_enough_for_an_eta():
+    from rruav_bench.suite.runner import Ticker
+
+    clock, model, seen = FakeClock(), SimpleNamespace(num_timesteps=0), []
+    ticker = Ticker(model, 10_000_000, lambda f, m: seen.append(m), every=5.0, clock=clock)
+    ticker.enter("training")
+    for _ in range(6):  # 100 steps/s: 3,000 steps in 30 s, far from 1 % (100,000)
+        clock.now += 5.0
+        model.num_timesteps += 500
+        ticker.tick()
+    assert "timing the training rate" in seen[-2] and "100 steps/s" in seen[-1]
+
+
+@pytest.mark.parametrize("method", ["dmaddpg", "iddpg"])
+def test_each_phase_is_reported_as_it_begins(tmp_path, method):
+    from rruav_bench.suite.runconfig import Overrides
+    from rruav_bench.suite.runner import phase_of, resolve_config, run_config
+
+    suite = SuiteProfile(tasks=("open",), methods=(method,), eval_episodes=2, trajectory_episodes=0,
+                         eval_num_envs=2, validation_episodes=1, validation_every=1000, checkpoint_every=1000)
+    demos = {"demo_episodes": 4, **({"demo_pretrain_updates": 3} if method == "dmaddpg" else {})}
+    rc = Overrides(demos).apply(resolve_config(RunKey("smoke", "open", method, 0), suite))
+    seen: list[tuple[float, str]] = []
+    assert run_config(rc, tmp_path, report=lambda f, m: seen.append((f, m)))["finished"]
+    phases = [phase_of(m) for _, m in seen]
+    assert None not in phases, seen
+    order = [p for i, p in enumerate(phases) if i == 0 or p != phases[i - 1]]
+    learner = ["demonstrations", "pretraining"] if method == "dmaddpg" else ["demonstrations"]
+    assert order[: len(learner) + 3] == ["validation", *learner, "warm-up", "training"]
+    assert order[-3:] == ["validation", "checkpoint", "evaluation"]
+    assert {"validation", "checkpoint"} <= set(order[len(learner) + 3:])
+    assert seen[-1] == (1.0, "evaluation: 2 held-out layouts")
+    fractions = [f for f, _ in seen]
+    assert fractions == sorted(fractions)
+
+
+def test_the_sweeps_workers_report_the_phases_too():
+    import queue
+    import tempfile
+
+    import torch
+
+    from rruav_bench.suite.runconfig import Overrides
+    from rruav_bench.suite.runner import phase_of, resolve_config
+    from rruav_bench.suite.sweep import run_worker
+
+    rc = Overrides({"demo_episodes": 2}).apply(resolve_config(RunKey("smoke", "open", "dmaddpg", 0), SUITE))
+    updates: queue.Queue = queue.Queue()
+    threads = torch.get_num_threads()
+    try:
+        with tempfile.TemporaryDirectory() as root:
+            assert run_worker(rc, root, updates)["finished"]
+    finally:
+        torch.set_num_threads(threads)
+    items = [updates.get_nowait() for _ in range(updates.qsize())]
+    assert {key for key, _, _ in items} == {rc.key}
+    assert items[0][2] == "started"
+    phases = {phase_of(m) for _, _, m in items[1:]}
+    assert phases >= {"demonstrations", "warm-up", "training", "checkpoint", "evaluation"}
+
+
 def assert_same_weights(a, b):
     import torch
 

@@ -157,24 +157,27 @@ def test_a_first_tiny_step_does_not_replace_the_prior():
     # extrapolated to 6e6 s (the 100 000-minute ETA a quick sweep printed)
     clock = Clock()
     p = Progress(KEYS[:1], jobs=1, priors={KEYS[0]: 1800.0}, clock=clock)
-    p.report(KEYS[0], 0.0, "demonstrations")
+    p.report(KEYS[0], 0.0, "demonstrations: 400 planner episodes")
     clock.now = 60.0
-    p.report(KEYS[0], 1e-5, "training")
+    p.report(KEYS[0], 1e-5, "training: 26/2,600,000 steps")
     assert p.expected_total(KEYS[0], 60.0) is None
     assert p.eta_seconds(60.0) == pytest.approx(1740.0)  # the prior, less the 60 s gone
     clock.now = 120.0
-    p.report(KEYS[0], 0.04, "training")  # past RATE_MIN_FRACTION: its own rate
-    assert p.eta_seconds(120.0) == pytest.approx(120.0 / 0.04 - 120.0)
+    p.report(KEYS[0], 0.04, "training: 104,000/2,600,000 steps")  # past 1 % in training: its own rate
+    # the rest at the training rate alone (0.04 - 1e-5 in 60 s), not at 0.04 in 120 s:
+    # the demonstrations' minute is not training
+    assert p.eta_seconds(120.0) == pytest.approx(0.96 * 60.0 / (0.04 - 1e-5))
 
 
-def test_the_eta_without_priors_starts_at_the_first_step():
+def test_the_eta_without_priors_starts_once_a_training_rate_is_timed():
     clock = Clock()
     p = Progress(KEYS, jobs=2, priors={}, clock=clock)
-    p.report(KEYS[0], 0.0, "started")
+    p.report(KEYS[0], 0.0, "training: 0/1,000 steps")
     p.report(KEYS[1], 0.0, "started")
-    assert math.isnan(p.eta_seconds(0.0)) and "ETA after the first training steps" in p.line()
+    assert math.isnan(p.eta_seconds(0.0)) and "ETA once a run's training rate is timed" in p.line()
     clock.now = 10.0
-    p.report(KEYS[0], 0.5, "half")  # 20 s a run: 10 s left of it, 10 of the second (20 - 10), 20 of the third
+    # 20 s a run: 10 s left of it, 10 of the second (20 - 10), 20 of the third
+    p.report(KEYS[0], 0.5, "training: 500/1,000 steps")
     assert p.eta_seconds(10.0) == pytest.approx((10.0 + 10.0 + 20.0) / 2)
     clock.now = 20.0
     p.finished(KEYS[0], trained=True)
@@ -184,18 +187,57 @@ def test_the_eta_without_priors_starts_at_the_first_step():
     assert p.line().startswith("[2/3 runs,  67%")
 
 
+def test_only_the_time_in_training_times_the_rate():
+    clock = Clock()
+    p = Progress(KEYS[:1], jobs=1, priors={}, clock=clock)
+    for now, fraction, message in [(0.0, 0.0, "started"), (2.0, 0.0, "validation: 50 layouts, point 1/21"),
+                                   (12.0, 0.0, "demonstrations: 400 planner episodes"),
+                                   (100.0, 0.0, "pretraining: 2,000 updates"),
+                                   (200.0, 0.0, "warm-up: random actions until 20,000 steps"),
+                                   (205.0, 0.01, "warm-up: 20,000/2,000,000 steps"),  # fast: no update yet
+                                   (206.0, 0.01, "training: 20,032/2,000,000 steps"),
+                                   (216.0, 0.1, "validation: 50 layouts, point 2/21"),  # 0.09 in 10 s
+                                   (276.0, 0.1, "checkpoint: step_200000")]:
+        clock.now = now
+        p.report(KEYS[0], fraction, message)
+    assert "open/dmaddpg/0  10% checkpoint" in p.line()
+    # 0.09 of the budget in 10 s of training: the rest, 0.9, at 0.009 per second (the
+    # 276 s since the start would make it 2484 s)
+    assert p.eta_seconds(276.0) == pytest.approx(0.9 / 0.009)
+    clock.now = 300.0  # the checkpoint took 24 s: not training either
+    p.report(KEYS[0], 0.1, "training: 200,000/2,000,000 steps")
+    clock.now = 310.0
+    p.report(KEYS[0], 0.19, "training: 380,000/2,000,000 steps")
+    assert p.eta_seconds(310.0) == pytest.approx(0.81 / (0.18 / 20.0))
+    assert "open/dmaddpg/0  19%" in p.line() and "training" not in p.line()
+
+
+def test_thirty_seconds_of_training_time_the_rate_too():
+    clock = Clock()
+    p = Progress(KEYS[:1], jobs=1, priors={}, clock=clock)
+    p.report(KEYS[0], 0.0, "training: 0/10,000,000 steps")
+    clock.now = 29.0
+    p.report(KEYS[0], 0.002, "training: 20,000/10,000,000 steps")
+    assert math.isnan(p.eta_seconds(29.0))  # under 1 % and under 30 s
+    clock.now = 30.0
+    p.report(KEYS[0], 0.002, "training: 20,000/10,000,000 steps")
+    assert p.eta_seconds(30.0) == pytest.approx(0.998 * 30.0 / 0.002)
+
+
 def test_a_resumed_run_is_timed_from_where_it_resumed():
     clock = Clock()
     p = Progress(KEYS[:1], jobs=1, priors={}, clock=clock)
     p.report(KEYS[0], 0.0, "started")  # every worker's first report, before it finds a checkpoint
     clock.now = 3.0  # loading the checkpoint
     p.report(KEYS[0], 0.5, f"{RESUMED} 500")
-    clock.now = 13.0
-    p.report(KEYS[0], 0.75, "going")
+    clock.now = 4.0
+    p.report(KEYS[0], 0.5, "training: 500/1,000 steps")
+    clock.now = 14.0
+    p.report(KEYS[0], 0.75, "training: 750/1,000 steps")
     # the half restored from the checkpoint is not counted as done in 3 s (the ETA a
     # resumed quick run printed: 2.8 min where 25 were left)
-    assert p.expected_total(KEYS[0], 13.0) == pytest.approx(20.0)  # a whole run: 40 s of steps
-    assert p.eta_seconds(13.0) == pytest.approx(10.0)
+    assert p.expected_total(KEYS[0], 14.0) == pytest.approx(11.0 + 10.0)  # 11 s here, 10 s of training left
+    assert p.eta_seconds(14.0) == pytest.approx(10.0)
 
 
 def test_a_late_report_of_a_finished_run_is_dropped():

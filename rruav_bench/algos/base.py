@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, ClassVar, Protocol, TypeVar
 
 import numpy as np
@@ -24,6 +24,29 @@ C = TypeVar("C", bound="MethodConfig")
 class NonFiniteError(RuntimeError):
     """Training met a NaN or inf (a loss, a network output, an observation or a
     reward); the message names the agent and the timestep."""
+
+
+#: the phases of a learner's training, in the order they come, each announced through
+#: its :attr:`PhaseReporting.on_phase` hook as it starts: the planner's
+#: ``demonstrations`` (``demo_episodes``), ``pretraining`` on them alone
+#: (``demo_pretrain_updates``), the ``warm-up`` (random actions, no update, until
+#: ``learning_starts``) and ``training``; ``warm-up`` or ``training`` is announced again
+#: at the start of every ``learn`` call
+LEARNER_PHASES = ("demonstrations", "pretraining", "warm-up", "training")
+#: ``on_phase(phase, detail)``: ``phase`` of :data:`LEARNER_PHASES`, ``detail`` a few words on it
+PhaseHook = Callable[[str, str], None]
+
+
+class PhaseReporting:
+    """A learner that says which phase of its training begins: set :attr:`on_phase`
+    (the runner does, for its progress lines); the learner calls it and nothing
+    else changes (no random draw, no state)."""
+
+    on_phase: PhaseHook | None = None
+
+    def announce_phase(self, phase: str, detail: str = "") -> None:
+        if self.on_phase is not None:
+            self.on_phase(phase, detail)
 
 
 class Policy(Protocol):

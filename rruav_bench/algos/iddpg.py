@@ -39,7 +39,7 @@ from rruav_bench.sim import TASKS, ObsLayout, SimConfig
 from rruav_bench.sim.layouts import task_spec
 from rruav_bench.sim.metrics import agent_names
 
-from .base import MethodConfig, NonFiniteError, Obs
+from .base import MethodConfig, NonFiniteError, Obs, PhaseReporting
 from .policy_files import read_policy, write_policy
 from .sb3_adapters import SimVecEnv, agent_slots, supersuit_vec_env
 from .shield import shield_actions
@@ -130,7 +130,7 @@ class IddpgConfig(MethodConfig):
             "'direct' with shield_margin (the SuperSuit chain has no shield)")
 
 
-class Iddpg:
+class Iddpg(PhaseReporting):
     """SB3 DDPG, one policy shared by all agents of a task.
 
     It *is* SB3 underneath (:attr:`model`): SB3 callbacks, loggers and
@@ -187,10 +187,19 @@ class Iddpg:
             raise ValueError("Iddpg.learn: this model was loaded from a kept policy (load_policy): it has "
                              "the actor only; resume training from a checkpoint instead")
         if self.cfg.demo_episodes and self.model.num_timesteps == 0:  # a resumed run has them in its buffer
+            self.announce_phase("demonstrations", f"{self.cfg.demo_episodes:,d} planner episodes")
             self.add_demonstrations()
         guard = NonFiniteGuard(self.slots.n_agents, self.sim_cfg.n_modules)
         given = callback if isinstance(callback, list) else [] if callback is None else [callback]
-        self.model.learn(total_timesteps, callback=[guard, *given], progress_bar=progress_bar,
+        callbacks = [guard, *given]
+        starts = self.model.learning_starts  # SB3's random actions, no update, below it
+        if (0 if reset_num_timesteps else self.model.num_timesteps) < starts:
+            self.announce_phase("warm-up", f"random actions until {starts:,d} steps, no updates before")
+            if self.on_phase is not None:
+                callbacks.append(_WarmUpEnd(self))
+        else:
+            self.announce_phase("training")
+        self.model.learn(total_timesteps, callback=callbacks, progress_bar=progress_bar,
                          reset_num_timesteps=reset_num_timesteps)
         return self
 
@@ -453,6 +462,21 @@ def _numpy_global_state() -> dict[str, Any]:
 def _set_numpy_global_state(st: dict[str, Any]) -> None:
     key = np.asarray(st["state"]["key"], dtype=np.uint32)
     np.random.set_state({**st, "state": {"key": key, "pos": st["state"]["pos"]}})  # noqa: NPY002
+
+
+class _WarmUpEnd(BaseCallback):
+    """Announces ``training`` (:class:`~rruav_bench.algos.base.PhaseReporting`) at the
+    step that ends SB3's warm-up (``learning_starts``)."""
+
+    def __init__(self, owner: Iddpg) -> None:
+        super().__init__()
+        self.owner, self.warming = owner, True
+
+    def _on_step(self) -> bool:
+        if self.warming and self.model.num_timesteps >= self.model.learning_starts:
+            self.warming = False
+            self.owner.announce_phase("training")
+        return True
 
 
 class NonFiniteGuard(BaseCallback):

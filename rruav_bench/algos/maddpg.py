@@ -55,7 +55,7 @@ from stable_baselines3.common.utils import (
 )
 
 from rruav_bench import __version__
-from rruav_bench.algos.base import MethodConfig, NonFiniteError, Obs
+from rruav_bench.algos.base import MethodConfig, NonFiniteError, Obs, PhaseReporting
 from rruav_bench.algos.buffers import MultiAgentReplayBuffer
 from rruav_bench.algos.networks import BatchedMLP
 from rruav_bench.algos.policy_files import read_policy, write_policy
@@ -244,7 +244,7 @@ LOGGED_EPISODE_METRICS = ("return", "return_leader", "reached", "success", "asse
                           "formation_ratio", "formation_ratio_tail", "obstacle_collisions", "splits")
 
 
-class Maddpg:
+class Maddpg(PhaseReporting):
     """MADDPG on the batched simulator.
 
     Args:
@@ -398,7 +398,9 @@ class Maddpg:
         it stopped (the same episodes, noise and updates as one longer call).
 
         ``callback(self)`` runs after every simulator step; returning ``False``
-        stops training. ``progress_bar`` prints a progress line to stderr.
+        stops training. ``progress_bar`` prints a progress line to stderr. Each
+        phase (demonstrations, pretraining, warm-up, training) is announced to
+        :attr:`on_phase` as it begins (:class:`~rruav_bench.algos.base.PhaseReporting`).
         """
         if self.policy_only:
             raise ValueError("Maddpg.learn: this learner was loaded from a kept policy (load_policy): "
@@ -410,10 +412,19 @@ class Maddpg:
         warm = min(cfg.learning_starts, self.buffer.capacity)  # updates wait for this many transitions
         start_steps, t0, last_print = self.num_timesteps, time.perf_counter(), 0.0
         if cfg.demo_episodes and self.demo_buffer is None:
+            self.announce_phase("demonstrations", f"{cfg.demo_episodes:,d} planner episodes")
             self.collect_demonstrations()
-            if self.n_updates == 0:
+            if self.n_updates == 0 and cfg.demo_pretrain_updates:
+                self.announce_phase("pretraining",
+                                    f"{cfg.demo_pretrain_updates:,d} updates on the demonstrations alone")
                 for _ in range(cfg.demo_pretrain_updates):
                     self.train_step(demo_only=True)
+        warming = self.num_timesteps < cfg.learning_starts
+        if warming:
+            self.announce_phase("warm-up",
+                                f"random actions until {cfg.learning_starts:,d} steps, no updates before")
+        else:
+            self.announce_phase("training")
         while self.num_timesteps < total_timesteps:
             elapsed = time.perf_counter() - t0
             if max_seconds is not None and elapsed >= max_seconds:
@@ -442,6 +453,9 @@ class Maddpg:
             if self.buffer.size >= max(warm, 1) and step % cfg.train_freq == 0:
                 for _ in range(cfg.gradient_steps):
                     self.train_step()
+            if warming and self.num_timesteps >= cfg.learning_starts:
+                warming = False
+                self.announce_phase("training")
             if callback is not None and callback(self) is False:
                 break
             now = time.perf_counter() - t0

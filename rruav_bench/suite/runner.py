@@ -38,6 +38,7 @@ import numpy as np
 import pandas as pd
 
 from rruav_bench import __version__
+from rruav_bench.algos.base import LEARNER_PHASES
 from rruav_bench.algos.maddpg import LOGGED_EPISODE_METRICS
 from rruav_bench.algos.registry import (
     BASELINES_DIR,
@@ -69,6 +70,32 @@ Report = Callable[[float, str], None]
 #: how the message of a resumed run's first report begins: its fraction is where it
 #: resumed, the point from which the sweep times it (:class:`~rruav_bench.suite.sweep.Progress`)
 RESUMED = "resumed at"
+#: the phases of a run, each reported as it begins with a message ``"<phase>: <detail>"``:
+#: the learner's (:data:`~rruav_bench.algos.base.LEARNER_PHASES`: demonstrations,
+#: pretraining, warm-up, training), then the runner's own: each held-out validation
+#: point, each checkpoint and the final evaluation. While the learner steps, a report
+#: every few seconds says ``"<warm-up|training>: <done>/<budget> steps, ..."``.
+PHASES = (*LEARNER_PHASES, "validation", "checkpoint", "evaluation")
+#: the training rate gives an ETA once it is timed over this share of the budget ...
+ETA_MIN_FRACTION = 0.01
+#: ... or over this many seconds of training, whichever comes first
+ETA_MIN_SECONDS = 30.0
+
+
+def phase_of(message: str) -> str | None:
+    """The phase of :data:`PHASES` a report's message is in (None: another message,
+    e.g. ``started`` or :data:`RESUMED`)."""
+    head = message.partition(":")[0]
+    return head if head in PHASES else None
+
+
+def rate_measured(fraction: float, seconds: float) -> bool:
+    """Whether a training rate timed over ``fraction`` of the budget in ``seconds``
+    of training is measured enough for an ETA (:data:`ETA_MIN_FRACTION`,
+    :data:`ETA_MIN_SECONDS`)."""
+    return seconds > 0 and fraction > 0 and (fraction >= ETA_MIN_FRACTION or seconds >= ETA_MIN_SECONDS)
+
+
 CHECKPOINTS = "checkpoints"
 MODEL_DIR = "model"
 #: in each checkpoint: the seconds the run has spent up to it, over all its processes
@@ -260,7 +287,7 @@ def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any], repor
     else:
         atomic_write_csv(run_dir / PROGRESS_FILE, pd.DataFrame(columns=_progress_columns(sim_cfg)))
     train_s = clock.seconds()
-    report(1.0, "evaluating")
+    report(1.0, f"evaluation: {rc.eval.episodes} held-out layouts")
     headline = _evaluate_into(model, rc, run_dir)
     done = {
         "run": str(key), "finished": True, "train_seconds": round(train_s, 3),
@@ -453,17 +480,20 @@ def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: i
         report(model.num_timesteps / budget, f"{RESUMED} {model.num_timesteps:,d}")
     if logger is not None:
         model.set_logger(logger)
-    collector = _EpisodeCollector(model, rows, _Ticker(model, budget, report))
-    validator.validate(model)  # the point at 0 (or one a resume left unscored)
+    ticker = Ticker(model, budget, report)
+    model.on_phase = ticker.enter  # the learner's phases: demonstrations, pretraining, warm-up, training
+    collector = _EpisodeCollector(model, rows, ticker)
+    validator.validate(model, ticker)  # the point at 0 (or one a resume left unscored)
     while model.num_timesteps < budget:
         checkpoint = min(budget, (model.num_timesteps // every + 1) * every)
         collector.learn(min(checkpoint, validator.next_point(model.num_timesteps)))
-        validator.validate(model)
+        validator.validate(model, ticker)
         if model.num_timesteps >= checkpoint:
             # the last one guards the evaluation; it needs no replay buffer
+            ticker.enter("checkpoint", f"step_{model.num_timesteps}")
             _write_checkpoint(model, ckpt_root, collector.rows, sim_cfg, final=model.num_timesteps >= budget,
                               seconds=clock.seconds(), validation=validator.frame())
-            collector.ticker.tick(force=True)
+    model.on_phase = None
     atomic_write_csv(run_dir / PROGRESS_FILE, collector.frame(sim_cfg))
     if validator.points:
         atomic_write_csv(run_dir / VALIDATION_FILE, validator.frame())
@@ -497,12 +527,16 @@ class _Validator:
         ahead = [p * self.per for p in self.points if p * self.per > timesteps]
         return ahead[0] if ahead else 2**62
 
-    def validate(self, model: Any) -> None:
+    def validate(self, model: Any, ticker: Ticker | None = None) -> None:
         """Score ``model`` where it has reached or passed a point not yet scored (at
-        most one row block per call: the points lie a chunk of training apart)."""
+        most one row block per call: the points lie a chunk of training apart);
+        ``ticker``: where to report the validation phase."""
         due = [p for p in self.points if p not in self.done and p * self.per <= model.num_timesteps]
         if not due:
             return
+        if ticker is not None:
+            ticker.enter("validation", f"{len(self.rc.eval.validation_seeds)} held-out validation layouts, "
+                         f"point {len(self.done) + 1}/{len(self.points)}")
         t0, rc = time.perf_counter(), self.rc
         with one_torch_thread():
             frame = evaluate(model, rc.sim_config, rc.key.task, list(rc.eval.validation_seeds),
@@ -534,23 +568,79 @@ class _Validator:
         self.rows, self.done = [frame], set(expected)
 
 
-class _Ticker:
-    """Reports a run's training progress with an ETA, at most every ``every`` seconds."""
+class Ticker:
+    """A run's progress reports: each phase of :data:`PHASES` as it begins
+    (:meth:`enter`: the learner's ``on_phase`` hook and the runner call it), and while
+    the learner steps (:meth:`tick`) a line at most every ``every`` seconds with the
+    steps done and, once the training rate is measured (:func:`rate_measured`), that
+    rate and the minutes of training left at it.
 
-    def __init__(self, model: Any, budget: int, report: Report, every: float = 5.0) -> None:
+    The rate is timesteps per second of the ``training`` phase alone: timed from the
+    phase's start to the next phase or the end of the learner's ``learn`` call
+    (:meth:`pause`), so the demonstrations, the pretraining, the warm-up (random
+    actions, no updates: much faster steps), the validation points and the
+    checkpoints count in neither its steps nor its seconds. ``clock``: the seconds
+    (``time.perf_counter``; a fake one in the tests)."""
+
+    def __init__(self, model: Any, budget: int, report: Report, every: float = 5.0,
+                 clock: Callable[[], float] | None = None) -> None:
         self.model, self.budget, self.report, self.every = model, budget, report, every
-        self.t0 = self.last = time.perf_counter()
-        self.start = model.num_timesteps
+        self.clock = clock or time.perf_counter
+        self.last = -float("inf")
+        self.phase: str | None = None
+        self.span: tuple[float, int] | None = None  # the open training span: where it began (clock, steps)
+        self.seconds, self.steps = 0.0, 0  # the closed training spans
+
+    def enter(self, phase: str, detail: str = "") -> None:
+        """``phase`` begins: reported at once (training: with the steps done)."""
+        self.pause()
+        self.phase = phase
+        if phase == "training":
+            self.span = (self.clock(), self.model.num_timesteps)
+            self.tick(force=True)
+            return
+        self.report(self.fraction(), f"{phase}: {detail}" if detail else phase)
+        if phase == "warm-up":
+            self.last = self.clock()
+
+    def pause(self) -> None:
+        """The training span in progress (if any) ends: the learner's call returned."""
+        if self.span is not None:
+            began, steps = self.span
+            self.seconds += self.clock() - began
+            self.steps += self.model.num_timesteps - steps
+            self.span = None
+
+    def fraction(self) -> float:
+        return min(self.model.num_timesteps / self.budget, 1.0)
+
+    def rate(self) -> float | None:
+        """Timesteps per second of training so far; None until :func:`rate_measured`."""
+        seconds, steps = self.seconds, self.steps
+        if self.span is not None:
+            seconds += self.clock() - self.span[0]
+            steps += self.model.num_timesteps - self.span[1]
+        return steps / seconds if rate_measured(steps / self.budget, seconds) else None
 
     def tick(self, force: bool = False) -> None:
-        now = time.perf_counter()
+        """After a learner's step: the progress line, at most every ``every`` seconds."""
+        now = self.clock()
         if not force and now - self.last < self.every:
             return
         self.last = now
         done = self.model.num_timesteps
-        rate = (done - self.start) / max(now - self.t0, 1e-9)
-        eta = (self.budget - done) / rate if rate > 0 else float("nan")
-        self.report(min(done / self.budget, 1.0), f"{done:,d}/{self.budget:,d} steps, ETA {eta / 60:.1f} min")
+        line = f"{done:,d}/{self.budget:,d} steps"
+        if self.phase == "warm-up":
+            self.report(self.fraction(), f"warm-up: {line} (untimed: the ETA comes with training)")
+            return
+        rate = self.rate()
+        if rate is None:
+            line += (f", timing the training rate (an ETA after {ETA_MIN_SECONDS:.0f} s of it or "
+                     f"{ETA_MIN_FRACTION:.0%} of the budget)")
+        else:
+            left = max(self.budget - done, 0) / rate
+            line += f", {rate:,.0f} steps/s, ETA {left / 60:.1f} min of training"
+        self.report(self.fraction(), f"training: {line}")
 
 
 class _EpisodeCollector:
@@ -558,12 +648,15 @@ class _EpisodeCollector:
     ``model.episodes``; for SB3 a callback reads them from the VecEnv infos), and
     the progress ticks during training."""
 
-    def __init__(self, model: Any, rows: list[dict[str, float]], ticker: _Ticker) -> None:
+    def __init__(self, model: Any, rows: list[dict[str, float]], ticker: Ticker) -> None:
         self.model, self.rows, self.ticker = model, list(rows), ticker
 
     def learn(self, target: int) -> None:
-        for r in learn_until(self.model, target, self.ticker.tick):
-            self.rows.append({**r, "episode": len(self.rows)})
+        try:
+            for r in learn_until(self.model, target, self.ticker.tick):
+                self.rows.append({**r, "episode": len(self.rows)})
+        finally:
+            self.ticker.pause()
 
     def frame(self, sim_cfg: SimConfig) -> pd.DataFrame:
         return pd.DataFrame(self.rows, columns=_progress_columns(sim_cfg))
@@ -664,5 +757,6 @@ def _sweep_discarded(root: Path) -> None:
         shutil.rmtree(trash, ignore_errors=True)
 
 
-__all__ = ["SuiteProfile", "check_folder", "estimate_seconds", "load_suite", "provenance", "reevaluate",
+__all__ = ["ETA_MIN_FRACTION", "ETA_MIN_SECONDS", "PHASES", "SuiteProfile", "Ticker", "check_folder",
+           "estimate_seconds", "load_suite", "phase_of", "provenance", "rate_measured", "reevaluate",
            "resolve", "resolve_config", "run", "run_config", "run_model"]

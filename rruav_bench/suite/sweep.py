@@ -10,8 +10,9 @@ reported with its error (and recorded in ``results/<profile>/failed.json``)
 and the others go on. A local worker whose sweep process is gone (killed by any
 signal, ``SIGKILL`` included) stops within a second, as if it had been interrupted
 with it: its run resumes from its last checkpoint, and no orphan trains on. While
-it works, the sweep prints a status line (each running run's progress, the sweep's
-share done and its ETA) every ``status_every`` seconds (:class:`Progress`) and one
+it works, the sweep prints a status line (each running run's progress and phase,
+the sweep's share done and its ETA from the runs' training rates) every
+``status_every`` seconds (:class:`Progress`) and one
 line per finished run with its headline metrics. The Ray backend
 (``docs/scale-out.md``) submits each run as a Ray task, retried once if it fails or
 its worker dies.
@@ -39,7 +40,15 @@ from rruav_bench.io import atomic_write_text
 from rruav_bench.suite.claim import RunBusy
 from rruav_bench.suite.results import FAILED_FILE, RunKey, read_failures
 from rruav_bench.suite.runconfig import RunConfig
-from rruav_bench.suite.runner import RESUMED, SuiteProfile, check_folder, resolve_config, run_config
+from rruav_bench.suite.runner import (
+    RESUMED,
+    SuiteProfile,
+    check_folder,
+    phase_of,
+    rate_measured,
+    resolve_config,
+    run_config,
+)
 
 BACKENDS = ("local", "ray")
 Backend = Literal["local", "ray"]
@@ -110,9 +119,9 @@ def sweep_runs(runs: Sequence[RunConfig], root: str | Path, jobs: int = 1, out: 
                tensorboard: str | Path | None = None) -> SweepResult:
     """Run ``runs`` (skipping finished ones) with ``jobs`` local processes or as
     Ray tasks; messages to ``out`` (stderr). ``priors``: a run's expected seconds
-    (``rruav-bench reproduce --estimate``'s probe), the ETA's guess for runs that
-    have not yet stepped; without them the ETA starts at the first progress report
-    of a training step. ``tensorboard``: a folder for the learners' TensorBoard
+    (``rruav-bench reproduce --estimate``'s probe), the ETA's guess for runs whose
+    training rate is not measured yet; without them the ETA starts once a run's is
+    (:class:`Progress`). ``tensorboard``: a folder for the learners' TensorBoard
     events (:func:`~rruav_bench.suite.runner.run_config`)."""
     out = out or sys.stderr
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
@@ -289,59 +298,77 @@ def _status(progress: Progress, out: TextIO, every: float, last: float, running:
     return now
 
 
-#: the share of its work a run must have done since it started (or resumed) before
-#: its own rate replaces its prior in the ETA
-RATE_MIN_FRACTION = 0.01
+@dataclass
+class _Running:
+    """What the sweep knows of a running run: when it started (or resumed) here, its
+    last report (when, fraction, phase), and the training it has timed: the seconds
+    and the fraction of its budget between each report in the ``training`` phase and
+    the report after it."""
+
+    start: float
+    at: float
+    fraction: float
+    phase: str | None = None
+    train_seconds: float = 0.0
+    train_fraction: float = 0.0
 
 
 class Progress:
-    """The sweep's progress line: runs done, the share of the work done, and an ETA.
+    """The sweep's progress line: runs done, the share of the work done, the phase of
+    each running run, and an ETA.
 
-    Each run's expected duration comes from what the sweep has seen: a running run
-    that has reported a fraction ``f > f0`` (``f0`` where it started; a resumed run
-    starts at the fraction of its :data:`~rruav_bench.suite.runner.RESUMED` report,
-    timed from that report) after ``e`` seconds is expected to take ``e / (f - f0)`` in all
-    (once ``f - f0`` reaches :data:`RATE_MIN_FRACTION`, where it has a prior);
-    runs that have not stepped yet are expected to take the mean of those and of the
-    finished runs' durations, or their ``priors`` before anything is known. The
-    remaining work is divided by ``jobs`` (the runs going at once, for Ray).
+    A run's time left comes from its training rate alone: the fraction of its budget
+    done between each of its ``training`` reports (:func:`~rruav_bench.suite.runner.phase_of`)
+    and its next report, over the seconds between them, so the demonstrations, the
+    pretraining, the warm-up, the validation points and the checkpoints (each reported
+    as it begins) count in neither; once that rate is measured
+    (:func:`~rruav_bench.suite.runner.rate_measured`: 1 % of the budget or 30 s of
+    training), the run is expected to take what it has taken plus the rest of its
+    budget at that rate. Before that it is expected to take its prior (``priors``:
+    the probe's seconds, ``reproduce``'s), or the mean of the runs measured or
+    finished here (finished ones: start to end), or nothing is known yet (no ETA). A
+    resumed run is timed from its :data:`~rruav_bench.suite.runner.RESUMED` report.
+    The remaining work is divided by ``jobs`` (the runs going at once, for Ray).
     """
 
     def __init__(self, keys: Sequence[RunKey], jobs: int, priors: Mapping[RunKey, float],
                  clock: Any = time.perf_counter) -> None:
         self.keys, self.jobs, self.priors, self.clock = list(keys), jobs, dict(priors), clock
         self.t0 = clock()
-        self.running: dict[RunKey, tuple[float, float, float, str]] = {}  # start, f0, f, message
+        self.running: dict[RunKey, _Running] = {}
         self.done: set[RunKey] = set()
         self.durations: list[float] = []  # of the runs trained here, start to end
 
     def report(self, key: RunKey, fraction: float, message: str) -> None:
         if key in self.done:  # a late report of a finished run
             return
-        start, f0, _, _ = self.running.get(key, (self.clock(), fraction, fraction, ""))
-        if message.startswith(RESUMED):  # the work restored from a checkpoint took no time here
-            start, f0 = self.clock(), fraction
-        self.running[key] = (start, f0, fraction, message)
+        now = self.clock()
+        run = self.running.get(key)
+        if run is None or message.startswith(RESUMED):  # the work a checkpoint restored took no time here
+            run = self.running[key] = _Running(start=now, at=now, fraction=fraction)
+        elif run.phase == "training":  # the time since its last report was spent training
+            run.train_seconds += now - run.at
+            run.train_fraction += fraction - run.fraction
+        run.at, run.fraction, run.phase = now, fraction, phase_of(message)
 
     def finished(self, key: RunKey, trained: bool) -> None:
         """``trained``: it ran to the end here (not skipped, busy or failed), so its
         duration tells how long a run takes."""
-        start = self.running.pop(key, (None,))[0]
+        run = self.running.pop(key, None)
         self.done.add(key)
-        if trained and start is not None:
-            self.durations.append(self.clock() - start)
+        if trained and run is not None:
+            self.durations.append(self.clock() - run.start)
 
     def expected_total(self, key: RunKey, now: float) -> float | None:
-        """Seconds the run takes in all, from its own rate; None before it steps, and
-        before it has done :data:`RATE_MIN_FRACTION` of its work when the run has a
-        prior (a rate over its first moments, a tiny fraction after the demonstrations
-        and the buffer's warm-up, once extrapolated to 100 000 minutes)."""
-        if key not in self.running:
+        """Seconds the run takes here in all, from its training rate: the time it has
+        run plus the rest of its budget at that rate; None until the rate is measured
+        (a rate over its first moments, or one timed from its start through the
+        demonstrations, once extrapolated to 100 000 minutes)."""
+        run = self.running.get(key)
+        if run is None or not rate_measured(run.train_fraction, run.train_seconds):
             return None
-        start, f0, f, _ = self.running[key]
-        if f <= f0 or (f - f0 < RATE_MIN_FRACTION and key in self.priors):
-            return None
-        return (now - start) / (f - f0) * (1 - f0)
+        left = max(1.0 - run.fraction, 0.0) * run.train_seconds / run.train_fraction
+        return (now - run.start) + left
 
     def eta_seconds(self, now: float) -> float:
         """Seconds until the last run finishes; NaN while nothing is known."""
@@ -356,20 +383,22 @@ class Progress:
             guess = total if total is not None else self.priors.get(key, typical)
             if guess is None:
                 return float("nan")
-            start = self.running[key][0] if key in self.running else now
+            start = self.running[key].start if key in self.running else now
             work += max(guess - (now - start), 0.0)
         slots = min(self.jobs, max(len(self.keys) - len(self.done), 1))
         return work / slots
 
     def share(self) -> float:
         """Fraction of the runs' work done (finished runs count 1)."""
-        return (len(self.done) + sum(r[2] for r in self.running.values())) / max(len(self.keys), 1)
+        return (len(self.done) + sum(r.fraction for r in self.running.values())) / max(len(self.keys), 1)
 
     def line(self, now: float | None = None) -> str:
         now = self.clock() if now is None else now
         eta = self.eta_seconds(now)
-        eta_text = f"ETA {eta / 60:.1f} min" if eta == eta else "ETA after the first training steps"
-        running = "; ".join(f"{k.task}/{k.method}/{k.seed} {r[2]:4.0%}" for k, r in self.running.items())
+        eta_text = f"ETA {eta / 60:.1f} min" if eta == eta else "ETA once a run's training rate is timed"
+        running = "; ".join(f"{k.task}/{k.method}/{k.seed} {r.fraction:4.0%}"
+                            + (f" {r.phase}" if r.phase not in (None, "training") else "")
+                            for k, r in self.running.items())
         return (f"[{len(self.done)}/{len(self.keys)} runs, {self.share():4.0%}, "
                 f"{(now - self.t0) / 60:.1f} min, {eta_text}] {running}")
 
