@@ -252,8 +252,9 @@ def _segment_clear(p, q, obstacles, contact):
 
 
 @nb.njit(cache=True)
-def _lookup(field, p, goal, obstacles, contact, n, h):
-    """One point's path length from one env's field (the module docstring's lookup)."""
+def path_length(field, p, goal, obstacles, contact, n, h):
+    """Returns the path length of the point ``p (2,)`` to ``goal`` from one env's
+    ``field (n·n,)`` (the module docstring's lookup)."""
     if _segment_clear(p, goal, obstacles, contact):
         return math.hypot(p[0] - goal[0], p[1] - goal[1])
     fx, fy = (p[0] + 1.0) / h - 0.5, (p[1] + 1.0) / h - 0.5
@@ -281,7 +282,7 @@ def field_distances(fields, pos, goal, obstacles, contact, n, h, out):
     """Path lengths ``out (E,)`` of points ``pos (E, 2)`` to ``goal (E, 2)`` from each
     env's field ``fields (E, n·n)`` (the module docstring's lookup)."""
     for e in range(len(pos)):
-        out[e] = _lookup(fields[e], pos[e], goal[e], obstacles[e], contact, n, h)
+        out[e] = path_length(fields[e], pos[e], goal[e], obstacles[e], contact, n, h)
     return out
 
 
@@ -301,19 +302,19 @@ def path_features(fields, pos, goal, obstacles, contact, n, h, out):
         field, g, obs = fields[e], goal[e], obstacles[e]
         for m in range(pos.shape[1]):
             p = pos[e, m]
-            out[e, m, 0] = _lookup(field, p, g, obs, contact, n, h)
+            out[e, m, 0] = path_length(field, p, g, obs, contact, n, h)
             if _segment_clear(p, g, obs, contact):
                 dx, dy = g[0] - p[0], g[1] - p[1]
             else:
                 d = PATH_DIFF
                 q[0], q[1] = p[0] + d, p[1]
-                fxp = _lookup(field, q, g, obs, contact, n, h)
+                fxp = path_length(field, q, g, obs, contact, n, h)
                 q[0] = p[0] - d
-                fxm = _lookup(field, q, g, obs, contact, n, h)
+                fxm = path_length(field, q, g, obs, contact, n, h)
                 q[0], q[1] = p[0], p[1] + d
-                fyp = _lookup(field, q, g, obs, contact, n, h)
+                fyp = path_length(field, q, g, obs, contact, n, h)
                 q[1] = p[1] - d
-                fym = _lookup(field, q, g, obs, contact, n, h)
+                fym = path_length(field, q, g, obs, contact, n, h)
                 dx, dy = fxm - fxp, fym - fyp
             norm = math.hypot(dx, dy)
             if norm > 1e-12:
@@ -331,20 +332,28 @@ def slot_path_distances(fields, pos, goal, obstacles, offsets, contact, n, h, ou
     the path between them; where the slot lies ahead on the aux's path to the goal
     (behind a wall) the second is the larger. ``straight_out`` gets the straight
     distances (the paper's). ``pos (E, N, 2)`` leader first, the slots at leader +
-    ``offsets (N-1, 2)``."""
+    ``offsets (N-1, 2)``. Returns ``out`` (:func:`slot_path_env` of every env)."""
     q = np.empty(2)
-    na = pos.shape[1] - 1
-    slot_len = np.empty(na)
+    slot_len = np.empty(pos.shape[1] - 1)
     for e in range(pos.shape[0]):
-        field, g, obs = fields[e], goal[e], obstacles[e]
-        for f in range(na):
-            q[0], q[1] = pos[e, 0, 0] + offsets[f, 0], pos[e, 0, 1] + offsets[f, 1]
-            slot_len[f] = _lookup(field, q, g, obs, contact, n, h)
-        for i in range(na):
-            own = _lookup(field, pos[e, i + 1], g, obs, contact, n, h)
-            for f in range(na):
-                straight = math.hypot(pos[e, i + 1, 0] - pos[e, 0, 0] - offsets[f, 0],
-                                      pos[e, i + 1, 1] - pos[e, 0, 1] - offsets[f, 1])
-                straight_out[e, i, f] = straight
-                out[e, i, f] = max(straight, abs(own - slot_len[f]))
+        slot_path_env(fields[e], pos[e], goal[e], obstacles[e], offsets, contact, n, h, out[e],
+                      straight_out[e], q, slot_len)
     return out
+
+
+@nb.njit(cache=True)
+def slot_path_env(field, pos, goal, obstacles, offsets, contact, n, h, out, straight_out, q, slot_len):
+    """:func:`slot_path_distances` of one env (``pos (N, 2)``, ``field (n·n,)``) into
+    ``out (N-1, N-1)`` and ``straight_out (N-1, N-1)``, with scratch ``q (2,)`` and
+    ``slot_len (N-1,)``; returns nothing."""
+    na = pos.shape[0] - 1
+    for f in range(na):
+        q[0], q[1] = pos[0, 0] + offsets[f, 0], pos[0, 1] + offsets[f, 1]
+        slot_len[f] = path_length(field, q, goal, obstacles, contact, n, h)
+    for i in range(na):
+        own = path_length(field, pos[i + 1], goal, obstacles, contact, n, h)
+        for f in range(na):
+            straight = math.hypot(pos[i + 1, 0] - pos[0, 0] - offsets[f, 0],
+                                  pos[i + 1, 1] - pos[0, 1] - offsets[f, 1])
+            straight_out[i, f] = straight
+            out[i, f] = max(straight, abs(own - slot_len[f]))
