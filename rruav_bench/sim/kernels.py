@@ -644,37 +644,35 @@ def _member_mean(cmd, slot_of, lead_x, lead_y):
 
 
 # ----------------------------------------------------------------------------------
-# one step
+# one step: the stages of DESIGN §1 on one env, in place
 # ----------------------------------------------------------------------------------
 @nb.njit(**_JIT)
-def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets, cmd, old, p):
-    """Steps (1)-(4) of DESIGN §1 for one env, in place.
-
-    Switch off, an aux that broke away is disarmed: it cannot dock again until
-    it has been outside the capture radius of every slot (``armed``), else it
-    would be snapped straight back (docs/model.md).
-
-    Returns ``(released, docked, spread, n_members)``: whether any aux was
-    released / docked this step, the spread of the commands of the members
-    that stayed in the combination, and their number (leader included).
-    """
-    n = pos.shape[0]
-    n_aux = n - 1
-    # norm-clip the commands
-    for m in range(n):
+def _clip_commands(action, cmd):
+    """The commands ``action (N, 2)`` with each norm clipped to 1, into ``cmd (N, 2)``;
+    returns nothing."""
+    for m in range(action.shape[0]):
         ax = action[m, 0]
         ay = action[m, 1]
         nrm = math.sqrt(ax * ax + ay * ay)
         s = 1.0 / nrm if nrm > 1.0 else 1.0
         cmd[m, 0] = ax * s
         cmd[m, 1] = ay * s
+
+
+@nb.njit(**_JIT)
+def _switch(cmd, slot_of, armed, p):
+    """Stage 1, the switch (``leader_switch``) or the magnets (switch off): the docked aux
+    that leave the combination, in place in ``slot_of``. Switch on, an aux whose command
+    fails the stay-docked test against the leader's (:func:`_similar`, release
+    thresholds); off, one whose command is farther than ``magnet_hold`` from the
+    members' mean command, and it is disarmed (``armed``): it cannot dock again until
+    it is clear of every slot (:func:`_rearm`), else it would be snapped straight back
+    (docs/model.md). Returns whether any aux was released."""
     lead_x = cmd[0, 0]
     lead_y = cmd[0, 1]
-
-    # (1) the switch / the magnets
     released = False
     if p.switch_on:
-        for i in range(n_aux):
+        for i in range(slot_of.shape[0]):
             if slot_of[i] >= 0 and not _similar(
                 cmd[i + 1, 0], cmd[i + 1, 1], lead_x, lead_y, p.cosine, p.release_dist, p.release_cos,
                 p.hover_eps,
@@ -682,47 +680,69 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
                 slot_of[i] = -1
                 released = True
     else:
-        mx, my, cnt = _member_mean(cmd, slot_of, lead_x, lead_y)
-        for i in range(n_aux):
+        mx, my, _ = _member_mean(cmd, slot_of, lead_x, lead_y)
+        for i in range(slot_of.shape[0]):
             if slot_of[i] >= 0 and _dist(cmd[i + 1, 0], cmd[i + 1, 1], mx, my) > p.magnet_hold:
                 slot_of[i] = -1
                 armed[i] = False
                 released = True
-    # members that stay: their mean command and spread
+    return released
+
+
+@nb.njit(**_JIT)
+def _command(cmd, slot_of, noise, p):
+    """Stage 2, the executed command of the combination (the leader and the aux still
+    docked), at the speed of its size (``lone_leader_speed_ratio``; every size at
+    ``leader_step`` without it): switch on, the leader's command; off, the members'
+    mean command plus a disturbance of std ``conflict_gain · spread · aux_step`` per
+    axis (``noise (2,)``: standard normal draws).
+
+    Returns ``(dx, dy, members, spread)``: the combination's displacement, its number
+    of members (leader included) and the RMS spread of their commands."""
+    n_aux = slot_of.shape[0]
+    lead_x = cmd[0, 0]
+    lead_y = cmd[0, 1]
     mx, my, cnt = _member_mean(cmd, slot_of, lead_x, lead_y)
     var = (lead_x - mx) ** 2 + (lead_y - my) ** 2
     for i in range(n_aux):
         if slot_of[i] >= 0:
             var += (cmd[i + 1, 0] - mx) ** 2 + (cmd[i + 1, 1] - my) ** 2
     spread = math.sqrt(var / cnt)
-
-    # (2) executed command of the combination, at the speed of its size
-    # (lone_leader_speed_ratio; every size at leader_step without it)
     step = p.lone_step + (p.leader_step - p.lone_step) * (cnt - 1) / n_aux
     if p.switch_on:
-        dx = step * lead_x
-        dy = step * lead_y
-    else:
-        sd = p.conflict_gain * spread * p.aux_step
-        dx = step * mx + sd * noise[0]
-        dy = step * my + sd * noise[1]
+        return step * lead_x, step * lead_y, cnt, spread
+    sd = p.conflict_gain * spread * p.aux_step
+    return step * mx + sd * noise[0], step * my + sd * noise[1], cnt, spread
 
-    # (3) move: the combination as a whole, then each free aux
-    for m in range(n):
-        old[m, 0] = pos[m, 0]
-        old[m, 1] = pos[m, 1]
-    touched = False  # contact_slide: a move a cylinder cut short touched it, wherever the slide ends
+
+@nb.njit(**_JIT)
+def _fly_combination(pos, slot_of, dx, dy, obstacles, offsets, p):
+    """Move the combination rigidly by ``(dx, dy)``, as far as every member can go
+    (:func:`_move_combination`); with ``contact_slide`` the rest of the move goes on
+    along the contacts (:func:`_tangent`, once). Returns whether a cylinder cut the
+    move short (``contact_slide`` only; false without it)."""
+    touched = False
     if p.slide:
         touched = _cut_by_cylinder(pos, slot_of, dx, dy, obstacles, p)
     t = _move_combination(pos, slot_of, dx, dy, obstacles, offsets, p)
     if p.slide and t < 1.0:
         rx, ry = (1.0 - t) * dx, (1.0 - t) * dy
         rx, ry = _tangent(pos[0, 0], pos[0, 1], rx, ry, obstacles, p)
-        for i in range(n_aux):
+        for i in range(slot_of.shape[0]):
             if slot_of[i] >= 0:
                 rx, ry = _tangent(pos[i + 1, 0], pos[i + 1, 1], rx, ry, obstacles, p)
         _move_combination(pos, slot_of, rx, ry, obstacles, offsets, p)
-    for i in range(n_aux):
+    return touched
+
+
+@nb.njit(**_JIT)
+def _fly_free(pos, slot_of, cmd, obstacles, p):
+    """Move each free aux by ``aux_step`` times its command, as far as it can go
+    (:func:`_move_fraction`); with ``contact_slide`` the rest goes on along the contact.
+    Returns whether a cylinder (not the arena edge) cut one of these moves short
+    (``contact_slide`` only; false without it)."""
+    touched = False
+    for i in range(slot_of.shape[0]):
         if slot_of[i] < 0:
             ax = p.aux_step * cmd[i + 1, 0]
             ay = p.aux_step * cmd[i + 1, 1]
@@ -737,45 +757,85 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
                 t2 = _move_fraction(pos[i + 1, 0], pos[i + 1, 1], rx, ry, obstacles, p)
                 pos[i + 1, 0] += t2 * rx
                 pos[i + 1, 1] += t2 * ry
+    return touched
+
+
+@nb.njit(**_JIT)
+def _move(pos, vel, old, slot_of, cmd, dx, dy, obstacles, offsets, p):
+    """Stage 3, the move with hard obstacles and walls: the combination as a whole by
+    ``(dx, dy)`` (:func:`_fly_combination`), then each free aux (:func:`_fly_free`);
+    the positions before it into ``old (N, 2)``, the observed velocities (the move
+    over ``aux_step``) into ``vel (N, 2)``. Returns whether a cylinder cut a move short
+    (``contact_slide``: that module touched it, wherever the slide ends)."""
+    n = pos.shape[0]
+    for m in range(n):
+        old[m, 0] = pos[m, 0]
+        old[m, 1] = pos[m, 1]
+    touched = _fly_combination(pos, slot_of, dx, dy, obstacles, offsets, p)
+    touched_free = _fly_free(pos, slot_of, cmd, obstacles, p)
     for m in range(n):
         vel[m, 0] = (pos[m, 0] - old[m, 0]) / p.aux_step
         vel[m, 1] = (pos[m, 1] - old[m, 1]) / p.aux_step
+    return touched or touched_free
 
-    # (4) dock: greedy by distance; ties go to the lowest aux, then the lowest slot
+
+@nb.njit(**_JIT)
+def _closest_capture(pos, slot_of, armed, cmd, obstacles, offsets, p):
+    """The free armed aux and the free slot of :func:`_dock`'s next snap: the closest
+    pair within ``dock_tolerance`` whose slot is valid (:func:`_slot_valid`), the aux
+    passing the docking test against the leader's command when the switch is on; ties
+    go to the lowest aux, then the lowest slot. Returns ``(aux, slot)``, ``(-1, -1)``
+    when there is none."""
+    n_aux = slot_of.shape[0]
+    best_d = np.inf
+    best_i = -1
+    best_f = -1
+    for i in range(n_aux):
+        if slot_of[i] >= 0 or not armed[i]:
+            continue
+        if p.switch_on and not _similar(
+            cmd[i + 1, 0], cmd[i + 1, 1], cmd[0, 0], cmd[0, 1], p.cosine, p.dock_dist, p.dock_cos,
+            p.hover_eps,
+        ):
+            continue
+        for f in range(n_aux):
+            taken = False
+            for j in range(n_aux):
+                if slot_of[j] == f:
+                    taken = True
+            if taken:
+                continue
+            sx = pos[0, 0] + offsets[f, 0]
+            sy = pos[0, 1] + offsets[f, 1]
+            d = _dist(pos[i + 1, 0], pos[i + 1, 1], sx, sy)
+            if d <= p.dock_tol and d < best_d and _slot_valid(sx, sy, obstacles, p):
+                best_d = d
+                best_i = i
+                best_f = f
+    return best_i, best_f
+
+
+@nb.njit(**_JIT)
+def _dock(pos, slot_of, armed, cmd, obstacles, offsets, p):
+    """Stage 4, dock: snap aux into free slots one at a time, the closest pair first
+    (:func:`_closest_capture`), each aux onto its slot at the leader's position plus
+    the slot offset. Returns whether any aux docked."""
     docked = False
     while True:
-        best_d = np.inf
-        best_i = -1
-        best_f = -1
-        for i in range(n_aux):
-            if slot_of[i] >= 0 or not armed[i]:
-                continue
-            if p.switch_on and not _similar(
-                cmd[i + 1, 0], cmd[i + 1, 1], lead_x, lead_y, p.cosine, p.dock_dist, p.dock_cos,
-                p.hover_eps,
-            ):
-                continue
-            for f in range(n_aux):
-                taken = False
-                for j in range(n_aux):
-                    if slot_of[j] == f:
-                        taken = True
-                if taken:
-                    continue
-                sx = pos[0, 0] + offsets[f, 0]
-                sy = pos[0, 1] + offsets[f, 1]
-                d = _dist(pos[i + 1, 0], pos[i + 1, 1], sx, sy)
-                if d <= p.dock_tol and d < best_d and _slot_valid(sx, sy, obstacles, p):
-                    best_d = d
-                    best_i = i
-                    best_f = f
-        if best_i < 0:
-            break
-        slot_of[best_i] = best_f
-        pos[best_i + 1, 0] = pos[0, 0] + offsets[best_f, 0]
-        pos[best_i + 1, 1] = pos[0, 1] + offsets[best_f, 1]
+        i, f = _closest_capture(pos, slot_of, armed, cmd, obstacles, offsets, p)
+        if i < 0:
+            return docked
+        slot_of[i] = f
+        pos[i + 1, 0] = pos[0, 0] + offsets[f, 0]
+        pos[i + 1, 1] = pos[0, 1] + offsets[f, 1]
         docked = True
-    # re-arm the magnets of aux that are clear of every slot
+
+
+@nb.njit(**_JIT)
+def _rearm(pos, armed, offsets, p):
+    """Stage 4, re-arm: the magnet of every disarmed aux that is clear of every slot
+    (farther than ``dock_tolerance`` from each) is armed again; returns nothing."""
+    n_aux = armed.shape[0]
     for i in range(n_aux):
         if not armed[i]:
             clear = True
@@ -785,7 +845,26 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
                 if _dist(pos[i + 1, 0], pos[i + 1, 1], sx, sy) <= p.dock_tol:
                     clear = False
             armed[i] = clear
-    return released, docked, spread, cnt, touched
+
+
+@nb.njit(**_JIT)
+def _step_env(pos, vel, slot_of, armed, obstacles, action, noise, offsets, cmd, old, p):
+    """Stages (1)-(4) of DESIGN §1 for one env, in place: the commands ``action``
+    norm-clipped into ``cmd`` (:func:`_clip_commands`), then :func:`_switch`,
+    :func:`_command`, :func:`_move`, :func:`_dock` and :func:`_rearm`.
+
+    Returns ``(released, docked, spread, members, touched)``: whether any aux was
+    released / docked this step, the spread of the commands of the members that
+    stayed in the combination and their number (leader included), and whether a
+    cylinder cut a move short (``contact_slide``; a contact of this step).
+    """
+    _clip_commands(action, cmd)
+    released = _switch(cmd, slot_of, armed, p)
+    dx, dy, members, spread = _command(cmd, slot_of, noise, p)
+    touched = _move(pos, vel, old, slot_of, cmd, dx, dy, obstacles, offsets, p)
+    docked = _dock(pos, slot_of, armed, cmd, obstacles, offsets, p)
+    _rearm(pos, armed, offsets, p)
+    return released, docked, spread, members, touched
 
 
 #: below this many environments the step runs on one thread: starting the
@@ -805,8 +884,7 @@ def _step_one(
     n_aux = n - 1
     tail_mask = np.uint64(0xFFFFFFFFFFFFFFFF) >> np.uint64(64 - min(p.tail_window, 64))
     released, docked, spread, members, touched = _step_env(
-        pos[e], vel[e], slot_of[e], armed[e], obstacles[e], goal[e], actions[e], noise[e], offsets,
-        cmd[e], old[e], p,
+        pos[e], vel[e], slot_of[e], armed[e], obstacles[e], actions[e], noise[e], offsets, cmd[e], old[e], p,
     )
     t[e] += 1
     step = t[e]
