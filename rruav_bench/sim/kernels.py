@@ -165,6 +165,12 @@ def model_arrays(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
 
 
 _JIT = dict(cache=True)
+#: the stages of the step (one numba function each, for the reader) are inlined into
+#: :func:`_step_one` at numba's IR level: as calls they made a step of 64 envs 25 %
+#: slower (each call passes its arrays' structs and counts their references).
+#: ``_step_one`` itself stays a call: inlined into the ``prange`` loop of
+#: ``_step_parallel`` it gave other numbers than the serial kernel (numba 0.68)
+_STAGE = dict(inline="always", **_JIT)
 
 
 # ----------------------------------------------------------------------------------
@@ -646,7 +652,7 @@ def _member_mean(cmd, slot_of, lead_x, lead_y):
 # ----------------------------------------------------------------------------------
 # one step: the stages of DESIGN §1 on one env, in place
 # ----------------------------------------------------------------------------------
-@nb.njit(**_JIT)
+@nb.njit(**_STAGE)
 def _clip_commands(action, cmd):
     """The commands ``action (N, 2)`` with each norm clipped to 1, into ``cmd (N, 2)``;
     returns nothing."""
@@ -659,7 +665,7 @@ def _clip_commands(action, cmd):
         cmd[m, 1] = ay * s
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_STAGE)
 def _switch(cmd, slot_of, armed, p):
     """Stage 1, the switch (``leader_switch``) or the magnets (switch off): the docked aux
     that leave the combination, in place in ``slot_of``. Switch on, an aux whose command
@@ -689,7 +695,7 @@ def _switch(cmd, slot_of, armed, p):
     return released
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_STAGE)
 def _command(cmd, slot_of, noise, p):
     """Stage 2, the executed command of the combination (the leader and the aux still
     docked), at the speed of its size (``lone_leader_speed_ratio``; every size at
@@ -715,7 +721,7 @@ def _command(cmd, slot_of, noise, p):
     return step * mx + sd * noise[0], step * my + sd * noise[1], cnt, spread
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_STAGE)
 def _fly_combination(pos, slot_of, dx, dy, obstacles, offsets, p):
     """Move the combination rigidly by ``(dx, dy)``, as far as every member can go
     (:func:`_move_combination`); with ``contact_slide`` the rest of the move goes on
@@ -735,7 +741,7 @@ def _fly_combination(pos, slot_of, dx, dy, obstacles, offsets, p):
     return touched
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_STAGE)
 def _fly_free(pos, slot_of, cmd, obstacles, p):
     """Move each free aux by ``aux_step`` times its command, as far as it can go
     (:func:`_move_fraction`); with ``contact_slide`` the rest goes on along the contact.
@@ -760,7 +766,7 @@ def _fly_free(pos, slot_of, cmd, obstacles, p):
     return touched
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_STAGE)
 def _move(pos, vel, old, slot_of, cmd, dx, dy, obstacles, offsets, p):
     """Stage 3, the move with hard obstacles and walls: the combination as a whole by
     ``(dx, dy)`` (:func:`_fly_combination`), then each free aux (:func:`_fly_free`);
@@ -779,7 +785,7 @@ def _move(pos, vel, old, slot_of, cmd, dx, dy, obstacles, offsets, p):
     return touched or touched_free
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_STAGE)
 def _closest_capture(pos, slot_of, armed, cmd, obstacles, offsets, p):
     """The free armed aux and the free slot of :func:`_dock`'s next snap: the closest
     pair within ``dock_tolerance`` whose slot is valid (:func:`_slot_valid`), the aux
@@ -815,7 +821,7 @@ def _closest_capture(pos, slot_of, armed, cmd, obstacles, offsets, p):
     return best_i, best_f
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_STAGE)
 def _dock(pos, slot_of, armed, cmd, obstacles, offsets, p):
     """Stage 4, dock: snap aux into free slots one at a time, the closest pair first
     (:func:`_closest_capture`), each aux onto its slot at the leader's position plus
@@ -831,7 +837,7 @@ def _dock(pos, slot_of, armed, cmd, obstacles, offsets, p):
         docked = True
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_STAGE)
 def _rearm(pos, armed, offsets, p):
     """Stage 4, re-arm: the magnet of every disarmed aux that is clear of every slot
     (farther than ``dock_tolerance`` from each) is armed again; returns nothing."""
@@ -847,7 +853,7 @@ def _rearm(pos, armed, offsets, p):
             armed[i] = clear
 
 
-@nb.njit(**_JIT)
+@nb.njit(**_STAGE)
 def _step_env(pos, vel, slot_of, armed, obstacles, action, noise, offsets, cmd, old, p):
     """Stages (1)-(4) of DESIGN §1 for one env, in place: the commands ``action``
     norm-clipped into ``cmd`` (:func:`_clip_commands`), then :func:`_switch`,
@@ -874,100 +880,140 @@ def _step_env(pos, vel, slot_of, armed, obstacles, action, noise, offsets, cmd, 
 PARALLEL_MIN_ENVS = 256
 
 
-@nb.njit(**_JIT)
-def _step_one(
-    e, pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-    acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
-):
-    """One step of env ``e`` (see :func:`step_batch`)."""
-    n = pos.shape[1]
-    n_aux = n - 1
-    tail_mask = np.uint64(0xFFFFFFFFFFFFFFFF) >> np.uint64(64 - min(p.tail_window, 64))
-    released, docked, spread, members, touched = _step_env(
-        pos[e], vel[e], slot_of[e], armed[e], obstacles[e], actions[e], noise[e], offsets, cmd[e], old[e], p,
-    )
-    t[e] += 1
-    step = t[e]
-    # (5) rewards, collisions, observations of the new state
-    dr, gd = terms_env(
-        pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e], dmat[e]
-    )
-    combine_env(dr, gd, or_mod[e], pr[e], slot_of[e], p, rew[e])
-    hit_obstacle, hit_module, deep_module, module_depth = contacts_env(pos[e], slot_of[e], obstacles[e], p)
-    hit_obstacle = hit_obstacle or touched
-    obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
+class StepArrays(NamedTuple):
+    """The arrays of one step of E environments (:func:`step_batch`), by name: the
+    kernel's argument list, written once. Float arrays are float64 unless noted; every
+    array is C-contiguous."""
 
-    # episode statistics
-    a = acc[e]
-    for m in range(n):
-        ret[e, m] += rew[e, m]
-    if a[ACC_REACHED] == 0.0:
+    # the state (a State's arrays), advanced in place
+    pos: np.ndarray  #: (E, N, 2) module centres, leader first
+    vel: np.ndarray  #: (E, N, 2) observed velocities
+    slot_of: np.ndarray  #: (E, N-1) int64 slot of each aux, -1 undocked
+    armed: np.ndarray  #: (E, N-1) bool magnets that may dock
+    t: np.ndarray  #: (E,) int64 steps taken in the episode
+    obstacles: np.ndarray  #: (E, K, 2) read only
+    goal: np.ndarray  #: (E, 2) read only
+    # this step's input
+    actions: np.ndarray  #: (E, N, 2) commands (norms clipped to 1 here)
+    noise: np.ndarray  #: (E, 2) standard normal draws of the switch-off disturbance
+    # the model (model_arrays)
+    offsets: np.ndarray  #: (N-1, 2) slot offsets
+    perms: np.ndarray  #: (P, N-1) int64 aux-to-slot permutations
+    # the episode statistics, added to
+    acc: np.ndarray  #: (E, N_ACC) the ACC_* layout
+    ret: np.ndarray  #: (E, N) undiscounted returns
+    tail: np.ndarray  #: (E,) uint64 assembled-or-not bits of the last tail_window steps
+    # scratch
+    cmd: np.ndarray  #: (E, N, 2) the clipped commands
+    old: np.ndarray  #: (E, N, 2) the positions before the move
+    or_mod: np.ndarray  #: (E, N) obstacle terms
+    pr: np.ndarray  #: (E, N-1) pseudo-collision terms
+    dmat: np.ndarray  #: (E, N-1, N-1) aux-to-slot distances
+    # this step's outputs, written
+    lead_obs: np.ndarray  #: (E, d_l) float32
+    aux_obs: np.ndarray  #: (E, N-1, d_a) float32
+    rew: np.ndarray  #: (E, N) float32, leader first
+    flags: np.ndarray  #: (E, N_FLAGS) int8, the FLAG_* layout
+
+
+@nb.njit(**_STAGE)
+def _record(e, a, p, goal_dist, released, docked, spread, members, hit_obstacle, hit_module, deep_module,
+            module_depth):
+    """Stage 6 of env ``e``: this step's events added to its episode statistics
+    (``a.acc``, the ``ACC_*`` layout, and the assembled bits ``a.tail``) and its flags
+    (``a.flags``, the ``FLAG_*`` layout); returns nothing."""
+    n = a.pos.shape[1]
+    n_aux = n - 1
+    step = a.t[e]
+    acc = a.acc[e]
+    if acc[ACC_REACHED] == 0.0:
         for m in range(n):
-            a[ACC_PATH] += _dist(pos[e, m, 0], pos[e, m, 1], old[e, m, 0], old[e, m, 1])
-        if gd <= p.goal_tol:
-            a[ACC_REACHED] = 1.0
-            a[ACC_TIME_TO_GOAL] = step
+            acc[ACC_PATH] += _dist(a.pos[e, m, 0], a.pos[e, m, 1], a.old[e, m, 0], a.old[e, m, 1])
+        if goal_dist <= p.goal_tol:
+            acc[ACC_REACHED] = 1.0
+            acc[ACC_TIME_TO_GOAL] = step
     if hit_obstacle:
-        a[ACC_OBSTACLE_STEPS] += 1.0
-        if a[ACC_FIRST_CONTACT] < 0.0:
-            a[ACC_FIRST_CONTACT] = step
+        acc[ACC_OBSTACLE_STEPS] += 1.0
+        if acc[ACC_FIRST_CONTACT] < 0.0:
+            acc[ACC_FIRST_CONTACT] = step
     if hit_module:
-        a[ACC_MODULE_STEPS] += 1.0
+        acc[ACC_MODULE_STEPS] += 1.0
     if deep_module:
-        a[ACC_MODULE_DEEP_STEPS] += 1.0
-    a[ACC_MODULE_DEPTH] += module_depth
+        acc[ACC_MODULE_DEEP_STEPS] += 1.0
+    acc[ACC_MODULE_DEPTH] += module_depth
     n_docked = 0
     for i in range(n_aux):
-        if slot_of[e, i] >= 0:
+        if a.slot_of[e, i] >= 0:
             n_docked += 1
-    a[ACC_DOCKED_SUM] += n_docked / n_aux
+    acc[ACC_DOCKED_SUM] += n_docked / n_aux
     full = n_docked == n_aux
     if full:
-        a[ACC_ASSEMBLED_STEPS] += 1.0
-    tail[e] = ((tail[e] << np.uint64(1)) | np.uint64(1 if full else 0)) & tail_mask
+        acc[ACC_ASSEMBLED_STEPS] += 1.0
+    tail_mask = np.uint64(0xFFFFFFFFFFFFFFFF) >> np.uint64(64 - min(p.tail_window, 64))
+    a.tail[e] = ((a.tail[e] << np.uint64(1)) | np.uint64(1 if full else 0)) & tail_mask
     if released:
-        a[ACC_SPLITS] += 1.0
+        acc[ACC_SPLITS] += 1.0
     if docked:
-        a[ACC_MERGES] += 1.0
+        acc[ACC_MERGES] += 1.0
     if members >= 2:
-        a[ACC_CONFLICT_SUM] += spread
-        a[ACC_CONFLICT_STEPS] += 1.0
-    flags[e, FLAG_OBSTACLE_CONTACT] = hit_obstacle
-    flags[e, FLAG_MODULE_CONTACT] = hit_module
-    flags[e, FLAG_TERMINATED] = p.terminate_on_collision and hit_obstacle
-    flags[e, FLAG_TRUNCATED] = (step >= p.max_steps) and not flags[e, FLAG_TERMINATED]
-
-
-@nb.njit(parallel=True, **_JIT)
-def _step_parallel(
-    pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-    acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
-):
-    for e in nb.prange(pos.shape[0]):
-        _step_one(e, pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-                  acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags)
+        acc[ACC_CONFLICT_SUM] += spread
+        acc[ACC_CONFLICT_STEPS] += 1.0
+    flags = a.flags[e]
+    flags[FLAG_OBSTACLE_CONTACT] = hit_obstacle
+    flags[FLAG_MODULE_CONTACT] = hit_module
+    flags[FLAG_TERMINATED] = p.terminate_on_collision and hit_obstacle
+    flags[FLAG_TRUNCATED] = (step >= p.max_steps) and not flags[FLAG_TERMINATED]
 
 
 @nb.njit(**_JIT)
-def _step_serial(
-    pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-    acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
-):
-    for e in range(pos.shape[0]):
-        _step_one(e, pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-                  acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags)
+def _step_one(e, a, p):
+    """One step of env ``e`` of the batch ``a`` (:class:`StepArrays`), in place: stages
+    (1)-(4) (:func:`_step_env`), (5) the new state's rewards (:func:`terms_env`,
+    :func:`combine_env`), contacts (:func:`contacts_env`) and observations
+    (:func:`obs_env`), (6) the episode statistics and flags (:func:`_record`). Returns
+    nothing."""
+    pos, slot_of, obstacles, goal = a.pos[e], a.slot_of[e], a.obstacles[e], a.goal[e]
+    released, docked, spread, members, touched = _step_env(
+        pos, a.vel[e], slot_of, a.armed[e], obstacles, a.actions[e], a.noise[e], a.offsets, a.cmd[e],
+        a.old[e], p,
+    )
+    a.t[e] += 1
+    dr, goal_dist = terms_env(pos, slot_of, obstacles, goal, a.offsets, a.perms, p, a.or_mod[e], a.pr[e],
+                              a.dmat[e])
+    combine_env(dr, goal_dist, a.or_mod[e], a.pr[e], slot_of, p, a.rew[e])
+    for m in range(pos.shape[0]):
+        a.ret[e, m] += a.rew[e, m]
+    hit_obstacle, hit_module, deep_module, module_depth = contacts_env(pos, slot_of, obstacles, p)
+    obs_env(pos, a.vel[e], obstacles, goal, a.offsets, a.lead_obs[e], a.aux_obs[e])
+    _record(e, a, p, goal_dist, released, docked, spread, members, hit_obstacle or touched, hit_module,
+            deep_module, module_depth)
 
 
-def step_batch(
-    pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-    acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
-) -> None:
-    """One step of every env: state in place, outputs into preallocated arrays.
+# The entry kernels take the parameters as a plain tuple and the arrays as separate
+# arguments and build the named tuples inside: numba types plain arrays and a tuple of
+# scalars on its fast path in C, a named tuple through Python (measured: about 3 us a
+# call for KernelParams, 2 us more for StepArrays, on a 14 us step of one env).
+@nb.njit(parallel=True, **_JIT)
+def _step_parallel(params, *arrays):
+    """:func:`_step_one` of every env, on all threads; returns nothing."""
+    p = KernelParams(*params)
+    a = StepArrays(*arrays)
+    for e in nb.prange(a.pos.shape[0]):
+        _step_one(e, a, p)
 
-    ``acc (E, N_ACC)``, ``ret (E, N)`` and ``tail (E,)`` accumulate the episode
-    statistics; ``flags (E, N_FLAGS)`` receives this step's flags. Runs on all
-    threads from :data:`PARALLEL_MIN_ENVS` environments on, else on one.
-    """
-    kernel = _step_parallel if pos.shape[0] >= PARALLEL_MIN_ENVS else _step_serial
-    kernel(pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-           acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags)
+
+@nb.njit(**_JIT)
+def _step_serial(params, *arrays):
+    """:func:`_step_one` of every env, on one thread; returns nothing."""
+    p = KernelParams(*params)
+    a = StepArrays(*arrays)
+    for e in range(a.pos.shape[0]):
+        _step_one(e, a, p)
+
+
+def step_batch(a: StepArrays, p: KernelParams) -> None:
+    """One step of every env of ``a``: the state in place, the outputs into its
+    preallocated arrays, the episode statistics added to; returns nothing. Runs on all
+    threads from :data:`PARALLEL_MIN_ENVS` environments on, else on one."""
+    kernel = _step_parallel if a.pos.shape[0] >= PARALLEL_MIN_ENVS else _step_serial
+    kernel(tuple(p), *a)

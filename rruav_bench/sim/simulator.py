@@ -272,11 +272,12 @@ class Sim:
             noise = self._draw_noise()
         obs = self._empty_obs()
         rew = np.empty((self.num_envs, self.cfg.n_modules), dtype=np.float32)
-        kernels.step_batch(
-            st.pos, st.vel, st.slot_of, st.armed, st.obstacles, st.goal, st.t, actions, noise,
-            self._offsets, self._perms, self._params, self._acc, self._ret, self._tail,
-            self._cmd, self._old, self._or, self._pr, self._dmat, obs[0], obs[1], rew, self._flags,
-        )
+        kernels.step_batch(kernels.StepArrays(
+            pos=st.pos, vel=st.vel, slot_of=st.slot_of, armed=st.armed, t=st.t, obstacles=st.obstacles,
+            goal=st.goal, actions=actions, noise=noise, offsets=self._offsets, perms=self._perms,
+            acc=self._acc, ret=self._ret, tail=self._tail, cmd=self._cmd, old=self._old, or_mod=self._or,
+            pr=self._pr, dmat=self._dmat, lead_obs=obs[0], aux_obs=obs[1], rew=rew, flags=self._flags,
+        ), self._params)
         self._write_path(obs)
         if self._extra_terms:  # goal_distance, aux_goal_weight, the penalties: not in the step kernel
             paid = rew.copy()

@@ -78,12 +78,13 @@ def step(
     acc[:, kernels.ACC_TIME_TO_GOAL] = -1.0
     acc[:, kernels.ACC_FIRST_CONTACT] = -1.0
     flags = np.zeros((e, kernels.N_FLAGS), dtype=np.int8)
-    kernels.step_batch(
-        new.pos, new.vel, new.slot_of, new.armed, new.obstacles, new.goal, new.t, actions, noise,
-        offsets, perms, kernels.kernel_params(cfg), acc, np.zeros((e, n)),
-        np.zeros(e, dtype=np.uint64), np.zeros((e, n, 2)), np.zeros((e, n, 2)),
-        np.zeros((e, n)), np.zeros((e, n - 1)), np.zeros((e, n - 1, n - 1)), lead, aux, rew, flags,
-    )
+    kernels.step_batch(kernels.StepArrays(
+        pos=new.pos, vel=new.vel, slot_of=new.slot_of, armed=new.armed, t=new.t, obstacles=new.obstacles,
+        goal=new.goal, actions=actions, noise=noise, offsets=offsets, perms=perms,
+        acc=acc, ret=np.zeros((e, n)), tail=np.zeros(e, dtype=np.uint64), cmd=np.zeros((e, n, 2)),
+        old=np.zeros((e, n, 2)), or_mod=np.zeros((e, n)), pr=np.zeros((e, n - 1)),
+        dmat=np.zeros((e, n - 1, n - 1)), lead_obs=lead, aux_obs=aux, rew=rew, flags=flags,
+    ), kernels.kernel_params(cfg))
     fields = goal_fields(new.obstacles, new.goal, cfg) if uses_fields(cfg) else None  # built once
     if layout.path:
         write_path(lead, aux, new.pos, new.obstacles, new.goal, cfg, layout, fields)
