@@ -25,6 +25,7 @@ import numpy as np
 
 from .config import SimConfig
 from .formation import slot_offsets
+from .geodesic import grid_cells, path_length, slot_path_env
 
 # --- accumulator layout of per-episode statistics (one float64 row per env) ----
 ACC_REACHED = 0  # 1.0 once the leader has reached the goal
@@ -104,10 +105,16 @@ class KernelParams(NamedTuple):
     gap_whole: bool
     apart_penalty: float
     contact_depth: float
+    levers: bool  # pays_levers(cfg): the step adds extras_env to the rewards
+    geodesic: bool  # goal_distance == "geodesic"
+    path_bound: bool  # slot_distance == "path_bound"
+    grid_n: int  # the goal fields' cells per side (geodesic.grid_cells)
+    grid_h: float  # and their size
 
 
 def kernel_params(cfg: SimConfig) -> KernelParams:
-    """The kernels' view of a config."""
+    """Returns the kernels' view of a config."""
+    grid_n, grid_h = grid_cells()
     return KernelParams(
         n=cfg.n_modules,
         r_u=float(cfg.module_radius),
@@ -153,7 +160,21 @@ def kernel_params(cfg: SimConfig) -> KernelParams:
         gap_whole=cfg.gap_penalty_scope == "whole",
         apart_penalty=float(cfg.apart_penalty),
         contact_depth=MODULE_CONTACT_DEPTH * float(cfg.module_radius),
+        levers=pays_levers(cfg),
+        geodesic=cfg.goal_distance == "geodesic",
+        path_bound=cfg.slot_distance == "path_bound",
+        grid_n=grid_n,
+        grid_h=float(grid_h),
     )
+
+
+def pays_levers(cfg: SimConfig) -> bool:
+    """Whether ``goal_distance``, ``aux_goal_weight``, ``slot_distance``,
+    ``contact_penalty``, ``gap_penalty`` or ``apart_penalty`` change the rewards of
+    :func:`combine_env` (what :func:`extras_env` adds; ``leader_dr_weight`` with the
+    straight dr is paid by :func:`combine_env` itself)."""
+    return (cfg.goal_distance != "euclidean" or cfg.aux_goal_weight > 0 or cfg.contact_penalty > 0
+            or cfg.slot_distance != "euclidean" or cfg.gap_penalty > 0 or cfg.apart_penalty > 0)
 
 
 def model_arrays(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -414,7 +435,9 @@ def terms_env(pos, slot_of, obstacles, goal, offsets, perms, p, or_out, pr_out, 
 
 @nb.njit(**_JIT)
 def combine_env(dr, goal_dist, or_mod, pr, slot_of, p, rew_out):
-    """Weighted rewards of one env from its raw terms (eqs. 7-8, corrected)."""
+    """Weighted rewards of one env from its raw terms (eqs. 7-8, corrected), computed in
+    float64 and stored into ``rew_out (N,)`` (float32 in the step: rounded there);
+    returns nothing."""
     n_aux = slot_of.shape[0]
     comb = 0.0
     if p.leader_pays:
@@ -430,23 +453,8 @@ def combine_env(dr, goal_dist, or_mod, pr, slot_of, p, rew_out):
 
 
 @nb.njit(**_JIT)
-def rewards_batch(pos, slot_of, obstacles, goal, offsets, perms, p, rew, dr, goal_dist, or_mod, pr, dmat):
-    """Rewards ``rew (E, N)`` and terms of every env (pure: reads state only)."""
-    for e in range(pos.shape[0]):
-        d, g = terms_env(
-            pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e], dmat[e]
-        )
-        dr[e] = d
-        goal_dist[e] = g
-        combine_env(d, g, or_mod[e], pr[e], slot_of[e], p, rew[e])
-
-
-# ----------------------------------------------------------------------------------
-# observations (DESIGN §3)
-# ----------------------------------------------------------------------------------
-@nb.njit(**_JIT)
 def _formation_extent(offsets, ux, uy, r_u):
-    """The whole formation's extent along the unit direction ``(ux, uy)``: its
+    """Returns the whole formation's extent along the unit direction ``(ux, uy)``: its
     discs' span, the leader at the origin and the aux at their slots."""
     lo = 0.0
     hi = 0.0
@@ -459,8 +467,8 @@ def _formation_extent(offsets, ux, uy, r_u):
 
 @nb.njit(**_JIT)
 def gap_reach2(offsets, r_u, r_o):
-    """The squared distance beyond which a cylinder cannot bound a throat around a
-    point: a narrow pair's centres are at most the formation's widest extent
+    """Returns the squared distance beyond which a cylinder cannot bound a throat around
+    a point: a narrow pair's centres are at most the formation's widest extent
     (2 max|offset| + 2 r_u) plus 2 r_o apart."""
     far = 0.0
     for f in range(offsets.shape[0]):
@@ -470,7 +478,7 @@ def gap_reach2(offsets, r_u, r_o):
 
 @nb.njit(**_JIT)
 def in_narrow_gap(x, y, obstacles, offsets, r_u, r_o, reach2):
-    """Whether a module centred at ``(x, y)`` is in the throat of a gap the whole
+    """Returns whether a module centred at ``(x, y)`` is in the throat of a gap the whole
     formation does not fit: between two cylinders (its projection strictly inside
     the segment of their centres, within ``r_u`` of it) whose surface-to-surface gap
     is narrower than the formation's extent along that segment (``gap_penalty``;
@@ -498,56 +506,144 @@ def in_narrow_gap(x, y, obstacles, offsets, r_u, r_o, reach2):
 
 
 @nb.njit(**_JIT)
-def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, offsets, p, out):
-    """The reward levers the step does not pay (``SimConfig.goal_distance``,
-    ``aux_goal_weight``, ``contact_penalty``, ``gap_penalty``, ``apart_penalty``) into ``out (E, N)``,
-    given the leader's goal distance ``used (E,)`` as measured when ``geodesic``
-    (else the Euclidean one is computed here and written to ``used``) and the slot
-    ``offsets (N-1, 2)``."""
-    n = pos.shape[1]
-    rc2 = (p.r_o + p.r_u + p.contact_tol) ** 2
-    reach2 = gap_reach2(offsets, p.r_u, p.r_o)
+def _penalties(pos, slot_of, obstacles, offsets, p, out):
+    """Subtract ``contact_penalty``, ``gap_penalty`` and ``apart_penalty`` (those that
+    are on, in this order) from one env's ``out (N,)``; returns nothing."""
+    n = pos.shape[0]
+    if p.contact_penalty > 0.0:
+        rc2 = (p.r_o + p.r_u + p.contact_tol) ** 2
+        for m in range(n):
+            touch = False
+            for k in range(obstacles.shape[0]):
+                dx = pos[m, 0] - obstacles[k, 0]
+                dy = pos[m, 1] - obstacles[k, 1]
+                if dx * dx + dy * dy <= rc2:
+                    touch = True
+                    break
+            if touch:
+                out[m] -= p.contact_penalty
+                if m > 0 and p.leader_pays and slot_of[m - 1] >= 0:
+                    out[0] -= p.contact_penalty
+    combined = False  # some aux docked (the leader heads a combination)
+    whole = True  # every aux docked
+    for m in range(1, n):
+        combined = combined or slot_of[m - 1] >= 0
+        whole = whole and slot_of[m - 1] >= 0
+    if p.gap_penalty > 0.0:
+        reach2 = gap_reach2(offsets, p.r_u, p.r_o)
+        for m in range(n):
+            if p.gap_whole:  # only the whole formation pays
+                docked = whole
+            else:
+                docked = combined if m == 0 else slot_of[m - 1] >= 0
+            if docked and in_narrow_gap(pos[m, 0], pos[m, 1], obstacles, offsets, p.r_u, p.r_o, reach2):
+                out[m] -= p.gap_penalty
+                if m > 0 and p.leader_pays:
+                    out[0] -= p.gap_penalty
+    if p.apart_penalty > 0.0 and not whole:  # every agent pays
+        for m in range(n):
+            out[m] -= p.apart_penalty
+
+
+@nb.njit(**_JIT)
+def _path_dr(field, pos, goal, obstacles, offsets, perms, p):
+    """Returns ``(path, straight)``: one env's dr with ``slot_distance`` ``"path_bound"``
+    (its goal ``field (n·n,)``, :func:`~rruav_bench.sim.geodesic.slot_path_env`) and
+    the straight dr of the same pass."""
+    na = pos.shape[0] - 1
+    dmat = np.empty((na, na))
+    straight = np.empty((na, na))
+    slot_path_env(field, pos, goal, obstacles, offsets, p.r_o + p.r_u, p.grid_n, p.grid_h, dmat, straight,
+                  np.empty(2), np.empty(na))
+    return dr_of(dmat, perms, p.dr_assignment), dr_of(straight, perms, p.dr_assignment)
+
+
+@nb.njit(**_JIT)
+def extras_env(pos, slot_of, obstacles, goal, field, offsets, perms, p, out):
+    """What the reward levers add to one env's :func:`combine_env` rewards (which pay
+    the Euclidean goal distance and the straight dr), into ``out (N,)`` float64, in
+    this order: ``goal_distance`` (the leader's goal term at the distance it measures)
+    and ``aux_goal_weight``, the penalties (:func:`_penalties`), then ``slot_distance``
+    ``"path_bound"`` (the aux's dr term and, with ``leader_dr_weight``, the leader's).
+    ``field (n·n,)``: the env's goal field where the model uses one.
+
+    Returns the leader's goal distance as ``goal_distance`` measures it."""
+    n = pos.shape[0]
+    euclid = _dist(pos[0, 0], pos[0, 1], goal[0], goal[1])
+    used = euclid
+    if p.geodesic:
+        used = path_length(field, pos[0], goal, obstacles, p.r_o + p.r_u, p.grid_n, p.grid_h)
+    out[0] = p.lam1 * p.w_goal * (euclid - used)
+    for m in range(1, n):
+        out[m] = -p.lam1 * p.aux_goal_weight * used
+    _penalties(pos, slot_of, obstacles, offsets, p, out)
+    if p.path_bound:
+        path, straight = _path_dr(field, pos, goal, obstacles, offsets, perms, p)
+        for m in range(1, n):
+            out[m] -= p.lam1 * p.w_dr * (path - straight)
+        out[0] -= p.lam1 * p.leader_dr_weight * (path - straight)
+    return used
+
+
+@nb.njit(**_JIT)
+def extras_batch(pos, slot_of, obstacles, goal, fields, offsets, perms, p, out, used):
+    """:func:`extras_env` of every env: ``out (E, N)`` and the leader's goal distances
+    ``used (E,)`` (``fields (E, n·n)``, or ``(E, 0)`` where the model uses none);
+    returns nothing."""
     for e in range(pos.shape[0]):
-        euclid = _dist(pos[e, 0, 0], pos[e, 0, 1], goal[e, 0], goal[e, 1])
-        if not geodesic:
-            used[e] = euclid
-        out[e, 0] = p.lam1 * p.w_goal * (euclid - used[e])
-        for m in range(1, n):
-            out[e, m] = -p.lam1 * p.aux_goal_weight * used[e]
-        if p.contact_penalty > 0.0:
-            for m in range(n):
-                touch = False
-                for k in range(obstacles.shape[1]):
-                    dx = pos[e, m, 0] - obstacles[e, k, 0]
-                    dy = pos[e, m, 1] - obstacles[e, k, 1]
-                    if dx * dx + dy * dy <= rc2:
-                        touch = True
-                        break
-                if touch:
-                    out[e, m] -= p.contact_penalty
-                    if m > 0 and p.leader_pays and slot_of[e, m - 1] >= 0:
-                        out[e, 0] -= p.contact_penalty
-        combined = False  # some aux docked (the leader heads a combination)
-        whole = True  # every aux docked
-        for m in range(1, n):
-            combined = combined or slot_of[e, m - 1] >= 0
-            whole = whole and slot_of[e, m - 1] >= 0
-        if p.gap_penalty > 0.0:
-            for m in range(n):
-                if p.gap_whole:  # only the whole formation pays
-                    docked = whole
-                else:
-                    docked = combined if m == 0 else slot_of[e, m - 1] >= 0
-                if docked and in_narrow_gap(pos[e, m, 0], pos[e, m, 1], obstacles[e], offsets, p.r_u, p.r_o,
-                                            reach2):
-                    out[e, m] -= p.gap_penalty
-                    if m > 0 and p.leader_pays:
-                        out[e, 0] -= p.gap_penalty
-        if p.apart_penalty > 0.0 and not whole:  # every agent pays
-            for m in range(n):
-                out[e, m] -= p.apart_penalty
+        used[e] = extras_env(pos[e], slot_of[e], obstacles[e], goal[e], fields[e], offsets, perms, p, out[e])
 
 
+@nb.njit(**_STAGE)
+def pay_env(pos, slot_of, obstacles, goal, field, offsets, perms, p, or_mod, pr, dmat, rew, ret):
+    """Stage 5, the rewards of one env's new state: what the step pays, into ``rew (N,)``
+    float32, added to the returns ``ret (N,)`` float64. Scratch: ``or_mod (N,)``,
+    ``pr (N-1,)``, ``dmat (N-1, N-1)``; ``field (n·n,)``: the goal field where the model
+    uses one.
+
+    The order of operations, on which the recorded numbers depend:
+
+    1. the raw terms (:func:`terms_env`) and their weighted sum (:func:`combine_env`)
+       in float64, rounded to float32 into ``rew``; the returns add it;
+    2. with a lever on (:func:`pays_levers`), what the levers add
+       (:func:`extras_env`) in float64, rounded to float32 on its own and added to
+       ``rew`` in float32; the returns add the difference of the two float32 rewards
+       (computed in float64), so that they sum the rewards paid.
+
+    Returns the leader's Euclidean goal distance (the reach test's)."""
+    dr, goal_dist = terms_env(pos, slot_of, obstacles, goal, offsets, perms, p, or_mod, pr, dmat)
+    combine_env(dr, goal_dist, or_mod, pr, slot_of, p, rew)
+    n = pos.shape[0]
+    for m in range(n):
+        ret[m] += rew[m]
+    if p.levers:
+        extra = np.empty(n)
+        extras_env(pos, slot_of, obstacles, goal, field, offsets, perms, p, extra)
+        for m in range(n):
+            paid = rew[m]
+            rew[m] = paid + np.float32(extra[m])
+            ret[m] += np.float64(rew[m]) - np.float64(paid)
+    return goal_dist
+
+
+@nb.njit(**_JIT)
+def rewards_batch(pos, slot_of, obstacles, goal, offsets, perms, p, rew, dr, goal_dist, or_mod, pr, dmat):
+    """Rewards ``rew (E, N)`` without the levers, and terms, of every env, in float64
+    (pure: reads state only; :func:`~rruav_bench.sim.rewards.rewards` adds the levers
+    in float64 and rounds once, the step rounds the two parts apiece,
+    :func:`pay_env`); returns nothing."""
+    for e in range(pos.shape[0]):
+        d, g = terms_env(
+            pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e], dmat[e]
+        )
+        dr[e] = d
+        goal_dist[e] = g
+        combine_env(d, g, or_mod[e], pr[e], slot_of[e], p, rew[e])
+
+
+# ----------------------------------------------------------------------------------
+# observations (DESIGN §3)
+# ----------------------------------------------------------------------------------
 @nb.njit(**_JIT)
 def obs_env(pos, vel, obstacles, goal, offsets, lead_out, aux_out):
     """Leader observation ``(2+4N+2K+2,)`` and aux observations
@@ -896,9 +992,10 @@ class StepArrays(NamedTuple):
     # this step's input
     actions: np.ndarray  #: (E, N, 2) commands (norms clipped to 1 here)
     noise: np.ndarray  #: (E, 2) standard normal draws of the switch-off disturbance
-    # the model (model_arrays)
+    # the model (model_arrays) and the layouts' goal fields
     offsets: np.ndarray  #: (N-1, 2) slot offsets
     perms: np.ndarray  #: (P, N-1) int64 aux-to-slot permutations
+    fields: np.ndarray  #: (E, n·n) float32 goal fields (rewards.goal_fields); (E, 0): the model uses none
     # the episode statistics, added to
     acc: np.ndarray  #: (E, N_ACC) the ACC_* layout
     ret: np.ndarray  #: (E, N) undiscounted returns
@@ -968,21 +1065,17 @@ def _record(e, a, p, goal_dist, released, docked, spread, members, hit_obstacle,
 @nb.njit(**_JIT)
 def _step_one(e, a, p):
     """One step of env ``e`` of the batch ``a`` (:class:`StepArrays`), in place: stages
-    (1)-(4) (:func:`_step_env`), (5) the new state's rewards (:func:`terms_env`,
-    :func:`combine_env`), contacts (:func:`contacts_env`) and observations
-    (:func:`obs_env`), (6) the episode statistics and flags (:func:`_record`). Returns
-    nothing."""
+    (1)-(4) (:func:`_step_env`), (5) the new state's rewards (:func:`pay_env`), contacts
+    (:func:`contacts_env`) and observations (:func:`obs_env`), (6) the episode
+    statistics and flags (:func:`_record`). Returns nothing."""
     pos, slot_of, obstacles, goal = a.pos[e], a.slot_of[e], a.obstacles[e], a.goal[e]
     released, docked, spread, members, touched = _step_env(
         pos, a.vel[e], slot_of, a.armed[e], obstacles, a.actions[e], a.noise[e], a.offsets, a.cmd[e],
         a.old[e], p,
     )
     a.t[e] += 1
-    dr, goal_dist = terms_env(pos, slot_of, obstacles, goal, a.offsets, a.perms, p, a.or_mod[e], a.pr[e],
-                              a.dmat[e])
-    combine_env(dr, goal_dist, a.or_mod[e], a.pr[e], slot_of, p, a.rew[e])
-    for m in range(pos.shape[0]):
-        a.ret[e, m] += a.rew[e, m]
+    goal_dist = pay_env(pos, slot_of, obstacles, goal, a.fields[e], a.offsets, a.perms, p, a.or_mod[e],
+                        a.pr[e], a.dmat[e], a.rew[e], a.ret[e])
     hit_obstacle, hit_module, deep_module, module_depth = contacts_env(pos, slot_of, obstacles, p)
     obs_env(pos, a.vel[e], obstacles, goal, a.offsets, a.lead_obs[e], a.aux_obs[e])
     _record(e, a, p, goal_dist, released, docked, spread, members, hit_obstacle or touched, hit_module,

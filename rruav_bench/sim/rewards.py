@@ -13,7 +13,6 @@ import numpy as np
 
 from . import geodesic, kernels
 from .config import SimConfig
-from .formation import slot_offsets
 from .state import State
 
 
@@ -68,11 +67,9 @@ def _compute(state: State, cfg: SimConfig) -> tuple[np.ndarray, RewardTerms]:
 
 def extra_terms(cfg: SimConfig) -> bool:
     """Whether ``goal_distance``, ``aux_goal_weight``, ``slot_distance``,
-    ``contact_penalty``, ``gap_penalty`` or ``apart_penalty`` change the kernel's rewards
-    (:func:`reward_extras`; the kernel pays ``leader_dr_weight`` with the straight dr
-    itself)."""
-    return (cfg.goal_distance != "euclidean" or cfg.aux_goal_weight > 0 or cfg.contact_penalty > 0
-            or cfg.slot_distance != "euclidean" or cfg.gap_penalty > 0 or cfg.apart_penalty > 0)
+    ``contact_penalty``, ``gap_penalty`` or ``apart_penalty`` add to the rewards of the
+    paper's terms (:func:`reward_extras`; :func:`~rruav_bench.sim.kernels.pays_levers`)."""
+    return kernels.pays_levers(cfg)
 
 
 def uses_fields(cfg: SimConfig) -> bool:
@@ -85,25 +82,24 @@ def reward_extras(pos: np.ndarray, slot_of: np.ndarray, obstacles: np.ndarray, g
                   params: kernels.KernelParams | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(extra (E, N), goal_dist (E,))``: what ``goal_distance``, ``aux_goal_weight``,
     ``slot_distance`` (for the aux's and, with ``leader_dr_weight``, the leader's dr)
-    ``contact_penalty``, ``gap_penalty`` and ``apart_penalty`` add to the kernel's rewards
-    (which pay the Euclidean goal distance and the straight dr), and the leader's goal
-    distance as ``goal_distance`` measures it (``fields``: the layouts'
+    ``contact_penalty``, ``gap_penalty`` and ``apart_penalty`` add to the rewards of the
+    paper's terms (which pay the Euclidean goal distance and the straight dr), and the
+    leader's goal distance as ``goal_distance`` measures it (``fields``: the layouts'
     :func:`goal_fields`, built here when not given; ``params``: ``kernel_params(cfg)``
-    when the caller has it). One fused kernel,
-    :func:`~rruav_bench.sim.kernels.extras_batch`."""
-    geodesic = cfg.goal_distance == "geodesic"
+    when the caller has it). The step kernel pays the same
+    (:func:`~rruav_bench.sim.kernels.extras_env`, one env of the batch
+    :func:`~rruav_bench.sim.kernels.extras_batch` run here)."""
     if uses_fields(cfg) and fields is None:
         fields = goal_fields(obstacles, goal, cfg)
-    used = geodesic_goal_distance(pos[:, 0], goal, obstacles, cfg, fields) if geodesic else np.empty(len(pos))
-    out = np.empty((len(pos), cfg.n_modules))
+    e = len(pos)
+    if fields is None:
+        fields = np.zeros((e, 0), dtype=np.float32)
+    offsets, perms = kernels.model_arrays(cfg)
+    out, used = np.empty((e, cfg.n_modules)), np.empty(e)
     kernels.extras_batch(np.ascontiguousarray(pos, dtype=np.float64), np.ascontiguousarray(slot_of),
-                         np.ascontiguousarray(obstacles, dtype=np.float64), np.ascontiguousarray(goal),
-                         used, geodesic, slot_offsets(cfg.formation, cfg.module_radius),
-                         kernels.kernel_params(cfg) if params is None else params, out)
-    if cfg.slot_distance == "path_bound":
-        path_dr, straight_dr = slot_path_dr(pos, obstacles, goal, cfg, fields)
-        out[:, 1:] -= (cfg.lambda1 * cfg.w_dr * (path_dr - straight_dr))[:, None]
-        out[:, 0] -= cfg.lambda1 * cfg.leader_dr_weight * (path_dr - straight_dr)
+                         np.ascontiguousarray(obstacles, dtype=np.float64),
+                         np.ascontiguousarray(goal, dtype=np.float64), fields, offsets, perms,
+                         kernels.kernel_params(cfg) if params is None else params, out, used)
     return out, used
 
 

@@ -17,7 +17,7 @@ from .config import SimConfig
 from .geodesic import grid_cells
 from .metrics import agent_names, episode_metrics
 from .observations import ObsLayout, write_path
-from .rewards import extra_terms, goal_fields, reward_extras, uses_fields
+from .rewards import goal_fields, uses_fields
 from .state import State
 
 Obs = tuple[np.ndarray, np.ndarray]
@@ -106,10 +106,10 @@ class Sim:
         self._flags = np.zeros((e, kernels.N_FLAGS), dtype=np.int8)
         self._zero_noise = np.zeros((e, 2))
         self._needs_reset = np.ones(e, dtype=bool)
-        self._extra_terms = extra_terms(self.cfg)
         # the goal fields of goal_distance="geodesic", observe_path and slot_distance, one per env
-        # (derived from the layout)
+        # (derived from the layout); the step kernel is given (E, 0) where the model uses none
         self._fields = None
+        self._no_fields = np.zeros((e, 0), dtype=np.float32)
         if uses_fields(self.cfg):
             self._fields = np.zeros((e, grid_cells()[0] ** 2), dtype=np.float32)
         self._field_cache: dict[int, np.ndarray] = {}
@@ -275,16 +275,11 @@ class Sim:
         kernels.step_batch(kernels.StepArrays(
             pos=st.pos, vel=st.vel, slot_of=st.slot_of, armed=st.armed, t=st.t, obstacles=st.obstacles,
             goal=st.goal, actions=actions, noise=noise, offsets=self._offsets, perms=self._perms,
-            acc=self._acc, ret=self._ret, tail=self._tail, cmd=self._cmd, old=self._old, or_mod=self._or,
-            pr=self._pr, dmat=self._dmat, lead_obs=obs[0], aux_obs=obs[1], rew=rew, flags=self._flags,
+            fields=self._no_fields if self._fields is None else self._fields, acc=self._acc, ret=self._ret,
+            tail=self._tail, cmd=self._cmd, old=self._old, or_mod=self._or, pr=self._pr, dmat=self._dmat,
+            lead_obs=obs[0], aux_obs=obs[1], rew=rew, flags=self._flags,
         ), self._params)
         self._write_path(obs)
-        if self._extra_terms:  # goal_distance, aux_goal_weight, the penalties: not in the step kernel
-            paid = rew.copy()
-            extra, _ = reward_extras(st.pos, st.slot_of, st.obstacles, st.goal, self.cfg, self._fields,
-                                     self._params)
-            rew += extra.astype(np.float32)
-            self._ret += rew.astype(np.float64) - paid  # returns add up the float32 rewards paid
         terminated = self._flags[:, kernels.FLAG_TERMINATED].astype(bool)
         truncated = self._flags[:, kernels.FLAG_TRUNCATED].astype(bool)
         info: dict[str, Any] = {

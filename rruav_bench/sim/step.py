@@ -14,7 +14,7 @@ import numpy as np
 from . import kernels
 from .config import SimConfig
 from .observations import ObsLayout, write_path
-from .rewards import extra_terms, goal_fields, reward_extras, uses_fields
+from .rewards import goal_fields, uses_fields
 from .state import State
 
 
@@ -78,18 +78,17 @@ def step(
     acc[:, kernels.ACC_TIME_TO_GOAL] = -1.0
     acc[:, kernels.ACC_FIRST_CONTACT] = -1.0
     flags = np.zeros((e, kernels.N_FLAGS), dtype=np.int8)
+    fields = goal_fields(state.obstacles, state.goal, cfg) if uses_fields(cfg) else None  # built once
     kernels.step_batch(kernels.StepArrays(
         pos=new.pos, vel=new.vel, slot_of=new.slot_of, armed=new.armed, t=new.t, obstacles=new.obstacles,
         goal=new.goal, actions=actions, noise=noise, offsets=offsets, perms=perms,
-        acc=acc, ret=np.zeros((e, n)), tail=np.zeros(e, dtype=np.uint64), cmd=np.zeros((e, n, 2)),
+        fields=np.zeros((e, 0), dtype=np.float32) if fields is None else fields, acc=acc,
+        ret=np.zeros((e, n)), tail=np.zeros(e, dtype=np.uint64), cmd=np.zeros((e, n, 2)),
         old=np.zeros((e, n, 2)), or_mod=np.zeros((e, n)), pr=np.zeros((e, n - 1)),
         dmat=np.zeros((e, n - 1, n - 1)), lead_obs=lead, aux_obs=aux, rew=rew, flags=flags,
     ), kernels.kernel_params(cfg))
-    fields = goal_fields(new.obstacles, new.goal, cfg) if uses_fields(cfg) else None  # built once
     if layout.path:
         write_path(lead, aux, new.pos, new.obstacles, new.goal, cfg, layout, fields)
-    if extra_terms(cfg):  # the levers the kernel does not pay (goal_distance, aux_goal_weight, ...)
-        rew += reward_extras(new.pos, new.slot_of, new.obstacles, new.goal, cfg, fields)[0].astype(np.float32)
     events = StepEvents(
         rewards=rew,
         obs=(lead, aux),
