@@ -5,13 +5,19 @@ batch kernels that loop over the environments (with ``prange`` on all cores
 for large batches, see :data:`PARALLEL_MIN_ENVS`); the public
 pure functions in :mod:`rewards` and :mod:`observations` and the stateful
 :class:`~rruav_bench.sim.simulator.Sim` all call these, so the model exists
-once. The order of one step is DESIGN §1's: (1) switch, (2) executed
-commands, (3) move with hard obstacles and walls, (4) dock, (5) rewards,
-collisions and observations of the new state.
+once. One step of one env (:func:`_step_one`) is DESIGN §1's stages, a numba
+function each: the commands norm-clipped (:func:`_clip_commands`), (1) the switch
+(:func:`_switch`), (2) the executed command (:func:`_command`), (3) the move with
+hard obstacles and walls (:func:`_move`), (4) docking and re-arming (:func:`_dock`,
+:func:`_rearm`), (5) the new state's rewards, all of them in one place
+(:func:`pay_env`: the paper's terms, their weights and the levers), its contacts
+(:func:`contacts_env`) and observations (:func:`obs_env`), (6) the episode
+statistics and flags (:func:`_record`).
 
 Scalars come in a :class:`KernelParams` named tuple built from a
 :class:`~rruav_bench.sim.config.SimConfig` by :func:`kernel_params`; no
-constant of the model is written here.
+constant of the model is written here. The step's arrays come in a
+:class:`StepArrays` named tuple (:func:`step_batch`).
 """
 
 from __future__ import annotations
@@ -169,7 +175,7 @@ def kernel_params(cfg: SimConfig) -> KernelParams:
 
 
 def pays_levers(cfg: SimConfig) -> bool:
-    """Whether ``goal_distance``, ``aux_goal_weight``, ``slot_distance``,
+    """Returns whether ``goal_distance``, ``aux_goal_weight``, ``slot_distance``,
     ``contact_penalty``, ``gap_penalty`` or ``apart_penalty`` change the rewards of
     :func:`combine_env` (what :func:`extras_env` adds; ``leader_dr_weight`` with the
     straight dr is paid by :func:`combine_env` itself)."""
@@ -178,7 +184,7 @@ def pays_levers(cfg: SimConfig) -> bool:
 
 
 def model_arrays(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Slot offsets ``(N-1, 2)`` and the table of all aux-to-slot permutations
+    """Returns the slot offsets ``(N-1, 2)`` and the table of all aux-to-slot permutations
     ``(P, N-1)`` used by the assignment form of dr."""
     offsets = slot_offsets(cfg.formation, cfg.module_radius)
     perms = np.array(list(itertools.permutations(range(cfg.n_aux))), dtype=np.int64)
@@ -199,17 +205,20 @@ _STAGE = dict(inline="always", **_JIT)
 # ----------------------------------------------------------------------------------
 @nb.njit(inline="always", **_JIT)
 def _clip0(x):
+    """Returns ``max(x, 0)``."""
     return x if x > 0.0 else 0.0
 
 
 @nb.njit(inline="always", **_JIT)
 def _dist(ax, ay, bx, by):
+    """Returns the distance of ``(ax, ay)`` and ``(bx, by)``."""
     return math.sqrt((ax - bx) ** 2 + (ay - by) ** 2)
 
 
 @nb.njit(**_JIT)
 def _similar(ax, ay, bx, by, cosine, dist_thr, cos_thr, hover_eps):
-    """The switch's obey test of command a against the leader's command b."""
+    """Returns whether command a passes the switch's obey test against the leader's
+    command b."""
     if not cosine:
         return _dist(ax, ay, bx, by) <= dist_thr
     na = math.sqrt(ax * ax + ay * ay)
@@ -227,7 +236,7 @@ def _similar(ax, ay, bx, by, cosine, dist_thr, cos_thr, hover_eps):
 def stays_docked(cmd, lead, p, out):
     """The switch's stay-docked test (:func:`_similar` with the release thresholds) of
     docked aux commands ``cmd (M, 2)`` against their leaders' ``lead (M, 2)``, both
-    norm-clipped, into ``out (M,)`` bool."""
+    norm-clipped, into ``out (M,)`` bool; returns ``out``."""
     for m in range(cmd.shape[0]):
         out[m] = _similar(cmd[m, 0], cmd[m, 1], lead[m, 0], lead[m, 1], p.cosine, p.release_dist,
                           p.release_cos, p.hover_eps)
@@ -236,7 +245,7 @@ def stays_docked(cmd, lead, p, out):
 
 @nb.njit(**_JIT)
 def _arena_fraction(px, py, dx, dy, p):
-    """Largest t in [0, 1] such that p + t·d keeps the module inside the arena."""
+    """Returns the largest t in [0, 1] such that p + t·d keeps the module inside the arena."""
     t = 1.0
     if dx > 0.0:
         t = min(t, (p.arena_hi - px) / dx)
@@ -251,7 +260,7 @@ def _arena_fraction(px, py, dx, dy, p):
 
 @nb.njit(**_JIT)
 def _tangent(qx, qy, rx, ry, obstacles, p):
-    """``contact_slide``: the displacement ``r`` of a module at ``q`` without its
+    """``contact_slide``: returns the displacement ``r`` of a module at ``q`` without its
     components into every cylinder it touches and into the arena edge it is on."""
     rc = p.r_o + p.r_u + p.contact_tol
     for k in range(obstacles.shape[0]):
@@ -277,8 +286,8 @@ def _tangent(qx, qy, rx, ry, obstacles, p):
 
 @nb.njit(**_JIT)
 def _move_fraction(px, py, dx, dy, obstacles, p):
-    """Largest t in [0, 1] such that p + t·d keeps the module inside the arena
-    and (hard obstacles) no closer than r_o + r_u to any obstacle centre."""
+    """Returns the largest t in [0, 1] such that p + t·d keeps the module inside the
+    arena and (hard obstacles) no closer than r_o + r_u to any obstacle centre."""
     t = _arena_fraction(px, py, dx, dy, p)
     if not p.hard:
         return t
@@ -326,7 +335,7 @@ def _move_combination(pos, slot_of, dx, dy, obstacles, offsets, p):
 
 @nb.njit(**_JIT)
 def _cut_by_cylinder(pos, slot_of, dx, dy, obstacles, p):
-    """Whether a cylinder (not the arena edge) cuts the combination's move ``d`` short."""
+    """Returns whether a cylinder (not the arena edge) cuts the combination's move ``d`` short."""
     for m in range(pos.shape[0]):
         if m == 0 or slot_of[m - 1] >= 0:
             if _move_fraction(pos[m, 0], pos[m, 1], dx, dy, obstacles, p) < _arena_fraction(
@@ -337,8 +346,8 @@ def _cut_by_cylinder(pos, slot_of, dx, dy, obstacles, p):
 
 @nb.njit(**_JIT)
 def _slot_valid(sx, sy, obstacles, p):
-    """A slot can take a module: inside the arena and (hard obstacles) clear of
-    contact with every cylinder, so that a docking snap never creates a contact."""
+    """Returns whether a slot can take a module: inside the arena and (hard obstacles)
+    clear of contact with every cylinder, so that a docking snap never creates a contact."""
     if sx < p.arena_lo or sx > p.arena_hi or sy < p.arena_lo or sy > p.arena_hi:
         return False
     if p.hard:
@@ -350,11 +359,12 @@ def _slot_valid(sx, sy, obstacles, p):
 
 
 # ----------------------------------------------------------------------------------
-# rewards (DESIGN §2)
+# rewards (DESIGN §2), all of them: the terms, their weights, the levers; what the step
+# pays is pay_env
 # ----------------------------------------------------------------------------------
 @nb.njit(**_JIT)
 def dr_of(dmat, perms, assignment):
-    """dr from the aux-to-slot distances ``dmat[i, f]``: the minimum over the
+    """Returns dr from the aux-to-slot distances ``dmat[i, f]``: the minimum over the
     one-to-one assignments ``perms`` (``assignment``), else the literal
     Σ_slots min_aux."""
     n_aux = dmat.shape[0]
@@ -379,7 +389,7 @@ def dr_of(dmat, perms, assignment):
 
 @nb.njit(**_JIT)
 def dr_batch(dmat, perms, assignment, out):
-    """:func:`dr_of` of every env's ``dmat (E, N-1, N-1)`` into ``out (E,)``."""
+    """:func:`dr_of` of every env's ``dmat (E, N-1, N-1)`` into ``out (E,)``; returns ``out``."""
     for e in range(dmat.shape[0]):
         out[e] = dr_of(dmat[e], perms, assignment)
     return out
@@ -646,8 +656,8 @@ def rewards_batch(pos, slot_of, obstacles, goal, offsets, perms, p, rew, dr, goa
 # ----------------------------------------------------------------------------------
 @nb.njit(**_JIT)
 def obs_env(pos, vel, obstacles, goal, offsets, lead_out, aux_out):
-    """Leader observation ``(2+4N+2K+2,)`` and aux observations
-    ``(N-1, 2+4N+2K+2(N-1))`` of one env, float32."""
+    """The leader observation ``(2+4N+2K+2,)`` into ``lead_out`` and the aux observations
+    ``(N-1, 2+4N+2K+2(N-1))`` into ``aux_out`` of one env, float32; returns nothing."""
     n = pos.shape[0]
     kk = obstacles.shape[0]
     lx = pos[0, 0]
@@ -681,13 +691,15 @@ def obs_env(pos, vel, obstacles, goal, offsets, lead_out, aux_out):
 
 @nb.njit(**_JIT)
 def obs_batch(pos, vel, obstacles, goal, offsets, lead_obs, aux_obs):
+    """:func:`obs_env` of every env; returns nothing."""
     for e in range(pos.shape[0]):
         obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
 
 
 @nb.njit(**_JIT)
 def obs_rows(rows, pos, vel, obstacles, goal, offsets, lead_obs, aux_obs):
-    """Observations of the envs listed in ``rows`` only (after a partial reset)."""
+    """:func:`obs_env` of the envs listed in ``rows`` only (after a partial reset);
+    returns nothing."""
     for r in range(rows.shape[0]):
         e = rows[r]
         obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
@@ -698,7 +710,7 @@ def obs_rows(rows, pos, vel, obstacles, goal, offsets, lead_obs, aux_obs):
 # ----------------------------------------------------------------------------------
 @nb.njit(**_JIT)
 def contacts_env(pos, slot_of, obstacles, p):
-    """Contacts of one env's state: ``(obstacle, module, deep, depth)``.
+    """Returns the contacts of one env's state: ``(obstacle, module, deep, depth)``.
 
     ``obstacle``: a module touches a cylinder. For every pair of modules not
     docked together whose centres are closer than ``2 r_u - contact_tol``, the
@@ -732,8 +744,8 @@ def contacts_env(pos, slot_of, obstacles, p):
 
 @nb.njit(inline="always", **_JIT)
 def _member_mean(cmd, slot_of, lead_x, lead_y):
-    """The mean command of the leader (``lead_x, lead_y``) and the docked aux, and
-    their number."""
+    """Returns ``(mx, my, count)``: the mean command of the leader (``lead_x, lead_y``)
+    and the docked aux, and their number."""
     mx = lead_x
     my = lead_y
     cnt = 1
@@ -982,35 +994,35 @@ class StepArrays(NamedTuple):
     array is C-contiguous."""
 
     # the state (a State's arrays), advanced in place
-    pos: np.ndarray  #: (E, N, 2) module centres, leader first
-    vel: np.ndarray  #: (E, N, 2) observed velocities
-    slot_of: np.ndarray  #: (E, N-1) int64 slot of each aux, -1 undocked
-    armed: np.ndarray  #: (E, N-1) bool magnets that may dock
-    t: np.ndarray  #: (E,) int64 steps taken in the episode
-    obstacles: np.ndarray  #: (E, K, 2) read only
-    goal: np.ndarray  #: (E, 2) read only
+    pos: np.ndarray  # (E, N, 2) module centres, leader first
+    vel: np.ndarray  # (E, N, 2) observed velocities
+    slot_of: np.ndarray  # (E, N-1) int64 slot of each aux, -1 undocked
+    armed: np.ndarray  # (E, N-1) bool magnets that may dock
+    t: np.ndarray  # (E,) int64 steps taken in the episode
+    obstacles: np.ndarray  # (E, K, 2) read only
+    goal: np.ndarray  # (E, 2) read only
     # this step's input
-    actions: np.ndarray  #: (E, N, 2) commands (norms clipped to 1 here)
-    noise: np.ndarray  #: (E, 2) standard normal draws of the switch-off disturbance
+    actions: np.ndarray  # (E, N, 2) commands (norms clipped to 1 here)
+    noise: np.ndarray  # (E, 2) standard normal draws of the switch-off disturbance
     # the model (model_arrays) and the layouts' goal fields
-    offsets: np.ndarray  #: (N-1, 2) slot offsets
-    perms: np.ndarray  #: (P, N-1) int64 aux-to-slot permutations
-    fields: np.ndarray  #: (E, n·n) float32 goal fields (rewards.goal_fields); (E, 0): the model uses none
+    offsets: np.ndarray  # (N-1, 2) slot offsets
+    perms: np.ndarray  # (P, N-1) int64 aux-to-slot permutations
+    fields: np.ndarray  # (E, n·n) float32 goal fields (rewards.goal_fields); (E, 0): the model uses none
     # the episode statistics, added to
-    acc: np.ndarray  #: (E, N_ACC) the ACC_* layout
-    ret: np.ndarray  #: (E, N) undiscounted returns
-    tail: np.ndarray  #: (E,) uint64 assembled-or-not bits of the last tail_window steps
+    acc: np.ndarray  # (E, N_ACC) the ACC_* layout
+    ret: np.ndarray  # (E, N) undiscounted returns
+    tail: np.ndarray  # (E,) uint64 assembled-or-not bits of the last tail_window steps
     # scratch
-    cmd: np.ndarray  #: (E, N, 2) the clipped commands
-    old: np.ndarray  #: (E, N, 2) the positions before the move
-    or_mod: np.ndarray  #: (E, N) obstacle terms
-    pr: np.ndarray  #: (E, N-1) pseudo-collision terms
-    dmat: np.ndarray  #: (E, N-1, N-1) aux-to-slot distances
+    cmd: np.ndarray  # (E, N, 2) the clipped commands
+    old: np.ndarray  # (E, N, 2) the positions before the move
+    or_mod: np.ndarray  # (E, N) obstacle terms
+    pr: np.ndarray  # (E, N-1) pseudo-collision terms
+    dmat: np.ndarray  # (E, N-1, N-1) aux-to-slot distances
     # this step's outputs, written
-    lead_obs: np.ndarray  #: (E, d_l) float32
-    aux_obs: np.ndarray  #: (E, N-1, d_a) float32
-    rew: np.ndarray  #: (E, N) float32, leader first
-    flags: np.ndarray  #: (E, N_FLAGS) int8, the FLAG_* layout
+    lead_obs: np.ndarray  # (E, d_l) float32
+    aux_obs: np.ndarray  # (E, N-1, d_a) float32
+    rew: np.ndarray  # (E, N) float32, leader first
+    flags: np.ndarray  # (E, N_FLAGS) int8, the FLAG_* layout
 
 
 @nb.njit(**_STAGE)
