@@ -78,7 +78,7 @@ def rollouts() -> dict[str, tuple[str, SimConfig, int, int]]:
 
 class _Digests:
     def __init__(self) -> None:
-        self.parts: dict[str, hashlib._Hash] = {}
+        self.parts: dict = {}
 
     def add(self, part: str, name: str, value) -> None:
         h = self.parts.setdefault(part, hashlib.sha256())
@@ -126,9 +126,10 @@ def rollout_digests(task: str, cfg: SimConfig, num_envs: int, steps: int) -> dic
                 d.add("info", name, info[name])
             for name in sorted(info["metrics"]):
                 d.add("metrics", name, info["metrics"][name])
-        d.add("accumulators", "acc", sim._acc)
-        d.add("accumulators", "ret", sim._ret)
-        d.add("accumulators", "tail", sim._tail)
+        run = sim.state_dict()["arrays"]  # the episode accumulators among them
+        d.add("accumulators", "acc", run["_acc"])
+        d.add("accumulators", "ret", run["_ret"])
+        d.add("accumulators", "tail", run["_tail"])
         if k % 25 == 0:  # the pure functions on the state before this step and after it
             noise = rng.standard_normal((num_envs, 2))
             new, ev = step(before, acts, cfg, noise)
