@@ -5,13 +5,19 @@ batch kernels that loop over the environments (with ``prange`` on all cores
 for large batches, see :data:`PARALLEL_MIN_ENVS`); the public
 pure functions in :mod:`rewards` and :mod:`observations` and the stateful
 :class:`~rruav_bench.sim.simulator.Sim` all call these, so the model exists
-once. The order of one step is DESIGN §1's: (1) switch, (2) executed
-commands, (3) move with hard obstacles and walls, (4) dock, (5) rewards,
-collisions and observations of the new state.
+once. One step of one env (:func:`_step_one`) is DESIGN §1's stages, a numba
+function each: the commands norm-clipped (:func:`_clip_commands`), (1) the switch
+(:func:`_switch`), (2) the executed command (:func:`_command`), (3) the move with
+hard obstacles and walls (:func:`_move`), (4) docking and re-arming (:func:`_dock`,
+:func:`_rearm`), (5) the new state's rewards, all of them in one place
+(:func:`pay_env`: the paper's terms, their weights and the levers), its contacts
+(:func:`contacts_env`) and observations (:func:`obs_env`), (6) the episode
+statistics and flags (:func:`_record`).
 
 Scalars come in a :class:`KernelParams` named tuple built from a
 :class:`~rruav_bench.sim.config.SimConfig` by :func:`kernel_params`; no
-constant of the model is written here.
+constant of the model is written here. The step's arrays come in a
+:class:`StepArrays` named tuple (:func:`step_batch`).
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ import numpy as np
 
 from .config import SimConfig
 from .formation import slot_offsets
+from .geodesic import grid_cells, path_length, slot_path_env
 
 # --- accumulator layout of per-episode statistics (one float64 row per env) ----
 ACC_REACHED = 0  # 1.0 once the leader has reached the goal
@@ -104,10 +111,16 @@ class KernelParams(NamedTuple):
     gap_whole: bool
     apart_penalty: float
     contact_depth: float
+    levers: bool  # pays_levers(cfg): the step adds extras_env to the rewards
+    geodesic: bool  # goal_distance == "geodesic"
+    path_bound: bool  # slot_distance == "path_bound"
+    grid_n: int  # the goal fields' cells per side (geodesic.grid_cells)
+    grid_h: float  # and their size
 
 
 def kernel_params(cfg: SimConfig) -> KernelParams:
-    """The kernels' view of a config."""
+    """Returns the kernels' view of a config."""
+    grid_n, grid_h = grid_cells()
     return KernelParams(
         n=cfg.n_modules,
         r_u=float(cfg.module_radius),
@@ -153,11 +166,25 @@ def kernel_params(cfg: SimConfig) -> KernelParams:
         gap_whole=cfg.gap_penalty_scope == "whole",
         apart_penalty=float(cfg.apart_penalty),
         contact_depth=MODULE_CONTACT_DEPTH * float(cfg.module_radius),
+        levers=pays_levers(cfg),
+        geodesic=cfg.goal_distance == "geodesic",
+        path_bound=cfg.slot_distance == "path_bound",
+        grid_n=grid_n,
+        grid_h=float(grid_h),
     )
 
 
+def pays_levers(cfg: SimConfig) -> bool:
+    """Returns whether ``goal_distance``, ``aux_goal_weight``, ``slot_distance``,
+    ``contact_penalty``, ``gap_penalty`` or ``apart_penalty`` change the rewards of
+    :func:`combine_env` (what :func:`extras_env` adds; ``leader_dr_weight`` with the
+    straight dr is paid by :func:`combine_env` itself)."""
+    return (cfg.goal_distance != "euclidean" or cfg.aux_goal_weight > 0 or cfg.contact_penalty > 0
+            or cfg.slot_distance != "euclidean" or cfg.gap_penalty > 0 or cfg.apart_penalty > 0)
+
+
 def model_arrays(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Slot offsets ``(N-1, 2)`` and the table of all aux-to-slot permutations
+    """Returns the slot offsets ``(N-1, 2)`` and the table of all aux-to-slot permutations
     ``(P, N-1)`` used by the assignment form of dr."""
     offsets = slot_offsets(cfg.formation, cfg.module_radius)
     perms = np.array(list(itertools.permutations(range(cfg.n_aux))), dtype=np.int64)
@@ -165,6 +192,12 @@ def model_arrays(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
 
 
 _JIT = dict(cache=True)
+#: the stages of the step (one numba function each, for the reader) are inlined into
+#: :func:`_step_one` at numba's IR level: as calls they made a step of 64 envs 25 %
+#: slower (each call passes its arrays' structs and counts their references).
+#: ``_step_one`` itself stays a call: inlined into the ``prange`` loop of
+#: ``_step_parallel`` it gave other numbers than the serial kernel (numba 0.68)
+_STAGE = dict(inline="always", **_JIT)
 
 
 # ----------------------------------------------------------------------------------
@@ -172,17 +205,20 @@ _JIT = dict(cache=True)
 # ----------------------------------------------------------------------------------
 @nb.njit(inline="always", **_JIT)
 def _clip0(x):
+    """Returns ``max(x, 0)``."""
     return x if x > 0.0 else 0.0
 
 
 @nb.njit(inline="always", **_JIT)
 def _dist(ax, ay, bx, by):
+    """Returns the distance of ``(ax, ay)`` and ``(bx, by)``."""
     return math.sqrt((ax - bx) ** 2 + (ay - by) ** 2)
 
 
 @nb.njit(**_JIT)
 def _similar(ax, ay, bx, by, cosine, dist_thr, cos_thr, hover_eps):
-    """The switch's obey test of command a against the leader's command b."""
+    """Returns whether command a passes the switch's obey test against the leader's
+    command b."""
     if not cosine:
         return _dist(ax, ay, bx, by) <= dist_thr
     na = math.sqrt(ax * ax + ay * ay)
@@ -200,7 +236,7 @@ def _similar(ax, ay, bx, by, cosine, dist_thr, cos_thr, hover_eps):
 def stays_docked(cmd, lead, p, out):
     """The switch's stay-docked test (:func:`_similar` with the release thresholds) of
     docked aux commands ``cmd (M, 2)`` against their leaders' ``lead (M, 2)``, both
-    norm-clipped, into ``out (M,)`` bool."""
+    norm-clipped, into ``out (M,)`` bool; returns ``out``."""
     for m in range(cmd.shape[0]):
         out[m] = _similar(cmd[m, 0], cmd[m, 1], lead[m, 0], lead[m, 1], p.cosine, p.release_dist,
                           p.release_cos, p.hover_eps)
@@ -209,7 +245,7 @@ def stays_docked(cmd, lead, p, out):
 
 @nb.njit(**_JIT)
 def _arena_fraction(px, py, dx, dy, p):
-    """Largest t in [0, 1] such that p + t·d keeps the module inside the arena."""
+    """Returns the largest t in [0, 1] such that p + t·d keeps the module inside the arena."""
     t = 1.0
     if dx > 0.0:
         t = min(t, (p.arena_hi - px) / dx)
@@ -224,7 +260,7 @@ def _arena_fraction(px, py, dx, dy, p):
 
 @nb.njit(**_JIT)
 def _tangent(qx, qy, rx, ry, obstacles, p):
-    """``contact_slide``: the displacement ``r`` of a module at ``q`` without its
+    """``contact_slide``: returns the displacement ``r`` of a module at ``q`` without its
     components into every cylinder it touches and into the arena edge it is on."""
     rc = p.r_o + p.r_u + p.contact_tol
     for k in range(obstacles.shape[0]):
@@ -250,8 +286,8 @@ def _tangent(qx, qy, rx, ry, obstacles, p):
 
 @nb.njit(**_JIT)
 def _move_fraction(px, py, dx, dy, obstacles, p):
-    """Largest t in [0, 1] such that p + t·d keeps the module inside the arena
-    and (hard obstacles) no closer than r_o + r_u to any obstacle centre."""
+    """Returns the largest t in [0, 1] such that p + t·d keeps the module inside the
+    arena and (hard obstacles) no closer than r_o + r_u to any obstacle centre."""
     t = _arena_fraction(px, py, dx, dy, p)
     if not p.hard:
         return t
@@ -299,7 +335,7 @@ def _move_combination(pos, slot_of, dx, dy, obstacles, offsets, p):
 
 @nb.njit(**_JIT)
 def _cut_by_cylinder(pos, slot_of, dx, dy, obstacles, p):
-    """Whether a cylinder (not the arena edge) cuts the combination's move ``d`` short."""
+    """Returns whether a cylinder (not the arena edge) cuts the combination's move ``d`` short."""
     for m in range(pos.shape[0]):
         if m == 0 or slot_of[m - 1] >= 0:
             if _move_fraction(pos[m, 0], pos[m, 1], dx, dy, obstacles, p) < _arena_fraction(
@@ -310,8 +346,8 @@ def _cut_by_cylinder(pos, slot_of, dx, dy, obstacles, p):
 
 @nb.njit(**_JIT)
 def _slot_valid(sx, sy, obstacles, p):
-    """A slot can take a module: inside the arena and (hard obstacles) clear of
-    contact with every cylinder, so that a docking snap never creates a contact."""
+    """Returns whether a slot can take a module: inside the arena and (hard obstacles)
+    clear of contact with every cylinder, so that a docking snap never creates a contact."""
     if sx < p.arena_lo or sx > p.arena_hi or sy < p.arena_lo or sy > p.arena_hi:
         return False
     if p.hard:
@@ -323,11 +359,12 @@ def _slot_valid(sx, sy, obstacles, p):
 
 
 # ----------------------------------------------------------------------------------
-# rewards (DESIGN §2)
+# rewards (DESIGN §2), all of them: the terms, their weights, the levers; what the step
+# pays is pay_env
 # ----------------------------------------------------------------------------------
 @nb.njit(**_JIT)
 def dr_of(dmat, perms, assignment):
-    """dr from the aux-to-slot distances ``dmat[i, f]``: the minimum over the
+    """Returns dr from the aux-to-slot distances ``dmat[i, f]``: the minimum over the
     one-to-one assignments ``perms`` (``assignment``), else the literal
     Σ_slots min_aux."""
     n_aux = dmat.shape[0]
@@ -352,7 +389,7 @@ def dr_of(dmat, perms, assignment):
 
 @nb.njit(**_JIT)
 def dr_batch(dmat, perms, assignment, out):
-    """:func:`dr_of` of every env's ``dmat (E, N-1, N-1)`` into ``out (E,)``."""
+    """:func:`dr_of` of every env's ``dmat (E, N-1, N-1)`` into ``out (E,)``; returns ``out``."""
     for e in range(dmat.shape[0]):
         out[e] = dr_of(dmat[e], perms, assignment)
     return out
@@ -408,7 +445,9 @@ def terms_env(pos, slot_of, obstacles, goal, offsets, perms, p, or_out, pr_out, 
 
 @nb.njit(**_JIT)
 def combine_env(dr, goal_dist, or_mod, pr, slot_of, p, rew_out):
-    """Weighted rewards of one env from its raw terms (eqs. 7-8, corrected)."""
+    """Weighted rewards of one env from its raw terms (eqs. 7-8, corrected), computed in
+    float64 and stored into ``rew_out (N,)`` (float32 in the step: rounded there);
+    returns nothing."""
     n_aux = slot_of.shape[0]
     comb = 0.0
     if p.leader_pays:
@@ -424,23 +463,8 @@ def combine_env(dr, goal_dist, or_mod, pr, slot_of, p, rew_out):
 
 
 @nb.njit(**_JIT)
-def rewards_batch(pos, slot_of, obstacles, goal, offsets, perms, p, rew, dr, goal_dist, or_mod, pr, dmat):
-    """Rewards ``rew (E, N)`` and terms of every env (pure: reads state only)."""
-    for e in range(pos.shape[0]):
-        d, g = terms_env(
-            pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e], dmat[e]
-        )
-        dr[e] = d
-        goal_dist[e] = g
-        combine_env(d, g, or_mod[e], pr[e], slot_of[e], p, rew[e])
-
-
-# ----------------------------------------------------------------------------------
-# observations (DESIGN §3)
-# ----------------------------------------------------------------------------------
-@nb.njit(**_JIT)
 def _formation_extent(offsets, ux, uy, r_u):
-    """The whole formation's extent along the unit direction ``(ux, uy)``: its
+    """Returns the whole formation's extent along the unit direction ``(ux, uy)``: its
     discs' span, the leader at the origin and the aux at their slots."""
     lo = 0.0
     hi = 0.0
@@ -453,8 +477,8 @@ def _formation_extent(offsets, ux, uy, r_u):
 
 @nb.njit(**_JIT)
 def gap_reach2(offsets, r_u, r_o):
-    """The squared distance beyond which a cylinder cannot bound a throat around a
-    point: a narrow pair's centres are at most the formation's widest extent
+    """Returns the squared distance beyond which a cylinder cannot bound a throat around
+    a point: a narrow pair's centres are at most the formation's widest extent
     (2 max|offset| + 2 r_u) plus 2 r_o apart."""
     far = 0.0
     for f in range(offsets.shape[0]):
@@ -464,7 +488,7 @@ def gap_reach2(offsets, r_u, r_o):
 
 @nb.njit(**_JIT)
 def in_narrow_gap(x, y, obstacles, offsets, r_u, r_o, reach2):
-    """Whether a module centred at ``(x, y)`` is in the throat of a gap the whole
+    """Returns whether a module centred at ``(x, y)`` is in the throat of a gap the whole
     formation does not fit: between two cylinders (its projection strictly inside
     the segment of their centres, within ``r_u`` of it) whose surface-to-surface gap
     is narrower than the formation's extent along that segment (``gap_penalty``;
@@ -492,60 +516,148 @@ def in_narrow_gap(x, y, obstacles, offsets, r_u, r_o, reach2):
 
 
 @nb.njit(**_JIT)
-def extras_batch(pos, slot_of, obstacles, goal, used, geodesic, offsets, p, out):
-    """The reward levers the step does not pay (``SimConfig.goal_distance``,
-    ``aux_goal_weight``, ``contact_penalty``, ``gap_penalty``, ``apart_penalty``) into ``out (E, N)``,
-    given the leader's goal distance ``used (E,)`` as measured when ``geodesic``
-    (else the Euclidean one is computed here and written to ``used``) and the slot
-    ``offsets (N-1, 2)``."""
-    n = pos.shape[1]
-    rc2 = (p.r_o + p.r_u + p.contact_tol) ** 2
-    reach2 = gap_reach2(offsets, p.r_u, p.r_o)
-    for e in range(pos.shape[0]):
-        euclid = _dist(pos[e, 0, 0], pos[e, 0, 1], goal[e, 0], goal[e, 1])
-        if not geodesic:
-            used[e] = euclid
-        out[e, 0] = p.lam1 * p.w_goal * (euclid - used[e])
-        for m in range(1, n):
-            out[e, m] = -p.lam1 * p.aux_goal_weight * used[e]
-        if p.contact_penalty > 0.0:
-            for m in range(n):
-                touch = False
-                for k in range(obstacles.shape[1]):
-                    dx = pos[e, m, 0] - obstacles[e, k, 0]
-                    dy = pos[e, m, 1] - obstacles[e, k, 1]
-                    if dx * dx + dy * dy <= rc2:
-                        touch = True
-                        break
-                if touch:
-                    out[e, m] -= p.contact_penalty
-                    if m > 0 and p.leader_pays and slot_of[e, m - 1] >= 0:
-                        out[e, 0] -= p.contact_penalty
-        combined = False  # some aux docked (the leader heads a combination)
-        whole = True  # every aux docked
-        for m in range(1, n):
-            combined = combined or slot_of[e, m - 1] >= 0
-            whole = whole and slot_of[e, m - 1] >= 0
-        if p.gap_penalty > 0.0:
-            for m in range(n):
-                if p.gap_whole:  # only the whole formation pays
-                    docked = whole
-                else:
-                    docked = combined if m == 0 else slot_of[e, m - 1] >= 0
-                if docked and in_narrow_gap(pos[e, m, 0], pos[e, m, 1], obstacles[e], offsets, p.r_u, p.r_o,
-                                            reach2):
-                    out[e, m] -= p.gap_penalty
-                    if m > 0 and p.leader_pays:
-                        out[e, 0] -= p.gap_penalty
-        if p.apart_penalty > 0.0 and not whole:  # every agent pays
-            for m in range(n):
-                out[e, m] -= p.apart_penalty
+def _penalties(pos, slot_of, obstacles, offsets, p, out):
+    """Subtract ``contact_penalty``, ``gap_penalty`` and ``apart_penalty`` (those that
+    are on, in this order) from one env's ``out (N,)``; returns nothing."""
+    n = pos.shape[0]
+    if p.contact_penalty > 0.0:
+        rc2 = (p.r_o + p.r_u + p.contact_tol) ** 2
+        for m in range(n):
+            touch = False
+            for k in range(obstacles.shape[0]):
+                dx = pos[m, 0] - obstacles[k, 0]
+                dy = pos[m, 1] - obstacles[k, 1]
+                if dx * dx + dy * dy <= rc2:
+                    touch = True
+                    break
+            if touch:
+                out[m] -= p.contact_penalty
+                if m > 0 and p.leader_pays and slot_of[m - 1] >= 0:
+                    out[0] -= p.contact_penalty
+    combined = False  # some aux docked (the leader heads a combination)
+    whole = True  # every aux docked
+    for m in range(1, n):
+        combined = combined or slot_of[m - 1] >= 0
+        whole = whole and slot_of[m - 1] >= 0
+    if p.gap_penalty > 0.0:
+        reach2 = gap_reach2(offsets, p.r_u, p.r_o)
+        for m in range(n):
+            if p.gap_whole:  # only the whole formation pays
+                docked = whole
+            else:
+                docked = combined if m == 0 else slot_of[m - 1] >= 0
+            if docked and in_narrow_gap(pos[m, 0], pos[m, 1], obstacles, offsets, p.r_u, p.r_o, reach2):
+                out[m] -= p.gap_penalty
+                if m > 0 and p.leader_pays:
+                    out[0] -= p.gap_penalty
+    if p.apart_penalty > 0.0 and not whole:  # every agent pays
+        for m in range(n):
+            out[m] -= p.apart_penalty
 
 
 @nb.njit(**_JIT)
+def _path_dr(field, pos, goal, obstacles, offsets, perms, p):
+    """Returns ``(path, straight)``: one env's dr with ``slot_distance`` ``"path_bound"``
+    (its goal ``field (n·n,)``, :func:`~rruav_bench.sim.geodesic.slot_path_env`) and
+    the straight dr of the same pass."""
+    na = pos.shape[0] - 1
+    dmat = np.empty((na, na))
+    straight = np.empty((na, na))
+    slot_path_env(field, pos, goal, obstacles, offsets, p.r_o + p.r_u, p.grid_n, p.grid_h, dmat, straight,
+                  np.empty(2), np.empty(na))
+    return dr_of(dmat, perms, p.dr_assignment), dr_of(straight, perms, p.dr_assignment)
+
+
+@nb.njit(**_JIT)
+def extras_env(pos, slot_of, obstacles, goal, field, offsets, perms, p, out):
+    """What the reward levers add to one env's :func:`combine_env` rewards (which pay
+    the Euclidean goal distance and the straight dr), into ``out (N,)`` float64, in
+    this order: ``goal_distance`` (the leader's goal term at the distance it measures)
+    and ``aux_goal_weight``, the penalties (:func:`_penalties`), then ``slot_distance``
+    ``"path_bound"`` (the aux's dr term and, with ``leader_dr_weight``, the leader's).
+    ``field (n·n,)``: the env's goal field where the model uses one.
+
+    Returns the leader's goal distance as ``goal_distance`` measures it."""
+    n = pos.shape[0]
+    euclid = _dist(pos[0, 0], pos[0, 1], goal[0], goal[1])
+    used = euclid
+    if p.geodesic:
+        used = path_length(field, pos[0], goal, obstacles, p.r_o + p.r_u, p.grid_n, p.grid_h)
+    out[0] = p.lam1 * p.w_goal * (euclid - used)
+    for m in range(1, n):
+        out[m] = -p.lam1 * p.aux_goal_weight * used
+    _penalties(pos, slot_of, obstacles, offsets, p, out)
+    if p.path_bound:
+        path, straight = _path_dr(field, pos, goal, obstacles, offsets, perms, p)
+        for m in range(1, n):
+            out[m] -= p.lam1 * p.w_dr * (path - straight)
+        out[0] -= p.lam1 * p.leader_dr_weight * (path - straight)
+    return used
+
+
+@nb.njit(**_JIT)
+def extras_batch(pos, slot_of, obstacles, goal, fields, offsets, perms, p, out, used):
+    """:func:`extras_env` of every env: ``out (E, N)`` and the leader's goal distances
+    ``used (E,)`` (``fields (E, n·n)``, or ``(E, 0)`` where the model uses none);
+    returns nothing."""
+    for e in range(pos.shape[0]):
+        used[e] = extras_env(pos[e], slot_of[e], obstacles[e], goal[e], fields[e], offsets, perms, p, out[e])
+
+
+@nb.njit(**_STAGE)
+def pay_env(pos, slot_of, obstacles, goal, field, offsets, perms, p, or_mod, pr, dmat, rew, ret):
+    """Stage 5, the rewards of one env's new state: what the step pays, into ``rew (N,)``
+    float32, added to the returns ``ret (N,)`` float64. Scratch: ``or_mod (N,)``,
+    ``pr (N-1,)``, ``dmat (N-1, N-1)``; ``field (n·n,)``: the goal field where the model
+    uses one.
+
+    The order of operations, on which the recorded numbers depend:
+
+    1. the raw terms (:func:`terms_env`) and their weighted sum (:func:`combine_env`)
+       in float64, rounded to float32 into ``rew``; the returns add it;
+    2. with a lever on (:func:`pays_levers`), what the levers add
+       (:func:`extras_env`) in float64, rounded to float32 on its own and added to
+       ``rew`` in float32; the returns add the difference of the two float32 rewards
+       (computed in float64), so that they sum the rewards paid.
+
+    Returns the leader's Euclidean goal distance (the reach test's)."""
+    dr, goal_dist = terms_env(pos, slot_of, obstacles, goal, offsets, perms, p, or_mod, pr, dmat)
+    combine_env(dr, goal_dist, or_mod, pr, slot_of, p, rew)
+    n = pos.shape[0]
+    for m in range(n):
+        ret[m] += rew[m]
+    if p.levers:
+        extra = np.empty(n)
+        extras_env(pos, slot_of, obstacles, goal, field, offsets, perms, p, extra)
+        for m in range(n):
+            paid = rew[m]
+            rew[m] = paid + np.float32(extra[m])
+            ret[m] += np.float64(rew[m]) - np.float64(paid)
+    return goal_dist
+
+
+@nb.njit(**_JIT)
+def rewards_batch(pos, slot_of, obstacles, goal, offsets, perms, p, rew, dr, goal_dist, or_mod, pr, dmat):
+    """Rewards ``rew (E, N)`` without the levers, and terms, of every env, in float64
+    (pure: reads state only; :func:`~rruav_bench.sim.rewards.rewards` adds the levers
+    in float64 and rounds once, the step rounds the two parts apiece,
+    :func:`pay_env`); returns nothing."""
+    for e in range(pos.shape[0]):
+        d, g = terms_env(
+            pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e], dmat[e]
+        )
+        dr[e] = d
+        goal_dist[e] = g
+        combine_env(d, g, or_mod[e], pr[e], slot_of[e], p, rew[e])
+
+
+# ----------------------------------------------------------------------------------
+# observations (DESIGN §3)
+# ----------------------------------------------------------------------------------
+@nb.njit(**_JIT)
 def obs_env(pos, vel, obstacles, goal, offsets, lead_out, aux_out):
-    """Leader observation ``(2+4N+2K+2,)`` and aux observations
-    ``(N-1, 2+4N+2K+2(N-1))`` of one env, float32."""
+    """The leader observation ``(2+4N+2K+2,)`` into ``lead_out`` and the aux observations
+    ``(N-1, 2+4N+2K+2(N-1))`` into ``aux_out`` of one env, float32; returns nothing."""
     n = pos.shape[0]
     kk = obstacles.shape[0]
     lx = pos[0, 0]
@@ -579,13 +691,15 @@ def obs_env(pos, vel, obstacles, goal, offsets, lead_out, aux_out):
 
 @nb.njit(**_JIT)
 def obs_batch(pos, vel, obstacles, goal, offsets, lead_obs, aux_obs):
+    """:func:`obs_env` of every env; returns nothing."""
     for e in range(pos.shape[0]):
         obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
 
 
 @nb.njit(**_JIT)
 def obs_rows(rows, pos, vel, obstacles, goal, offsets, lead_obs, aux_obs):
-    """Observations of the envs listed in ``rows`` only (after a partial reset)."""
+    """:func:`obs_env` of the envs listed in ``rows`` only (after a partial reset);
+    returns nothing."""
     for r in range(rows.shape[0]):
         e = rows[r]
         obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
@@ -596,7 +710,7 @@ def obs_rows(rows, pos, vel, obstacles, goal, offsets, lead_obs, aux_obs):
 # ----------------------------------------------------------------------------------
 @nb.njit(**_JIT)
 def contacts_env(pos, slot_of, obstacles, p):
-    """Contacts of one env's state: ``(obstacle, module, deep, depth)``.
+    """Returns the contacts of one env's state: ``(obstacle, module, deep, depth)``.
 
     ``obstacle``: a module touches a cylinder. For every pair of modules not
     docked together whose centres are closer than ``2 r_u - contact_tol``, the
@@ -630,8 +744,8 @@ def contacts_env(pos, slot_of, obstacles, p):
 
 @nb.njit(inline="always", **_JIT)
 def _member_mean(cmd, slot_of, lead_x, lead_y):
-    """The mean command of the leader (``lead_x, lead_y``) and the docked aux, and
-    their number."""
+    """Returns ``(mx, my, count)``: the mean command of the leader (``lead_x, lead_y``)
+    and the docked aux, and their number."""
     mx = lead_x
     my = lead_y
     cnt = 1
@@ -644,37 +758,35 @@ def _member_mean(cmd, slot_of, lead_x, lead_y):
 
 
 # ----------------------------------------------------------------------------------
-# one step
+# one step: the stages of DESIGN §1 on one env, in place
 # ----------------------------------------------------------------------------------
-@nb.njit(**_JIT)
-def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets, cmd, old, p):
-    """Steps (1)-(4) of DESIGN §1 for one env, in place.
-
-    Switch off, an aux that broke away is disarmed: it cannot dock again until
-    it has been outside the capture radius of every slot (``armed``), else it
-    would be snapped straight back (docs/model.md).
-
-    Returns ``(released, docked, spread, n_members)``: whether any aux was
-    released / docked this step, the spread of the commands of the members
-    that stayed in the combination, and their number (leader included).
-    """
-    n = pos.shape[0]
-    n_aux = n - 1
-    # norm-clip the commands
-    for m in range(n):
+@nb.njit(**_STAGE)
+def _clip_commands(action, cmd):
+    """The commands ``action (N, 2)`` with each norm clipped to 1, into ``cmd (N, 2)``;
+    returns nothing."""
+    for m in range(action.shape[0]):
         ax = action[m, 0]
         ay = action[m, 1]
         nrm = math.sqrt(ax * ax + ay * ay)
         s = 1.0 / nrm if nrm > 1.0 else 1.0
         cmd[m, 0] = ax * s
         cmd[m, 1] = ay * s
+
+
+@nb.njit(**_STAGE)
+def _switch(cmd, slot_of, armed, p):
+    """Stage 1, the switch (``leader_switch``) or the magnets (switch off): the docked aux
+    that leave the combination, in place in ``slot_of``. Switch on, an aux whose command
+    fails the stay-docked test against the leader's (:func:`_similar`, release
+    thresholds); off, one whose command is farther than ``magnet_hold`` from the
+    members' mean command, and it is disarmed (``armed``): it cannot dock again until
+    it is clear of every slot (:func:`_rearm`), else it would be snapped straight back
+    (docs/model.md). Returns whether any aux was released."""
     lead_x = cmd[0, 0]
     lead_y = cmd[0, 1]
-
-    # (1) the switch / the magnets
     released = False
     if p.switch_on:
-        for i in range(n_aux):
+        for i in range(slot_of.shape[0]):
             if slot_of[i] >= 0 and not _similar(
                 cmd[i + 1, 0], cmd[i + 1, 1], lead_x, lead_y, p.cosine, p.release_dist, p.release_cos,
                 p.hover_eps,
@@ -682,47 +794,69 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
                 slot_of[i] = -1
                 released = True
     else:
-        mx, my, cnt = _member_mean(cmd, slot_of, lead_x, lead_y)
-        for i in range(n_aux):
+        mx, my, _ = _member_mean(cmd, slot_of, lead_x, lead_y)
+        for i in range(slot_of.shape[0]):
             if slot_of[i] >= 0 and _dist(cmd[i + 1, 0], cmd[i + 1, 1], mx, my) > p.magnet_hold:
                 slot_of[i] = -1
                 armed[i] = False
                 released = True
-    # members that stay: their mean command and spread
+    return released
+
+
+@nb.njit(**_STAGE)
+def _command(cmd, slot_of, noise, p):
+    """Stage 2, the executed command of the combination (the leader and the aux still
+    docked), at the speed of its size (``lone_leader_speed_ratio``; every size at
+    ``leader_step`` without it): switch on, the leader's command; off, the members'
+    mean command plus a disturbance of std ``conflict_gain · spread · aux_step`` per
+    axis (``noise (2,)``: standard normal draws).
+
+    Returns ``(dx, dy, members, spread)``: the combination's displacement, its number
+    of members (leader included) and the RMS spread of their commands."""
+    n_aux = slot_of.shape[0]
+    lead_x = cmd[0, 0]
+    lead_y = cmd[0, 1]
     mx, my, cnt = _member_mean(cmd, slot_of, lead_x, lead_y)
     var = (lead_x - mx) ** 2 + (lead_y - my) ** 2
     for i in range(n_aux):
         if slot_of[i] >= 0:
             var += (cmd[i + 1, 0] - mx) ** 2 + (cmd[i + 1, 1] - my) ** 2
     spread = math.sqrt(var / cnt)
-
-    # (2) executed command of the combination, at the speed of its size
-    # (lone_leader_speed_ratio; every size at leader_step without it)
     step = p.lone_step + (p.leader_step - p.lone_step) * (cnt - 1) / n_aux
     if p.switch_on:
-        dx = step * lead_x
-        dy = step * lead_y
-    else:
-        sd = p.conflict_gain * spread * p.aux_step
-        dx = step * mx + sd * noise[0]
-        dy = step * my + sd * noise[1]
+        return step * lead_x, step * lead_y, cnt, spread
+    sd = p.conflict_gain * spread * p.aux_step
+    return step * mx + sd * noise[0], step * my + sd * noise[1], cnt, spread
 
-    # (3) move: the combination as a whole, then each free aux
-    for m in range(n):
-        old[m, 0] = pos[m, 0]
-        old[m, 1] = pos[m, 1]
-    touched = False  # contact_slide: a move a cylinder cut short touched it, wherever the slide ends
+
+@nb.njit(**_STAGE)
+def _fly_combination(pos, slot_of, dx, dy, obstacles, offsets, p):
+    """Move the combination rigidly by ``(dx, dy)``, as far as every member can go
+    (:func:`_move_combination`); with ``contact_slide`` the rest of the move goes on
+    along the contacts (:func:`_tangent`, once). Returns whether a cylinder cut the
+    move short (``contact_slide`` only; false without it)."""
+    touched = False
     if p.slide:
         touched = _cut_by_cylinder(pos, slot_of, dx, dy, obstacles, p)
     t = _move_combination(pos, slot_of, dx, dy, obstacles, offsets, p)
     if p.slide and t < 1.0:
         rx, ry = (1.0 - t) * dx, (1.0 - t) * dy
         rx, ry = _tangent(pos[0, 0], pos[0, 1], rx, ry, obstacles, p)
-        for i in range(n_aux):
+        for i in range(slot_of.shape[0]):
             if slot_of[i] >= 0:
                 rx, ry = _tangent(pos[i + 1, 0], pos[i + 1, 1], rx, ry, obstacles, p)
         _move_combination(pos, slot_of, rx, ry, obstacles, offsets, p)
-    for i in range(n_aux):
+    return touched
+
+
+@nb.njit(**_STAGE)
+def _fly_free(pos, slot_of, cmd, obstacles, p):
+    """Move each free aux by ``aux_step`` times its command, as far as it can go
+    (:func:`_move_fraction`); with ``contact_slide`` the rest goes on along the contact.
+    Returns whether a cylinder (not the arena edge) cut one of these moves short
+    (``contact_slide`` only; false without it)."""
+    touched = False
+    for i in range(slot_of.shape[0]):
         if slot_of[i] < 0:
             ax = p.aux_step * cmd[i + 1, 0]
             ay = p.aux_step * cmd[i + 1, 1]
@@ -737,45 +871,85 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
                 t2 = _move_fraction(pos[i + 1, 0], pos[i + 1, 1], rx, ry, obstacles, p)
                 pos[i + 1, 0] += t2 * rx
                 pos[i + 1, 1] += t2 * ry
+    return touched
+
+
+@nb.njit(**_STAGE)
+def _move(pos, vel, old, slot_of, cmd, dx, dy, obstacles, offsets, p):
+    """Stage 3, the move with hard obstacles and walls: the combination as a whole by
+    ``(dx, dy)`` (:func:`_fly_combination`), then each free aux (:func:`_fly_free`);
+    the positions before it into ``old (N, 2)``, the observed velocities (the move
+    over ``aux_step``) into ``vel (N, 2)``. Returns whether a cylinder cut a move short
+    (``contact_slide``: that module touched it, wherever the slide ends)."""
+    n = pos.shape[0]
+    for m in range(n):
+        old[m, 0] = pos[m, 0]
+        old[m, 1] = pos[m, 1]
+    touched = _fly_combination(pos, slot_of, dx, dy, obstacles, offsets, p)
+    touched_free = _fly_free(pos, slot_of, cmd, obstacles, p)
     for m in range(n):
         vel[m, 0] = (pos[m, 0] - old[m, 0]) / p.aux_step
         vel[m, 1] = (pos[m, 1] - old[m, 1]) / p.aux_step
+    return touched or touched_free
 
-    # (4) dock: greedy by distance; ties go to the lowest aux, then the lowest slot
+
+@nb.njit(**_STAGE)
+def _closest_capture(pos, slot_of, armed, cmd, obstacles, offsets, p):
+    """The free armed aux and the free slot of :func:`_dock`'s next snap: the closest
+    pair within ``dock_tolerance`` whose slot is valid (:func:`_slot_valid`), the aux
+    passing the docking test against the leader's command when the switch is on; ties
+    go to the lowest aux, then the lowest slot. Returns ``(aux, slot)``, ``(-1, -1)``
+    when there is none."""
+    n_aux = slot_of.shape[0]
+    best_d = np.inf
+    best_i = -1
+    best_f = -1
+    for i in range(n_aux):
+        if slot_of[i] >= 0 or not armed[i]:
+            continue
+        if p.switch_on and not _similar(
+            cmd[i + 1, 0], cmd[i + 1, 1], cmd[0, 0], cmd[0, 1], p.cosine, p.dock_dist, p.dock_cos,
+            p.hover_eps,
+        ):
+            continue
+        for f in range(n_aux):
+            taken = False
+            for j in range(n_aux):
+                if slot_of[j] == f:
+                    taken = True
+            if taken:
+                continue
+            sx = pos[0, 0] + offsets[f, 0]
+            sy = pos[0, 1] + offsets[f, 1]
+            d = _dist(pos[i + 1, 0], pos[i + 1, 1], sx, sy)
+            if d <= p.dock_tol and d < best_d and _slot_valid(sx, sy, obstacles, p):
+                best_d = d
+                best_i = i
+                best_f = f
+    return best_i, best_f
+
+
+@nb.njit(**_STAGE)
+def _dock(pos, slot_of, armed, cmd, obstacles, offsets, p):
+    """Stage 4, dock: snap aux into free slots one at a time, the closest pair first
+    (:func:`_closest_capture`), each aux onto its slot at the leader's position plus
+    the slot offset. Returns whether any aux docked."""
     docked = False
     while True:
-        best_d = np.inf
-        best_i = -1
-        best_f = -1
-        for i in range(n_aux):
-            if slot_of[i] >= 0 or not armed[i]:
-                continue
-            if p.switch_on and not _similar(
-                cmd[i + 1, 0], cmd[i + 1, 1], lead_x, lead_y, p.cosine, p.dock_dist, p.dock_cos,
-                p.hover_eps,
-            ):
-                continue
-            for f in range(n_aux):
-                taken = False
-                for j in range(n_aux):
-                    if slot_of[j] == f:
-                        taken = True
-                if taken:
-                    continue
-                sx = pos[0, 0] + offsets[f, 0]
-                sy = pos[0, 1] + offsets[f, 1]
-                d = _dist(pos[i + 1, 0], pos[i + 1, 1], sx, sy)
-                if d <= p.dock_tol and d < best_d and _slot_valid(sx, sy, obstacles, p):
-                    best_d = d
-                    best_i = i
-                    best_f = f
-        if best_i < 0:
-            break
-        slot_of[best_i] = best_f
-        pos[best_i + 1, 0] = pos[0, 0] + offsets[best_f, 0]
-        pos[best_i + 1, 1] = pos[0, 1] + offsets[best_f, 1]
+        i, f = _closest_capture(pos, slot_of, armed, cmd, obstacles, offsets, p)
+        if i < 0:
+            return docked
+        slot_of[i] = f
+        pos[i + 1, 0] = pos[0, 0] + offsets[f, 0]
+        pos[i + 1, 1] = pos[0, 1] + offsets[f, 1]
         docked = True
-    # re-arm the magnets of aux that are clear of every slot
+
+
+@nb.njit(**_STAGE)
+def _rearm(pos, armed, offsets, p):
+    """Stage 4, re-arm: the magnet of every disarmed aux that is clear of every slot
+    (farther than ``dock_tolerance`` from each) is armed again; returns nothing."""
+    n_aux = armed.shape[0]
     for i in range(n_aux):
         if not armed[i]:
             clear = True
@@ -785,7 +959,26 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
                 if _dist(pos[i + 1, 0], pos[i + 1, 1], sx, sy) <= p.dock_tol:
                     clear = False
             armed[i] = clear
-    return released, docked, spread, cnt, touched
+
+
+@nb.njit(**_STAGE)
+def _step_env(pos, vel, slot_of, armed, obstacles, action, noise, offsets, cmd, old, p):
+    """Stages (1)-(4) of DESIGN §1 for one env, in place: the commands ``action``
+    norm-clipped into ``cmd`` (:func:`_clip_commands`), then :func:`_switch`,
+    :func:`_command`, :func:`_move`, :func:`_dock` and :func:`_rearm`.
+
+    Returns ``(released, docked, spread, members, touched)``: whether any aux was
+    released / docked this step, the spread of the commands of the members that
+    stayed in the combination and their number (leader included), and whether a
+    cylinder cut a move short (``contact_slide``; a contact of this step).
+    """
+    _clip_commands(action, cmd)
+    released = _switch(cmd, slot_of, armed, p)
+    dx, dy, members, spread = _command(cmd, slot_of, noise, p)
+    touched = _move(pos, vel, old, slot_of, cmd, dx, dy, obstacles, offsets, p)
+    docked = _dock(pos, slot_of, armed, cmd, obstacles, offsets, p)
+    _rearm(pos, armed, offsets, p)
+    return released, docked, spread, members, touched
 
 
 #: below this many environments the step runs on one thread: starting the
@@ -795,101 +988,137 @@ def _step_env(pos, vel, slot_of, armed, obstacles, goal, action, noise, offsets,
 PARALLEL_MIN_ENVS = 256
 
 
-@nb.njit(**_JIT)
-def _step_one(
-    e, pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-    acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
-):
-    """One step of env ``e`` (see :func:`step_batch`)."""
-    n = pos.shape[1]
-    n_aux = n - 1
-    tail_mask = np.uint64(0xFFFFFFFFFFFFFFFF) >> np.uint64(64 - min(p.tail_window, 64))
-    released, docked, spread, members, touched = _step_env(
-        pos[e], vel[e], slot_of[e], armed[e], obstacles[e], goal[e], actions[e], noise[e], offsets,
-        cmd[e], old[e], p,
-    )
-    t[e] += 1
-    step = t[e]
-    # (5) rewards, collisions, observations of the new state
-    dr, gd = terms_env(
-        pos[e], slot_of[e], obstacles[e], goal[e], offsets, perms, p, or_mod[e], pr[e], dmat[e]
-    )
-    combine_env(dr, gd, or_mod[e], pr[e], slot_of[e], p, rew[e])
-    hit_obstacle, hit_module, deep_module, module_depth = contacts_env(pos[e], slot_of[e], obstacles[e], p)
-    hit_obstacle = hit_obstacle or touched
-    obs_env(pos[e], vel[e], obstacles[e], goal[e], offsets, lead_obs[e], aux_obs[e])
+class StepArrays(NamedTuple):
+    """The arrays of one step of E environments (:func:`step_batch`), by name: the
+    kernel's argument list, written once. Float arrays are float64 unless noted; every
+    array is C-contiguous."""
 
-    # episode statistics
-    a = acc[e]
-    for m in range(n):
-        ret[e, m] += rew[e, m]
-    if a[ACC_REACHED] == 0.0:
+    # the state (a State's arrays), advanced in place
+    pos: np.ndarray  # (E, N, 2) module centres, leader first
+    vel: np.ndarray  # (E, N, 2) observed velocities
+    slot_of: np.ndarray  # (E, N-1) int64 slot of each aux, -1 undocked
+    armed: np.ndarray  # (E, N-1) bool magnets that may dock
+    t: np.ndarray  # (E,) int64 steps taken in the episode
+    obstacles: np.ndarray  # (E, K, 2) read only
+    goal: np.ndarray  # (E, 2) read only
+    # this step's input
+    actions: np.ndarray  # (E, N, 2) commands (norms clipped to 1 here)
+    noise: np.ndarray  # (E, 2) standard normal draws of the switch-off disturbance
+    # the model (model_arrays) and the layouts' goal fields
+    offsets: np.ndarray  # (N-1, 2) slot offsets
+    perms: np.ndarray  # (P, N-1) int64 aux-to-slot permutations
+    fields: np.ndarray  # (E, n·n) float32 goal fields (rewards.goal_fields); (E, 0): the model uses none
+    # the episode statistics, added to
+    acc: np.ndarray  # (E, N_ACC) the ACC_* layout
+    ret: np.ndarray  # (E, N) undiscounted returns
+    tail: np.ndarray  # (E,) uint64 assembled-or-not bits of the last tail_window steps
+    # scratch
+    cmd: np.ndarray  # (E, N, 2) the clipped commands
+    old: np.ndarray  # (E, N, 2) the positions before the move
+    or_mod: np.ndarray  # (E, N) obstacle terms
+    pr: np.ndarray  # (E, N-1) pseudo-collision terms
+    dmat: np.ndarray  # (E, N-1, N-1) aux-to-slot distances
+    # this step's outputs, written
+    lead_obs: np.ndarray  # (E, d_l) float32
+    aux_obs: np.ndarray  # (E, N-1, d_a) float32
+    rew: np.ndarray  # (E, N) float32, leader first
+    flags: np.ndarray  # (E, N_FLAGS) int8, the FLAG_* layout
+
+
+@nb.njit(**_STAGE)
+def _record(e, a, p, goal_dist, released, docked, spread, members, hit_obstacle, hit_module, deep_module,
+            module_depth):
+    """Stage 6 of env ``e``: this step's events added to its episode statistics
+    (``a.acc``, the ``ACC_*`` layout, and the assembled bits ``a.tail``) and its flags
+    (``a.flags``, the ``FLAG_*`` layout); returns nothing."""
+    n = a.pos.shape[1]
+    n_aux = n - 1
+    step = a.t[e]
+    acc = a.acc[e]
+    if acc[ACC_REACHED] == 0.0:
         for m in range(n):
-            a[ACC_PATH] += _dist(pos[e, m, 0], pos[e, m, 1], old[e, m, 0], old[e, m, 1])
-        if gd <= p.goal_tol:
-            a[ACC_REACHED] = 1.0
-            a[ACC_TIME_TO_GOAL] = step
+            acc[ACC_PATH] += _dist(a.pos[e, m, 0], a.pos[e, m, 1], a.old[e, m, 0], a.old[e, m, 1])
+        if goal_dist <= p.goal_tol:
+            acc[ACC_REACHED] = 1.0
+            acc[ACC_TIME_TO_GOAL] = step
     if hit_obstacle:
-        a[ACC_OBSTACLE_STEPS] += 1.0
-        if a[ACC_FIRST_CONTACT] < 0.0:
-            a[ACC_FIRST_CONTACT] = step
+        acc[ACC_OBSTACLE_STEPS] += 1.0
+        if acc[ACC_FIRST_CONTACT] < 0.0:
+            acc[ACC_FIRST_CONTACT] = step
     if hit_module:
-        a[ACC_MODULE_STEPS] += 1.0
+        acc[ACC_MODULE_STEPS] += 1.0
     if deep_module:
-        a[ACC_MODULE_DEEP_STEPS] += 1.0
-    a[ACC_MODULE_DEPTH] += module_depth
+        acc[ACC_MODULE_DEEP_STEPS] += 1.0
+    acc[ACC_MODULE_DEPTH] += module_depth
     n_docked = 0
     for i in range(n_aux):
-        if slot_of[e, i] >= 0:
+        if a.slot_of[e, i] >= 0:
             n_docked += 1
-    a[ACC_DOCKED_SUM] += n_docked / n_aux
+    acc[ACC_DOCKED_SUM] += n_docked / n_aux
     full = n_docked == n_aux
     if full:
-        a[ACC_ASSEMBLED_STEPS] += 1.0
-    tail[e] = ((tail[e] << np.uint64(1)) | np.uint64(1 if full else 0)) & tail_mask
+        acc[ACC_ASSEMBLED_STEPS] += 1.0
+    tail_mask = np.uint64(0xFFFFFFFFFFFFFFFF) >> np.uint64(64 - min(p.tail_window, 64))
+    a.tail[e] = ((a.tail[e] << np.uint64(1)) | np.uint64(1 if full else 0)) & tail_mask
     if released:
-        a[ACC_SPLITS] += 1.0
+        acc[ACC_SPLITS] += 1.0
     if docked:
-        a[ACC_MERGES] += 1.0
+        acc[ACC_MERGES] += 1.0
     if members >= 2:
-        a[ACC_CONFLICT_SUM] += spread
-        a[ACC_CONFLICT_STEPS] += 1.0
-    flags[e, FLAG_OBSTACLE_CONTACT] = hit_obstacle
-    flags[e, FLAG_MODULE_CONTACT] = hit_module
-    flags[e, FLAG_TERMINATED] = p.terminate_on_collision and hit_obstacle
-    flags[e, FLAG_TRUNCATED] = (step >= p.max_steps) and not flags[e, FLAG_TERMINATED]
-
-
-@nb.njit(parallel=True, **_JIT)
-def _step_parallel(
-    pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-    acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
-):
-    for e in nb.prange(pos.shape[0]):
-        _step_one(e, pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-                  acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags)
+        acc[ACC_CONFLICT_SUM] += spread
+        acc[ACC_CONFLICT_STEPS] += 1.0
+    flags = a.flags[e]
+    flags[FLAG_OBSTACLE_CONTACT] = hit_obstacle
+    flags[FLAG_MODULE_CONTACT] = hit_module
+    flags[FLAG_TERMINATED] = p.terminate_on_collision and hit_obstacle
+    flags[FLAG_TRUNCATED] = (step >= p.max_steps) and not flags[FLAG_TERMINATED]
 
 
 @nb.njit(**_JIT)
-def _step_serial(
-    pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-    acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
-):
-    for e in range(pos.shape[0]):
-        _step_one(e, pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-                  acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags)
+def _step_one(e, a, p):
+    """One step of env ``e`` of the batch ``a`` (:class:`StepArrays`), in place: stages
+    (1)-(4) (:func:`_step_env`), (5) the new state's rewards (:func:`pay_env`), contacts
+    (:func:`contacts_env`) and observations (:func:`obs_env`), (6) the episode
+    statistics and flags (:func:`_record`). Returns nothing."""
+    pos, slot_of, obstacles, goal = a.pos[e], a.slot_of[e], a.obstacles[e], a.goal[e]
+    released, docked, spread, members, touched = _step_env(
+        pos, a.vel[e], slot_of, a.armed[e], obstacles, a.actions[e], a.noise[e], a.offsets, a.cmd[e],
+        a.old[e], p,
+    )
+    a.t[e] += 1
+    goal_dist = pay_env(pos, slot_of, obstacles, goal, a.fields[e], a.offsets, a.perms, p, a.or_mod[e],
+                        a.pr[e], a.dmat[e], a.rew[e], a.ret[e])
+    hit_obstacle, hit_module, deep_module, module_depth = contacts_env(pos, slot_of, obstacles, p)
+    obs_env(pos, a.vel[e], obstacles, goal, a.offsets, a.lead_obs[e], a.aux_obs[e])
+    _record(e, a, p, goal_dist, released, docked, spread, members, hit_obstacle or touched, hit_module,
+            deep_module, module_depth)
 
 
-def step_batch(
-    pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-    acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags,
-) -> None:
-    """One step of every env: state in place, outputs into preallocated arrays.
+# The entry kernels take the parameters as a plain tuple and the arrays as separate
+# arguments and build the named tuples inside: numba types plain arrays and a tuple of
+# scalars on its fast path in C, a named tuple through Python (measured: about 3 us a
+# call for KernelParams, 2 us more for StepArrays, on a 14 us step of one env).
+@nb.njit(parallel=True, **_JIT)
+def _step_parallel(params, *arrays):
+    """:func:`_step_one` of every env, on all threads; returns nothing."""
+    p = KernelParams(*params)
+    a = StepArrays(*arrays)
+    for e in nb.prange(a.pos.shape[0]):
+        _step_one(e, a, p)
 
-    ``acc (E, N_ACC)``, ``ret (E, N)`` and ``tail (E,)`` accumulate the episode
-    statistics; ``flags (E, N_FLAGS)`` receives this step's flags. Runs on all
-    threads from :data:`PARALLEL_MIN_ENVS` environments on, else on one.
-    """
-    kernel = _step_parallel if pos.shape[0] >= PARALLEL_MIN_ENVS else _step_serial
-    kernel(pos, vel, slot_of, armed, obstacles, goal, t, actions, noise, offsets, perms, p,
-           acc, ret, tail, cmd, old, or_mod, pr, dmat, lead_obs, aux_obs, rew, flags)
+
+@nb.njit(**_JIT)
+def _step_serial(params, *arrays):
+    """:func:`_step_one` of every env, on one thread; returns nothing."""
+    p = KernelParams(*params)
+    a = StepArrays(*arrays)
+    for e in range(a.pos.shape[0]):
+        _step_one(e, a, p)
+
+
+def step_batch(a: StepArrays, p: KernelParams) -> None:
+    """One step of every env of ``a``: the state in place, the outputs into its
+    preallocated arrays, the episode statistics added to; returns nothing. Runs on all
+    threads from :data:`PARALLEL_MIN_ENVS` environments on, else on one."""
+    kernel = _step_parallel if a.pos.shape[0] >= PARALLEL_MIN_ENVS else _step_serial
+    kernel(tuple(p), *a)
