@@ -403,15 +403,20 @@ CASES = {
                                      corrupt_checkpoint("env.npz")),
     "resume-truncated-weights.pt": Case(RESUME, f"{CKPT}/weights.pt: cannot load",
                                         corrupt_checkpoint("weights.pt")),
-    "resume-truncated-model.json": Case(RESUME, f"{CKPT}/model.json: not valid JSON",
-                                        corrupt_checkpoint("model.json")),
+    "resume-truncated-checkpoint.json": Case(RESUME, f"{CKPT}/checkpoint.json: not valid JSON",
+                                             corrupt_checkpoint("checkpoint.json")),
+    "resume-checkpoint-of-an-older-layout": Case(  # MADDPG's before checkpoint.json: model.json
+        RESUME, f"{CKPT}: a checkpoint of an older layout (no checkpoint.json): retrain the run, or resume "
+        "it with the version that wrote it",
+        copy_run("dmaddpg", lambda d: (d / CKPT / "checkpoint.json").rename(d / CKPT / "model.json"),
+                 unfinish=True)),
     "resume-truncated-progress.csv": Case(RESUME, f"{CKPT}/progress.csv", corrupt_checkpoint("progress.csv")),
     "resume-truncated-timing.json": Case(RESUME, f"{CKPT}/timing.json: cannot resume from this checkpoint",
                                          corrupt_checkpoint("timing.json")),
-    "resume-iddpg-checkpoint-in-dmaddpg-run": Case(RESUME, f"{CKPT}: no model.json: not a MADDPG checkpoint",
-                                                   foreign_checkpoint),
+    "resume-iddpg-checkpoint-in-dmaddpg-run": Case(
+        RESUME, f"{CKPT}: a checkpoint of the 'iddpg' learner, not of 'maddpg'", foreign_checkpoint),
     "resume-dmaddpg-checkpoint-in-iddpg-run": Case(
-        IDDPG, "has no config.json; not an IDDPG checkpoint",
+        IDDPG, "step_3000: a checkpoint of the 'maddpg' learner, not of 'iddpg'",
         unfinished_run(OPEN["iddpg"], dmaddpg_checkpoint, "step_3000")),
     "resume-checkpoint-of-another-task": Case(
         "train --method dmaddpg --task gate --results {T}/results",
@@ -423,9 +428,13 @@ CASES = {
     "resume-iddpg-truncated-weights.pt": Case(
         IDDPG, "step_0/weights.pt: cannot load",
         unfinished_run(OPEN["iddpg"], iddpg_checkpoint, "step_0", lambda c: truncate(c / "weights.pt"))),
-    "resume-iddpg-truncated-config.json": Case(
-        IDDPG, "step_0/config.json: not valid JSON",
-        unfinished_run(OPEN["iddpg"], iddpg_checkpoint, "step_0", lambda c: truncate(c / "config.json"))),
+    "resume-iddpg-truncated-checkpoint.json": Case(
+        IDDPG, "step_0/checkpoint.json: not valid JSON",
+        unfinished_run(OPEN["iddpg"], iddpg_checkpoint, "step_0", lambda c: truncate(c / "checkpoint.json"))),
+    "resume-iddpg-checkpoint-of-an-older-layout": Case(  # IDDPG's before checkpoint.json: config.json
+        IDDPG, "step_0: a checkpoint of an older layout (no checkpoint.json)",
+        unfinished_run(OPEN["iddpg"], iddpg_checkpoint, "step_0",
+                       lambda c: (c / "checkpoint.json").rename(c / "config.json"))),
     # --- a results folder holding another configuration ---------------------------------------------
     "folder-other-layout-seeds": Case(
         RESUME, "holds a run with a different configuration (eval.layout_seeds:",

@@ -12,9 +12,11 @@ sb3_adapters.SupersuitFix`. Both give the same transitions.
 SB3's actor always ends in tanh (the ``paper`` profile's "no output
 activation" cannot be reproduced here); hidden layers use ReLU.
 
-Checkpoints hold no pickle: ``weights.pt`` is ``policy.state_dict()``
-(``torch.save``, read back with ``weights_only=True``) and ``config.json``
-both configs, the task and the dimensions.
+Saved models and checkpoints hold no pickle: ``weights.pt`` is
+``policy.state_dict()`` (``torch.save``, read back with ``weights_only=True``);
+a model's ``config.json`` (a checkpoint's ``checkpoint.json``, the layout of
+:class:`~rruav_bench.algos.base.Learner`) holds both configs, the task and the
+dimensions.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import dataclasses
 import json
 import pickle
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
 
@@ -39,7 +42,17 @@ from rruav_bench.sim import TASKS, ObsLayout, SimConfig
 from rruav_bench.sim.layouts import task_spec
 from rruav_bench.sim.metrics import agent_names
 
-from .base import MethodConfig, NonFiniteError, Obs, PhaseReporting
+from .base import (
+    CHECKPOINT_BUFFER,
+    CHECKPOINT_ENV,
+    CHECKPOINT_TRAINING,
+    CHECKPOINT_WEIGHTS,
+    Learner,
+    MethodConfig,
+    NonFiniteError,
+    Obs,
+)
+from .maddpg import LOGGED_EPISODE_METRICS
 from .policy_files import read_policy, write_policy
 from .sb3_adapters import SimVecEnv, agent_slots, supersuit_vec_env
 from .shield import shield_actions
@@ -47,14 +60,14 @@ from .shield import shield_actions
 __all__ = ["CHECKPOINT_FORMAT", "POLICY_FORMAT", "Iddpg", "IddpgConfig"]
 
 CHECKPOINT_FORMAT = "rruav_bench.iddpg/1"
-"""Version tag of ``config.json``; bump it when the checkpoint layout changes."""
+"""Version tag of a saved model's ``config.json`` (:meth:`Iddpg.save`: a run's ``model/``)."""
 POLICY_FORMAT = "rruav-bench/iddpg-policy/1"
 """Version tag of a kept policy's ``policy.json`` (:meth:`Iddpg.save_policy`)."""
 CONFIG_FILE = "config.json"
-TRAINING_FILE = "training.pt"
-WEIGHTS_FILE = "weights.pt"
-ENV_FILE = "env.npz"
-BUFFER_FILE = "buffer.npz"
+TRAINING_FILE = CHECKPOINT_TRAINING
+WEIGHTS_FILE = CHECKPOINT_WEIGHTS
+ENV_FILE = CHECKPOINT_ENV
+BUFFER_FILE = CHECKPOINT_BUFFER
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,8 +143,9 @@ class IddpgConfig(MethodConfig):
             "'direct' with shield_margin (the SuperSuit chain has no shield)")
 
 
-class Iddpg(PhaseReporting):
-    """SB3 DDPG, one policy shared by all agents of a task.
+class Iddpg(Learner):
+    """SB3 DDPG, one policy shared by all agents of a task (the
+    :class:`~rruav_bench.algos.base.Learner` contract).
 
     It *is* SB3 underneath (:attr:`model`): SB3 callbacks, loggers and
     ``model.get_parameters()`` work unchanged.
@@ -162,11 +176,33 @@ class Iddpg(PhaseReporting):
         # SB3 would configure its own logger at learn(), in an empty tempdir/SB3-<time> per call
         self.model.set_logger(Logger(None, []))
         self.policy_only = False  # loaded from a kept policy (load_policy): acts, cannot train
+        self._finished: list[dict[str, float]] = []  # training episodes finished, not yet read
+
+    kind = "iddpg"
 
     @property
     def n_agents(self) -> int:
         """N, agents per env."""
         return self.slots.n_agents
+
+    @property
+    def timesteps_per_transition(self) -> int:
+        """N: SB3 counts every agent's step (one VecEnv slot per agent)."""
+        return self.n_agents
+
+    def learn_until(self, target: int, on_step: Callable[[], None] | None = None) -> Iddpg:
+        """:meth:`learn` of the timesteps up to ``target``, continuing the count,
+        ``on_step()`` after every VecEnv step."""
+        if self.num_timesteps >= target:
+            return self
+        return self.learn(target - self.num_timesteps, callback=None if on_step is None else _OnStep(on_step),
+                          reset_num_timesteps=False)
+
+    def finished_episodes(self) -> list[dict[str, float]]:
+        """The metrics rows of the training episodes finished since the last call (one
+        per env, read off the VecEnv's infos, with SB3's ``timesteps`` when it ended)."""
+        rows, self._finished = self._finished, []
+        return rows
 
     def learn(
         self, total_timesteps: int, callback: BaseCallback | list | None = None,
@@ -191,7 +227,7 @@ class Iddpg(PhaseReporting):
             self.add_demonstrations()
         guard = NonFiniteGuard(self.slots.n_agents, self.sim_cfg.n_modules)
         given = callback if isinstance(callback, list) else [] if callback is None else [callback]
-        callbacks = [guard, *given]
+        callbacks = [guard, _EpisodeRows(self._finished, self.n_agents), *given]
         starts = self.model.learning_starts  # SB3's random actions, no update, below it
         if (0 if reset_num_timesteps else self.model.num_timesteps) < starts:
             self.announce_phase("warm-up", f"random actions until {starts:,d} steps, no updates before")
@@ -276,7 +312,13 @@ class Iddpg(PhaseReporting):
             The checkpoint folder.
         """
         path = Path(path)
-        meta = {
+        self._write_weights(path)
+        atomic_write_text(path / CONFIG_FILE, json.dumps(self._meta(), indent=2, allow_nan=False) + "\n")
+        return path
+
+    def _meta(self) -> dict[str, Any]:
+        """What rebuilds this model: a saved model's ``config.json``, a checkpoint's ``learner``."""
+        return {
             "format": CHECKPOINT_FORMAT,
             "method": "iddpg",
             "task": self.task,
@@ -286,10 +328,10 @@ class Iddpg(PhaseReporting):
             "iddpg": self.cfg.to_dict(),
             "sim": self.sim_cfg.to_dict(),
         }
+
+    def _write_weights(self, path: Path) -> None:
         state = {k: v.detach().cpu() for k, v in self.model.policy.state_dict().items()}
         atomic_write(path / WEIGHTS_FILE, lambda f: torch.save(state, f), binary=True)
-        atomic_write_text(path / CONFIG_FILE, json.dumps(meta, indent=2, allow_nan=False) + "\n")
-        return path
 
     @classmethod
     def load(
@@ -311,7 +353,12 @@ class Iddpg(PhaseReporting):
             ValueError: not an IDDPG checkpoint, or saved for another task,
                 agent count or observation size.
         """
-        meta = _read_meta(Path(path))
+        return cls._from_meta(Path(path), _read_meta(Path(path)), task, sim_cfg, device)
+
+    @classmethod
+    def _from_meta(cls, path: Path, meta: dict[str, Any], task: str | None, sim_cfg: SimConfig | None,
+                   device: Literal["cpu", "cuda", "auto"] | None = None) -> Iddpg:
+        """The model ``meta`` (:meth:`_meta`) describes, with the weights of ``path/weights.pt``."""
         _check_compatible(meta, task, sim_cfg)
         cfg = IddpgConfig.from_dict(meta["iddpg"], where=f"{path}: iddpg")
         if device is not None:
@@ -363,7 +410,10 @@ class Iddpg(PhaseReporting):
 
     # --- resuming ----------------------------------------------------------------------------
     def save_checkpoint(self, path: str | Path, include_buffer: bool = True) -> Path:
-        """:meth:`save` plus everything SB3 carries from one ``learn`` call to the
+        """The one checkpoint layout (:class:`~rruav_bench.algos.base.Learner`):
+        ``checkpoint.json`` (the layout, ``method`` ``iddpg``, ``num_timesteps`` and what
+        rebuilds the model, a saved model's ``config.json`` content), ``weights.pt`` (SB3's
+        policy) and everything SB3 carries from one ``learn`` call to the
         next, so that a resumed model continues exactly as the saved one would:
 
         - ``training.pt``: both optimisers, SB3's counters, and the random states
@@ -378,7 +428,9 @@ class Iddpg(PhaseReporting):
         On the SuperSuit route the env's state is not saved: a resumed model
         starts new episodes there.
         """
-        path = self.save(path)
+        path = Path(path)
+        learner = {k: v for k, v in self._meta().items() if k not in ("format", "method")}
+        self._write_weights(path)
         m = self.model
         state = {"actor_opt": m.actor.optimizer.state_dict(), "critic_opt": m.critic.optimizer.state_dict(),
                  "num_timesteps": int(m.num_timesteps), "n_updates": int(m._n_updates),
@@ -403,6 +455,7 @@ class Iddpg(PhaseReporting):
         else:
             (path / BUFFER_FILE).unlink(missing_ok=True)
         atomic_write(path / TRAINING_FILE, lambda f: torch.save(state, f), binary=True)
+        self.write_checkpoint_meta(path, learner)  # last: what it is, once the rest is written
         return path
 
     @classmethod
@@ -413,7 +466,12 @@ class Iddpg(PhaseReporting):
         buffer in the checkpoint it collects ``learning_starts`` fresh transitions
         before it updates again."""
         path = Path(path)
-        model = cls.load(path, task=task, sim_cfg=sim_cfg)
+        meta = cls.read_checkpoint_meta(path)
+        try:
+            model = cls._from_meta(path, meta["learner"], task, sim_cfg)
+        except (KeyError, TypeError) as err:
+            raise ValueError(f"{path}: cannot resume from this checkpoint "
+                             f"(checkpoint.json: {err!r})") from None
         m = model.model
         try:
             state = torch.load(path / TRAINING_FILE, map_location="cpu", weights_only=True)
@@ -462,6 +520,37 @@ def _numpy_global_state() -> dict[str, Any]:
 def _set_numpy_global_state(st: dict[str, Any]) -> None:
     key = np.asarray(st["state"]["key"], dtype=np.uint32)
     np.random.set_state({**st, "state": {"key": key, "pos": st["state"]["pos"]}})  # noqa: NPY002
+
+
+class _EpisodeRows(BaseCallback):
+    """Appends to ``rows`` the metrics row of every training episode that ends (one per
+    env: its leader's slot), with the timesteps then, and logs the ``rollout/`` means
+    MADDPG logs."""
+
+    def __init__(self, rows: list[dict[str, float]], n_agents: int) -> None:
+        super().__init__()
+        self.rows, self.n_agents = rows, n_agents
+
+    def _on_step(self) -> bool:
+        for slot, info in enumerate(self.locals["infos"]):
+            if slot % self.n_agents == 0 and "metrics" in info:  # one row per env, not per agent
+                self.rows.append({**info["metrics"], "timesteps": self.num_timesteps})
+                for k in LOGGED_EPISODE_METRICS:
+                    if k in info["metrics"]:
+                        self.logger.record_mean(f"rollout/{k}", info["metrics"][k])
+        return True
+
+
+class _OnStep(BaseCallback):
+    """``on_step()`` after every VecEnv step (:meth:`Iddpg.learn_until`)."""
+
+    def __init__(self, on_step: Callable[[], None]) -> None:
+        super().__init__()
+        self.on_step = on_step
+
+    def _on_step(self) -> bool:
+        self.on_step()
+        return True
 
 
 class _WarmUpEnd(BaseCallback):

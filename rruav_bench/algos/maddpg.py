@@ -55,7 +55,16 @@ from stable_baselines3.common.utils import (
 )
 
 from rruav_bench import __version__
-from rruav_bench.algos.base import MethodConfig, NonFiniteError, Obs, PhaseReporting
+from rruav_bench.algos.base import (
+    CHECKPOINT_BUFFER,
+    CHECKPOINT_ENV,
+    CHECKPOINT_TRAINING,
+    CHECKPOINT_WEIGHTS,
+    Learner,
+    MethodConfig,
+    NonFiniteError,
+    Obs,
+)
 from rruav_bench.algos.buffers import MultiAgentReplayBuffer
 from rruav_bench.algos.networks import BatchedMLP
 from rruav_bench.algos.policy_files import read_policy, write_policy
@@ -65,6 +74,8 @@ from rruav_bench.sim import Sim, SimConfig
 
 POLICY_FORMAT = "rruav-bench/maddpg-policy/1"
 """Version tag of a kept policy's ``policy.json`` (:meth:`Maddpg.save_policy`)."""
+MODEL_FORMAT = "rruav-bench/maddpg/1"
+"""Version tag of ``model.json`` (:meth:`Maddpg.save`: a run's ``model/``)."""
 
 
 def _removed_after(commit: str, **off: Any) -> dict[str, tuple[Any, str]]:
@@ -244,8 +255,8 @@ LOGGED_EPISODE_METRICS = ("return", "return_leader", "reached", "success", "asse
                           "formation_ratio", "formation_ratio_tail", "obstacle_collisions", "splits")
 
 
-class Maddpg(PhaseReporting):
-    """MADDPG on the batched simulator.
+class Maddpg(Learner):
+    """MADDPG on the batched simulator (the :class:`~rruav_bench.algos.base.Learner` contract).
 
     Args:
         cfg: hyper-parameters.
@@ -312,6 +323,7 @@ class Maddpg(PhaseReporting):
         self.n_updates = 0
         self._obs: np.ndarray | None = None  # the observations the next step acts on (None: reset first)
         self.episodes: list[dict[str, float]] = []  # one row per finished training episode
+        self._episodes_read = 0  # how many of them finished_episodes has given
         self.policy_only = False  # loaded from a kept policy (load_policy): acts, cannot train
 
     # ------------------------------------------------------------------------------
@@ -390,6 +402,22 @@ class Maddpg(PhaseReporting):
     # ------------------------------------------------------------------------------
     # learning
     # ------------------------------------------------------------------------------
+    kind = "maddpg"
+
+    @property
+    def timesteps_per_transition(self) -> int:
+        """1: a timestep is one joint transition (one step of one env)."""
+        return 1
+
+    def learn_until(self, target: int, on_step: Callable[[], None] | None = None) -> Maddpg:
+        """:meth:`learn` until ``target`` timesteps, ``on_step()`` after every simulator step."""
+        return self.learn(target, callback=None if on_step is None else lambda _: on_step())
+
+    def finished_episodes(self) -> list[dict[str, float]]:
+        """The rows of :attr:`episodes` since the last call."""
+        rows, self._episodes_read = self.episodes[self._episodes_read:], len(self.episodes)
+        return rows
+
     def learn(self, total_timesteps: int, callback: Callback | None = None,
               progress_bar: bool = False, max_seconds: float | None = None) -> Maddpg:
         """Train until ``total_timesteps`` transitions (summed over environments)
@@ -686,11 +714,10 @@ class Maddpg(PhaseReporting):
         average = ("actor_average",) if self.actor_average is not None else ()
         return ("actor", "critic", "actor_target", "critic_target", *average)
 
-    def save(self, path: str | Path) -> Path:
-        """Write ``path/weights.pt`` (state dicts) and ``path/model.json``."""
-        path = Path(path)
-        meta = {
-            "format": "rruav-bench/maddpg/1",
+    def _meta(self) -> dict[str, Any]:
+        """What rebuilds this learner: ``model.json``, a checkpoint's ``learner``."""
+        return {
+            "format": MODEL_FORMAT,
             "version": __version__,
             "task": self.task,
             "n_agents": self.n_agents,
@@ -700,9 +727,16 @@ class Maddpg(PhaseReporting):
             "maddpg": self.cfg.to_dict(),
             "sim": self.sim_cfg.to_dict(),
         }
+
+    def _write_weights(self, path: Path) -> None:
         weights = {name: getattr(self, name).state_dict() for name in self.network_names()}
-        atomic_write(path / "weights.pt", lambda f: torch.save(weights, f), binary=True)
-        atomic_write_text(path / "model.json", json.dumps(meta, indent=2))
+        atomic_write(path / CHECKPOINT_WEIGHTS, lambda f: torch.save(weights, f), binary=True)
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``path/weights.pt`` (state dicts) and ``path/model.json``."""
+        path = Path(path)
+        self._write_weights(path)
+        atomic_write_text(path / "model.json", json.dumps(self._meta(), indent=2))
         return path
 
     @classmethod
@@ -717,8 +751,14 @@ class Maddpg(PhaseReporting):
             raise ValueError(f"{path}: no model.json: not a MADDPG checkpoint") from None
         except json.JSONDecodeError as err:
             raise ValueError(f"{path}/model.json: not valid JSON ({err.msg})") from None
-        if meta.get("format") != "rruav-bench/maddpg/1":
+        if meta.get("format") != MODEL_FORMAT:
             raise ValueError(f"{path}: not a MADDPG checkpoint (format {meta.get('format')!r})")
+        return cls._from_meta(path, meta, task, sim_cfg, device)
+
+    @classmethod
+    def _from_meta(cls, path: Path, meta: dict[str, Any], task: str | None, sim_cfg: SimConfig | None,
+                   device: str | None = None) -> Maddpg:
+        """The learner ``meta`` (:meth:`_meta`) describes, with the weights of ``path/weights.pt``."""
         if task is not None and task != meta["task"]:
             raise ValueError(f"{path}: checkpoint is for task {meta['task']!r}, not {task!r}")
         saved_sim = SimConfig.from_dict(meta["sim"])
@@ -733,7 +773,7 @@ class Maddpg(PhaseReporting):
             raise ValueError(f"{path}: observation size {meta['obs_dim']} does not match the env's "
                              f"{model.obs_dim}")
         try:
-            weights = torch.load(path / "weights.pt", map_location=model.device, weights_only=True)
+            weights = torch.load(path / CHECKPOINT_WEIGHTS, map_location=model.device, weights_only=True)
             for name in model.network_names():
                 getattr(model, name).load_state_dict(weights[name])
         except (RuntimeError, KeyError, EOFError, OSError, pickle.UnpicklingError) as err:
@@ -778,8 +818,10 @@ class Maddpg(PhaseReporting):
     # resuming: a checkpoint is the model plus everything training carries along
     # ------------------------------------------------------------------------------
     def save_checkpoint(self, path: str | Path, include_buffer: bool = True) -> Path:
-        """:meth:`save` plus everything training carries along: ``training.pt``
-        (both optimisers, the update count, the noise, sampling, simulator and
+        """The one checkpoint layout (:class:`~rruav_bench.algos.base.Learner`): ``checkpoint.json``
+        (the layout, ``method`` ``maddpg``, ``num_timesteps`` and what rebuilds the learner,
+        ``model.json``'s content), ``weights.pt`` (the networks), and everything training carries
+        along: ``training.pt`` (both optimisers, the update count, the noise, sampling, simulator and
         torch RNG states), ``env.npz`` (the simulator's state: the episodes in
         progress, and the observations the next step acts on) and, by default,
         the filled part of the replay buffer as ``buffer.npz``.
@@ -791,7 +833,9 @@ class Maddpg(PhaseReporting):
         updating again (the runner's last checkpoint, which only guards the
         evaluation, omits it).
         """
-        path = self.save(path)
+        path = Path(path)
+        learner = {k: v for k, v in self._meta().items() if k not in ("format", "num_timesteps")}
+        self._write_weights(path)
         sim_state = self.sim.state_dict()
         state = {
             "actor_opt": self.actor_opt.state_dict(),
@@ -807,12 +851,14 @@ class Maddpg(PhaseReporting):
         arrays = dict(sim_state["arrays"])
         if self._obs is not None:
             arrays["learner.obs"] = self._obs
-        atomic_write(path / "env.npz", lambda f: np.savez(f, **arrays), binary=True)
-        atomic_write(path / "training.pt", lambda f: torch.save(state, f), binary=True)
+        atomic_write(path / CHECKPOINT_ENV, lambda f: np.savez(f, **arrays), binary=True)
+        atomic_write(path / CHECKPOINT_TRAINING, lambda f: torch.save(state, f), binary=True)
         if include_buffer:
-            atomic_write(path / "buffer.npz", lambda f: np.savez(f, **self.buffer.state_dict()), binary=True)
+            atomic_write(path / CHECKPOINT_BUFFER, lambda f: np.savez(f, **self.buffer.state_dict()),
+                         binary=True)
         else:
-            (path / "buffer.npz").unlink(missing_ok=True)
+            (path / CHECKPOINT_BUFFER).unlink(missing_ok=True)
+        self.write_checkpoint_meta(path, learner)  # last: what it is, once the rest is written
         return path
 
     @classmethod
@@ -820,9 +866,15 @@ class Maddpg(PhaseReporting):
                         sim_cfg: SimConfig | None = None) -> Maddpg:
         """A learner rebuilt from :meth:`save_checkpoint`, ready to ``learn`` on."""
         path = Path(path)
-        model = cls.load(path, task=task, sim_cfg=sim_cfg)
+        meta = cls.read_checkpoint_meta(path)
         try:
-            state = torch.load(path / "training.pt", map_location="cpu", weights_only=True)
+            model = cls._from_meta(path, {**meta["learner"], "num_timesteps": meta["num_timesteps"]},
+                                   task, sim_cfg)
+        except (KeyError, TypeError) as err:
+            raise ValueError(f"{path}: cannot resume from this checkpoint "
+                             f"(checkpoint.json: {err!r})") from None
+        try:
+            state = torch.load(path / CHECKPOINT_TRAINING, map_location="cpu", weights_only=True)
             model.actor_opt.load_state_dict(state["actor_opt"])
             model.critic_opt.load_state_dict(state["critic_opt"])
             model.n_updates = int(state["n_updates"])
@@ -833,11 +885,11 @@ class Maddpg(PhaseReporting):
                 model._torch_gen.set_state(state["smoothing_rng"])
             if "demo_rng" in state:  # the demonstrations themselves are rebuilt by the next learn()
                 model._demo_rng.bit_generator.state = state["demo_rng"]
-            arrays = read_npz(path / "env.npz")
+            arrays = read_npz(path / CHECKPOINT_ENV)
             model._obs = arrays.pop("learner.obs", None)
             model.sim.load_state_dict({"arrays": arrays, "meta": state["sim"]})
-            if (path / "buffer.npz").is_file():
-                model.buffer.load_state_dict(read_npz(path / "buffer.npz"))
+            if (path / CHECKPOINT_BUFFER).is_file():
+                model.buffer.load_state_dict(read_npz(path / CHECKPOINT_BUFFER))
         except FileNotFoundError as err:
             missing = Path(err.filename).name
             raise ValueError(f"{path}: not a training checkpoint ({missing} missing)") from None
@@ -847,4 +899,4 @@ class Maddpg(PhaseReporting):
         return model
 
 
-__all__ = ["POLICY_FORMAT", "Maddpg", "MaddpgConfig"]
+__all__ = ["MODEL_FORMAT", "POLICY_FORMAT", "Maddpg", "MaddpgConfig"]

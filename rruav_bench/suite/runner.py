@@ -38,8 +38,7 @@ import numpy as np
 import pandas as pd
 
 from rruav_bench import __version__
-from rruav_bench.algos.base import LEARNER_PHASES
-from rruav_bench.algos.maddpg import LOGGED_EPISODE_METRICS
+from rruav_bench.algos.base import LEARNER_PHASES, Learner
 from rruav_bench.algos.profiles import check_block_names
 from rruav_bench.algos.registry import (
     BASELINES_DIR,
@@ -399,7 +398,7 @@ def estimate_seconds(key: RunKey, probe_seconds: float = 5.0, suite: SuiteProfil
     torch.set_num_threads(1)  # as a sweep's worker trains (suite.sweep.run_worker; MADDPG sets its own)
     try:
         model = spec.factory(probe, rc.sim_config, key.task, key.seed)
-        per_step = fields["num_envs"] * (model.n_agents if _is_sb3(model) else 1)  # timesteps per sim step
+        per_step = fields["num_envs"] * model.timesteps_per_transition  # timesteps per sim step
         learn_until(model, per_step * (batch // fields["num_envs"] + 2))  # warm-up: first batch, compiling
         t0, start = time.perf_counter(), model.num_timesteps
         while time.perf_counter() - t0 < probe_seconds or model.num_timesteps - start < 3 * per_step:
@@ -463,7 +462,7 @@ class _RunClock:
         self.before = float(seconds)
 
 
-def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: int, every: int,
+def _train(model: Learner, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: int, every: int,
            report: Report, clock: _RunClock, logger: Any = None,
            validator: _Validator | None = None) -> tuple[Any, int | None]:
     """The trained model, and the timestep it resumed at (None: trained from 0).
@@ -503,10 +502,11 @@ def _train(model: Any, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: i
     return model, resumed_at
 
 
-def timesteps_per_transition(model: Any) -> int:
+def timesteps_per_transition(model: Learner) -> int:
     """The learner's timesteps in one joint transition (one step of one env):
-    1 for MADDPG, N for SB3, which counts every agent's step."""
-    return model.n_agents if _is_sb3(model) else 1
+    1 for MADDPG, N for SB3, which counts every agent's step
+    (:attr:`Learner.timesteps_per_transition`)."""
+    return model.timesteps_per_transition
 
 
 class _Validator:
@@ -647,11 +647,10 @@ class Ticker:
 
 
 class _EpisodeCollector:
-    """The training curve of either learner (MADDPG keeps its finished episodes in
-    ``model.episodes``; for SB3 a callback reads them from the VecEnv infos), and
+    """The training curve of a learner (its :meth:`Learner.finished_episodes`), and
     the progress ticks during training."""
 
-    def __init__(self, model: Any, rows: list[dict[str, float]], ticker: Ticker) -> None:
+    def __init__(self, model: Learner, rows: list[dict[str, float]], ticker: Ticker) -> None:
         self.model, self.rows, self.ticker = model, list(rows), ticker
 
     def learn(self, target: int) -> None:
@@ -665,37 +664,13 @@ class _EpisodeCollector:
         return pd.DataFrame(self.rows, columns=_progress_columns(sim_cfg))
 
 
-def _is_sb3(model: Any) -> bool:
-    return not hasattr(model, "episodes")  # Maddpg keeps its finished episodes, SB3 does not
-
-
-def learn_until(model: Any, target: int, on_step: Callable[[], None] | None = None) -> list[dict[str, float]]:
-    """Train either learner until ``model.num_timesteps >= target`` (MADDPG's
-    ``learn`` takes the total, SB3's the steps to add); ``on_step()`` after every
-    simulator step. Returns the metrics rows of the training episodes that finished."""
-    if not _is_sb3(model):
-        before = len(model.episodes)
-        model.learn(target, callback=None if on_step is None else lambda _: on_step())
-        return model.episodes[before:]
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    rows: list[dict[str, float]] = []
-    n_agents = model.n_agents
-
-    class EpisodeMetrics(BaseCallback):
-        def _on_step(self) -> bool:
-            for slot, info in enumerate(self.locals["infos"]):
-                if slot % n_agents == 0 and "metrics" in info:  # one row per env, not per agent
-                    rows.append({**info["metrics"], "timesteps": self.num_timesteps})
-                    for k in LOGGED_EPISODE_METRICS:  # the rollout/ scalars MADDPG logs, alike
-                        if k in info["metrics"]:
-                            self.logger.record_mean(f"rollout/{k}", info["metrics"][k])
-            if on_step is not None:
-                on_step()
-            return True
-
-    model.learn(target - model.num_timesteps, reset_num_timesteps=False, callback=EpisodeMetrics())
-    return rows
+def learn_until(model: Learner, target: int,
+                on_step: Callable[[], None] | None = None) -> list[dict[str, float]]:
+    """Train a learner until ``model.num_timesteps >= target`` (:meth:`Learner.learn_until`),
+    ``on_step()`` after every simulator step. Returns the metrics rows of the training
+    episodes that finished since the learner's last rows were read (:meth:`Learner.finished_episodes`)."""
+    model.learn_until(target, on_step)
+    return model.finished_episodes()
 
 
 def _read_checkpoint_progress(ckpt: Path, sim_cfg: SimConfig) -> list[dict[str, float]]:
@@ -725,7 +700,7 @@ def _latest_checkpoint(root: Path) -> Path | None:
     return max(done, key=lambda p: int(p.name.removeprefix("step_"))) if done else None
 
 
-def _write_checkpoint(model: Any, root: Path, rows: list[dict[str, float]], sim_cfg: SimConfig,
+def _write_checkpoint(model: Learner, root: Path, rows: list[dict[str, float]], sim_cfg: SimConfig,
                       final: bool, seconds: float, validation: pd.DataFrame | None = None) -> None:
     path = root / f"step_{model.num_timesteps}"
     _discard(path)  # an incomplete one a kill left behind
