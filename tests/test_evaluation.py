@@ -67,7 +67,7 @@ def test_the_recorded_episodes_are_the_scored_ones(method):
     task = "gate"
     model, cfg, _ = build(method, task, "smoke", seed=3, sim_overrides={"max_steps": 60})
     if method != "planner":
-        learn_until(model, 600 * (model.n_agents if method == "iddpg" else 1))  # learned a little
+        learn_until(model, 600 * model.timesteps_per_transition)  # learned a little
     seeds = heldout_seeds(task, 7)
     ev, traj = evaluate_recorded(model, cfg, task, seeds, record=seeds[:4], num_envs=5)
     assert list(traj["layout_seed"]) == list(seeds[:4])

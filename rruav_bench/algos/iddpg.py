@@ -201,7 +201,8 @@ class Iddpg(Learner):
     def finished_episodes(self) -> list[dict[str, float]]:
         """The metrics rows of the training episodes finished since the last call (one
         per env, read off the VecEnv's infos, with SB3's ``timesteps`` when it ended)."""
-        rows, self._finished = self._finished, []
+        rows = list(self._finished)
+        self._finished.clear()  # the list the callback of a learn call appends to
         return rows
 
     def learn(
@@ -544,12 +545,12 @@ class _EpisodeRows(BaseCallback):
 class _OnStep(BaseCallback):
     """``on_step()`` after every VecEnv step (:meth:`Iddpg.learn_until`)."""
 
-    def __init__(self, on_step: Callable[[], None]) -> None:
+    def __init__(self, hook: Callable[[], None]) -> None:
         super().__init__()
-        self.on_step = on_step
+        self.hook = hook  # not `on_step`: BaseCallback's own method of that name calls _on_step
 
     def _on_step(self) -> bool:
-        self.on_step()
+        self.hook()
         return True
 
 

@@ -54,8 +54,12 @@ def test_a_learner_keeps_the_contract(method, tmp_path):
     assert per == (model.n_agents if method == "iddpg" else 1)
     assert model.num_timesteps == 0 and model.finished_episodes() == []
 
-    model.learn_until(AT * per)
+    steps = []
+    model.learn_until(AT * per, on_step=lambda: steps.append(model.num_timesteps))
     assert model.num_timesteps >= AT * per
+    # the hook after every simulator step, in one call (a hook must not stop training)
+    assert steps == [per * TINY["num_envs"] * (i + 1) for i in range(len(steps))]
+    assert steps[-1] == model.num_timesteps
     first = model.finished_episodes()
     assert first and model.finished_episodes() == []  # each row once
     for row in first:
