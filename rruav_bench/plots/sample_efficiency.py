@@ -69,7 +69,8 @@ def sample_efficiency(root: str | Path, profile: str, out_dir: str | Path, dpi: 
             if not len(x):
                 continue
             mean, low, high, band = seed_band(values)
-            ax.plot(x, mean, color=colors[method], marker=".", label=f"{method} ({len(values)} seeds)")
+            seeds = f"{len(values)} seed" + "s" * (len(values) != 1)
+            ax.plot(x, mean, color=colors[method], marker=".", label=f"{method} ({seeds})")
             ax.fill_between(x, low, high, color=colors[method], alpha=0.2, linewidth=0)
             bands.add(band.split(" over ")[0])
         layouts = int(part["layouts"].max())
@@ -79,8 +80,7 @@ def sample_efficiency(root: str | Path, profile: str, out_dir: str | Path, dpi: 
             ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, title="; ".join(sorted(bands)), title_fontsize=7)
-    fig.suptitle(f"Held-out learning curves ({profile}): the policy scored during training on layouts "
-                 "disjoint from the test ones", fontsize=10)
+    fig.suptitle(f"Held-out learning curves ({profile}): validation layouts, none a test layout", fontsize=10)
     return save_png(fig, Path(out_dir) / FILE, dpi)
 
 
