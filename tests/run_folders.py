@@ -16,6 +16,11 @@ from rruav_bench.suite.stats import METRICS
 COLUMNS = [m for m in METRICS if not m.endswith("_rate")] + ["obstacle_collisions", "module_collisions"]
 
 
+def seeds_of(*values: Sequence[float]) -> list[np.ndarray]:
+    """One float array per seed: the per-layout values the statistics take."""
+    return [np.asarray(v, dtype=float) for v in values]
+
+
 def episodes_frame(layouts: Sequence[int], **values: Sequence[float]) -> pd.DataFrame:
     """An eval.csv: ``values`` per column, one per layout; every other column 0."""
     frame = pd.DataFrame({"layout_seed": list(layouts)})

@@ -22,11 +22,7 @@ from rruav_bench.suite.stats import (
     summarize_episodes,
 )
 from rruav_bench.suite.summary import write_summary
-from tests.run_folders import episodes_frame, write_run
-
-
-def seeds_of(*values) -> list[np.ndarray]:
-    return [np.asarray(v, dtype=float) for v in values]
+from tests.run_folders import episodes_frame, seeds_of, write_run
 
 
 def bernoulli(rng: np.random.Generator, *rates: float, n: int = 100) -> list[np.ndarray]:

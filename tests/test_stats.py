@@ -25,10 +25,7 @@ from rruav_bench.suite.stats import (
     wall_markdown,
     wall_times,
 )
-
-
-def seeds_of(*values) -> list[np.ndarray]:
-    return [np.asarray(v, dtype=float) for v in values]
+from tests.run_folders import seeds_of
 
 
 def test_aggregate_by_hand():
