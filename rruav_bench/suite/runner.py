@@ -280,7 +280,7 @@ def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any], repor
     resumed_at, validator = None, None
     if spec.learns:
         logger = None if tensorboard is None else tensorboard_logger(Path(tensorboard), key)
-        validator = _Validator(rc, timesteps_per_transition(model))
+        validator = _Validator(rc, model.timesteps_per_transition)
         model, resumed_at = _train(model, key, run_dir, sim_cfg, budget, rc.checkpoint_every, report,
                                    clock, logger, validator)
         model.save(run_dir / MODEL_DIR)
@@ -500,13 +500,6 @@ def _train(model: Learner, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budge
     if validator.points:
         atomic_write_csv(run_dir / VALIDATION_FILE, validator.frame())
     return model, resumed_at
-
-
-def timesteps_per_transition(model: Learner) -> int:
-    """The learner's timesteps in one joint transition (one step of one env):
-    1 for MADDPG, N for SB3, which counts every agent's step
-    (:attr:`Learner.timesteps_per_transition`)."""
-    return model.timesteps_per_transition
 
 
 class _Validator:
