@@ -8,7 +8,7 @@
 # it names replaces P's, its `sim` merges into P's field by field, so a block
 # names only what it changes (below: levers -> split -> split_dr -> assembled ->
 # assembled_release). `assembled` and `assembled_release` were `apart` and
-# `release` (docs/learning.md G22, G24); those names still read wherever a
+# `release` (G22 and G24 in docs/learning-log.md, "gate"); those names still read wherever a
 # profile is named (PROFILE_ALIASES in rruav_bench/algos/profiles.py), but a
 # block is named by its profile's name.
 # "paper" marks a value of the paper (Table I, §III.B.3, §IV.B); every other
@@ -38,7 +38,7 @@ quick:            # about 6 minutes per run on one core of this 2-core machine (
   gradient_steps: 1
   noise_sigma: 0.1
   max_grad_norm: 10.0
-  action_l2_docked: 0.02      # ours: keeps a docked aux's command where its critic is flat (docs/learning.md)
+  action_l2_docked: 0.02      # ours: keeps a docked aux's command where its critic is flat (docs/learning.md, "Actor-loss terms and returns")
 
 paper:
   n_timesteps: 10000000       # paper: 40 000 episodes x 250 steps
@@ -58,7 +58,7 @@ paper:
   max_grad_norm: 10.0         # ours: not given
   torch_threads: 0            # ours: all cores at paper sizes
 
-levers:           # the learning work's setting on gate and paper (docs/learning.md, bench/learning.py --profile levers)
+levers:           # the learning work's setting on gate and paper (docs/learning.md, "The setting that learns"; bench/learning.py --profile levers)
   n_timesteps: 800000         # about 20 minutes on 2 cores (G10: 0.83 M transitions in 20 minutes)
   # MaddpgConfig defaults (128-128 tanh actors, lr 1e-3, batch 512, 32 envs) and:
   learning_starts: 20000
@@ -83,19 +83,19 @@ levers:           # the learning work's setting on gate and paper (docs/learning
     observe_path: true
     slot_distance: path_bound
 
-split:            # levers plus the model levers of the split (docs/learning.md G15; bench/learning.py --profile split)
+split:            # levers plus the model levers of the split (G15 in docs/learning-log.md, "gate"; bench/learning.py --profile split)
   extends: levers
   n_timesteps: 2600000        # about 60 minutes on 2 cores (G15 at 60 minutes; the blocks that extend split: G16)
   sim:                        # levers' model levers and these two (docs/model.md 36-37)
     lone_leader_speed_ratio: 0.35   # the load module alone at half the whole vehicle's speed (docs/model.md 37)
     start_assembled: 0.25       # a quarter of the training starts assembled (docs/model.md 36)
 
-split_dr:         # split with the leader also paid for the team's assembly (docs/learning.md G16; bench/learning.py --profile split_dr)
+split_dr:         # split with the leader also paid for the team's assembly (G16 in docs/learning-log.md, "gate"; bench/learning.py --profile split_dr)
   extends: split
   sim:
     leader_dr_weight: 1.0       # the leader also pays λ1·dr, the team's assembly (docs/model.md 35)
 
-assembled:        # split_dr with the "+" kept whole: half the training starts assembled, the team paid for every step apart and the whole "+" for a gap it does not fit (docs/learning.md G22, where it was `apart`, still its alias; bench/learning.py --profile assembled)
+assembled:        # split_dr with the "+" kept whole: half the training starts assembled, the team paid for every step apart and the whole "+" for a gap it does not fit (G22 in docs/learning-log.md, "gate", where it was `apart`, still its alias; bench/learning.py --profile assembled)
   extends: split_dr
   sim:                        # split_dr's model levers and these (docs/model.md 36, 38-40)
     start_assembled: 0.5        # half the training starts assembled (docs/model.md 36)
@@ -103,7 +103,7 @@ assembled:        # split_dr with the "+" kept whole: half the training starts a
     gap_penalty_scope: whole    # ... only in the whole "+" (docs/model.md 39)
     apart_penalty: 0.05         # every agent pays while the "+" is not whole (docs/model.md 40)
 
-assembled_release: # assembled with the gap penalty of the whole "+" at 0.3: the "+" releases before its front arm enters a gap it does not fit (docs/learning.md G24, where it was `release`, still its alias; bench/learning.py --profile assembled_release)
+assembled_release: # assembled with the gap penalty of the whole "+" at 0.3: the "+" releases before its front arm enters a gap it does not fit (G24 in docs/learning-log.md, "gate", where it was `release`, still its alias; bench/learning.py --profile assembled_release)
   extends: assembled
   sim:
     gap_penalty: 0.3            # assembled's 0.1 at 0.3 (docs/model.md 38)

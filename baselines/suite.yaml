@@ -17,7 +17,7 @@ smoke:            # the plumbing end to end in a few minutes on 2 cores (not lea
   validation_every: 1000      # joint transitions between two of its points
   checkpoint_every: 2000
 
-quick:            # four methods x 5 seeds on gate and paper at the learning work's settings (docs/learning.md): hours on 2 cores, see `--estimate`
+quick:            # four methods x 5 seeds on gate and paper at the learning work's settings (docs/learning.md, "The setting that learns"): hours on 2 cores, see `--estimate`
   tasks: [gate, paper]
   method_profiles: [assembled_release, assembled]   # baselines/<method>.yaml's block per task: gate trains with `assembled_release` (was `release`), paper with `assembled` (was `apart`)
   methods: [dmaddpg, maddpg, iddpg, planner]

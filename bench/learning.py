@@ -19,11 +19,12 @@ the wall (``split_rejoin``, docs/results.md), episodes with an obstacle contact
 >= 0.50.
 
 It trains with the task's ``BEST`` learner and model setting (:data:`BEST`,
-:data:`BEST_SIM`; docs/learning.md says what each measured), unless ``--base
-defaults`` starts from ``MaddpgConfig``'s defaults (the paper's one-step DDPG
-losses) and the task's default model, or ``--profile NAME`` from a profile of
-``baselines/dmaddpg.yaml`` with its ``sim`` block (``release``: the learning
-work's setting on `gate`, G24; ``apart``: on `paper`, P7; docs/learning.md);
+:data:`BEST_SIM`; docs/learning.md, "Learner settings", says what each measured),
+unless ``--base defaults`` starts from ``MaddpgConfig``'s defaults (the paper's
+one-step DDPG losses) and the task's default model, or ``--profile NAME`` from a
+profile of ``baselines/dmaddpg.yaml`` with its ``sim`` block (``release``: the
+learning work's setting on `gate`, G24 in docs/learning-log.md, "gate"; ``apart``:
+on `paper`, P7 in its "paper"; docs/learning.md, "The setting that learns");
 ``--set`` and ``--sim`` override any of them.
 ``bench/learning_open.py`` is this bench on `open`.
 """
@@ -52,8 +53,8 @@ from rruav_bench.sim.crossing import STAGES
 from rruav_bench.sim.layouts import training_seed
 from rruav_bench.suite.evaluation import evaluate, record_episodes
 
-#: the best learner setting measured on `open`: the targets met in every run (docs/learning.md,
-#: attempts 43-50)
+#: the best learner setting measured on `open`: the targets met in every run (attempts 43-50
+#: in docs/learning-log.md, "open")
 BEST_OPEN = {"action_l2_docked": 0.02, "actor_smoothing": 0.2, "n_step": 3, "action_smoothness": 0.02,
              "gamma": 0.99, "actor_average_tau": 0.001, "torch_threads": 2}
 #: each task's learner setting (``MaddpgConfig`` overrides, on ``learning_starts`` 20 000)

@@ -1,5 +1,5 @@
 """Learning benchmark on `open`: ``bench/learning.py --task open`` (its targets and
-its ``BEST`` setting; docs/learning.md, attempts 0-50).
+its ``BEST`` setting; attempts 0-50 in docs/learning-log.md, "open").
 
     python bench/learning_open.py --minutes 20 [--set key=value ...] [--seed 0] [--average-taus 0.001]
 """

@@ -1,7 +1,7 @@
 """Where a learning step goes: one step of ``Maddpg.learn`` split into its parts.
 
-A learning run's budget is wall clock (docs/learning.md: 60 minutes on the 2-core
-machine), so what one step of the 32 environments costs decides how many
+A learning run's budget is wall clock (docs/learning-log.md, "gate": 60 minutes on the
+2-core machine), so what one step of the 32 environments costs decides how many
 transitions and updates a run gets. This bench trains DMADDPG with a profile of
 ``baselines/dmaddpg.yaml`` on a task (default: ``split_dr`` on ``gate``, the
 learning work's setting) and times, per simulator step, the parts ``learn`` calls:

@@ -87,7 +87,7 @@ def test_a_config_without_a_field_is_refused_with_the_field_named(original, tmp_
 def test_every_committed_run_configuration_reads():
     """Every ``config.json`` under ``results/`` reads with this version: those written
     before a field existed had it written in when ``absent_means`` went
-    (docs/learning.md, "Options removed from the learner")."""
+    (docs/learning-log.md, "Options removed from the learner")."""
     from rruav_bench.suite.runconfig import read_run_config
 
     paths = _committed_run_configs()

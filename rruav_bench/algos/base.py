@@ -207,8 +207,9 @@ class MethodConfig:
     learns: ClassVar[bool] = True
     centralized_critic: ClassVar[bool] = False
     #: fields removed since configurations were first written, each with the value
-    #: that switched it off and the last commit that had it (docs/learning.md), so
-    #: that older files that left it off still read and still match their run
+    #: that switched it off and the last commit that had it (docs/learning-log.md,
+    #: "Options removed from the learner"), so that older files that left it off still
+    #: read and still match their run
     removed: ClassVar[Mapping[str, tuple[Any, str]]] = {}
 
     @classmethod
@@ -222,7 +223,8 @@ class MethodConfig:
             if name in data and data[name] != off:
                 raise ValueError(
                     f"{cls.__name__}.{name}: {data[name]!r} is an option removed after commit {commit} "
-                    f"(docs/learning.md); only {off!r} (off) still reads: check out {commit} to rerun it")
+                    f"(docs/learning-log.md, 'Options removed from the learner'); only {off!r} (off) "
+                    f"still reads: check out {commit} to rerun it")
         return {k: v for k, v in data.items() if k not in cls.removed}
 
     @classmethod

@@ -89,7 +89,8 @@ class MaddpgConfig(MethodConfig):
     """Hyper-parameters of MADDPG (the paper's Table I values are the ``paper`` profile)."""
 
     centralized_critic: ClassVar[bool] = True
-    removed: ClassVar[dict[str, tuple[Any, str]]] = {  # measured no gain on `open` (docs/learning.md)
+    removed: ClassVar[dict[str, tuple[Any, str]]] = {  # measured no gain on `open` (docs/learning-log.md,
+    # "Options removed from the learner")
         **_removed_after("5fcfe2e", lr_final_fraction=1.0, noise_per_env="same", action_l2=0.0,
                          action_l2_aux=0.0, action_l2_leader=0.0, docked_target="zero", obs_zoom=0.0),
         **_removed_after("5118067", critic_input="observations", share_aux_params=False, obs_flags=False),
@@ -121,8 +122,8 @@ class MaddpgConfig(MethodConfig):
     deterministic policy at the deadline is one sample of a noisy process that
     leaves a module resting beside its slot in some runs and not in others;
     averaging over about ``1 / actor_average_tau`` updates smooths that sample
-    (docs/learning.md, attempts 43-50; 0: off, ``predict`` uses the last actors,
-    the paper)."""
+    (attempts 43-50 in docs/learning-log.md, "open"; docs/learning.md, "Discount and
+    averaged actors"; 0: off, ``predict`` uses the last actors, the paper)."""
     buffer_size: int = 1_000_000
     """Replay capacity in joint transitions (paper: 1e6)."""
     batch_size: int = 512
@@ -145,7 +146,7 @@ class MaddpgConfig(MethodConfig):
     noise of σ 0.1 never splits the vehicle and no transition shows what a split
     at the wall is worth; a random direction is more than 1.3 from a full-speed
     leader command 55 % of the time (ε-greedy exploration of the release;
-    docs/learning.md; 0: off, the paper)."""
+    docs/learning.md, "Sorted cylinders and release exploration"; 0: off, the paper)."""
     release_explore_radius: float = 0.3
     """Centre distance to the nearest cylinder within which ``release_explore``
     acts (arena units; the wall, not open flight, is where a split pays)."""
@@ -164,8 +165,8 @@ class MaddpgConfig(MethodConfig):
     actor ascends ``Q_i(x, .., μ_i(o_i) + ε, ..)``, the critic's slope averaged over
     a neighbourhood of its action instead of at one point. Docking is a jump in
     value just beyond the capture radius that a point gradient does not see: a
-    deterministic aux can rest just outside a slot (docs/learning.md; 0: off, the
-    paper's DDPG gradient)."""
+    deterministic aux can rest just outside a slot (docs/learning.md, "Actor-loss terms
+    and returns"; 0: off, the paper's DDPG gradient)."""
     action_l2_docked: float = 0.0
     """Weight of a mean squared-command penalty in the actor loss on docked aux only
     (an aux whose observation puts it exactly on a slot). A docked, obeying aux
@@ -179,8 +180,9 @@ class MaddpgConfig(MethodConfig):
     Mysore et al. 2021). A deterministic actor near an optimum its critic cannot
     resolve flips between two full-speed commands every step (the leader at the
     goal, and an aux answering its last command in anti-phase, so it never obeys
-    and never docks; docs/learning.md); the penalty makes the flip cost what it
-    is, a command that changes by its whole range (0: off, the paper)."""
+    and never docks; docs/learning.md, "Actor-loss terms and returns"); the penalty
+    makes the flip cost what it is, a command that changes by its whole range (0: off,
+    the paper)."""
     demo_episodes: int = 0
     """Episodes of the scripted planner (DESIGN §5, on the same model) collected on
     training layouts of their own stream when learning starts, into a replay

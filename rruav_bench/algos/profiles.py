@@ -20,7 +20,7 @@ import yaml
 #: every profile, in the order the CLI lists them
 PROFILES: tuple[str, ...] = ("smoke", "quick", "paper", "levers", "split", "split_dr", "assembled",
                              "assembled_release")
-#: the names these profiles had, milestones of the learning log (docs/learning.md G22, G24),
+#: the names these profiles had, milestones of the learning log (G22 and G24 in docs/learning-log.md, "gate"),
 #: which still read everywhere a profile is named: alias -> profile
 PROFILE_ALIASES: dict[str, str] = {"apart": "assembled", "release": "assembled_release"}
 #: the key of a block that names the block it extends

@@ -182,7 +182,7 @@ class SimConfig:
     direction of that path's first leg (the goal field of ``goal_distance``
     ``"geodesic"``, :func:`~rruav_bench.sim.geodesic.path_features`). The
     simulator knows the arena, the observation alone does not: which gap leads on
-    is what a learner on ``gate`` could not find (docs/learning.md). ``False``:
+    is what a learner on ``gate`` could not find (docs/learning.md, "Path observation"). ``False``:
     the paper's observation (DESIGN §3)."""
 
     # --- episode -------------------------------------------------------------

@@ -39,7 +39,7 @@ from scipy import stats as sps
 from rruav_bench.suite.stats import CONFIDENCE, aggregate, convergence, difference, episodes, seed_samples
 
 #: claim (a) is shown when at least this share of the successful episodes split and
-#: rejoin at the wall (the `gate` learning target, docs/learning.md)
+#: rejoin at the wall (the `gate` learning target, docs/learning-log.md, "gate")
 SPLIT_REJOIN_SHARE = 0.8
 #: the learned methods of claims (b)-(d), in table order
 LEARNED: tuple[str, ...] = ("dmaddpg", "maddpg", "iddpg")
