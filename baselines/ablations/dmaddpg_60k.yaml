@@ -1,6 +1,10 @@
-# DMADDPG ablations (issue 5): each cell is the same learner and env with a
-# configuration override; `rruav-bench ablate --profile P` runs this file,
-# `rruav-bench sweep FILE --profile P` runs any file of this form.
+# The first DMADDPG ablation grid (issue 5), at 60 k transitions per run, where no cell
+# learns the task (results/archive/ablate-quick). `rruav-bench sweep
+# baselines/ablations/dmaddpg_60k.yaml --profile quick` reruns it; `rruav-bench ablate`
+# runs the grid on policies that learned, baselines/ablations/dmaddpg.yaml.
+#
+# Each cell is the same learner and env with a
+# configuration override (the format: baselines/ablations/dmaddpg.yaml's header).
 #
 #   name      results go to results/<name>-<profile>/<task>/<cell>/seed_<n>/
 #   method    a learning method of the registry (its baselines/<method>.yaml
