@@ -397,27 +397,48 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             if both:
                 raise ValueError(f"{option} {both[0]}: cell {cell.name!r} of {args.file} sets it; an "
                                  "override of every cell would undo it (edit a copy of the file instead)")
-    runs, aliases = expand(grid, args.profile, tuple(args.tasks) if args.tasks else None)
-    runs = [overrides.apply(rc) for rc in runs]
+    expansion = expand(grid, args.profile, tuple(args.tasks) if args.tasks else None, overrides)
+    runs = expansion.runs
     name = overrides.folder(grid.results_profile(args.profile))
-    print(f"{args.file}: {len(grid.cells)} cell(s), {len(aliases)} sharing another's configuration, "
+    print(f"{args.file}: {len(grid.cells)} cell(s), {len(expansion.aliases)} sharing another's "
+          "configuration, "
           f"{len(runs)} run(s) in {args.results / name}"
           + (f" ({_overrides_text(overrides)})" if overrides else ""), file=sys.stderr)
+    _print_reused(expansion, grid.profile(args.profile).seeds, args.results)
+    if args.estimate:
+        priors = _estimate(runs, None)
+        print(_estimate_line(name, priors, args.jobs, _finished_seconds(runs, args.results)), file=sys.stderr)
+        return 0
     started = time.perf_counter()
     result = sweep_runs(runs, args.results, jobs=args.jobs, backend=args.backend,
                         ray_address=args.ray_address, tensorboard=args.tensorboard)
 
     def write() -> None:
         from rruav_bench.plots.ablation import make_ablation_figures
+        from rruav_bench.suite.ablation_stats import write_ablation_summary
 
-        print(f"wrote {write_cells(grid, args.profile, args.results, aliases, overrides)}")
-        _write_summary(args.results, name)
+        print(f"wrote {write_cells(grid, args.profile, args.results, expansion, overrides)}")
+        for path in write_ablation_summary(args.results, name):
+            print(f"wrote {path}")
         figs = args.figs or default_figs_dir(name if overrides else args.profile, name)
         task = args.tasks[0] if args.tasks else None
         for path in make_ablation_figures(args.results, name, figs, task=task):
             print(f"wrote {path}")
 
     return _sweep_outcome(result, name, started, write)
+
+
+def _print_reused(expansion: Any, seeds: tuple[int, ...], results: Path) -> None:
+    """One line per cell and task whose runs are a suite profile's, with how many have finished."""
+    from rruav_bench.suite.results import DONE_FILE
+
+    for cell, task in sorted(expansion.reused):
+        folder = expansion.folders[cell, task]
+        done = sum((results / folder / f"seed_{s}" / DONE_FILE).is_file() for s in seeds)
+        rest = "" if done == len(seeds) else (f"; `rruav-bench reproduce --profile {folder.split('/')[0]}` "
+                                               "trains the rest")
+        print(f"  {task}/{cell}: the runs of {folder} (same configuration and budget), {done} of "
+              f"{len(seeds)} seeds finished{rest}", file=sys.stderr)
 
 
 def cmd_ablate(args: argparse.Namespace) -> int:
@@ -439,9 +460,11 @@ the CPU (measured: a leftover training process beside the probe made one run's
 estimate 6.1 h against 0.83 h alone)."""
 
 
-def _estimate(runs: list[RunConfig], suite: SuiteProfile) -> dict[RunKey, float]:
+def _estimate(runs: list[RunConfig], suite: SuiteProfile | None) -> dict[RunKey, float]:
     """Each run's estimated training seconds on this machine (one short probe per
-    (task, method), printed), for the sweep's ETA and ``--estimate``."""
+    (task, learner), printed), for the sweep's ETA and ``--estimate``. The cells of a
+    sweep file share their learner's probe: a cell changes the model or the reward,
+    and the update is most of a learning step (docs/performance.md, "A learning step")."""
     from rruav_bench.suite.runner import estimate_seconds
 
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
@@ -452,11 +475,11 @@ def _estimate(runs: list[RunConfig], suite: SuiteProfile) -> dict[RunKey, float]
     per: dict[tuple[str, str], float] = {}
     for rc in runs:
         key = rc.key
-        if (key.task, key.method) not in per:
-            per[key.task, key.method] = estimate_seconds(key, suite=suite, rc=rc)
-            print(f"estimate: {key.task}/{key.method}: {per[key.task, key.method] / 3600:.2f} h per run "
+        if (key.task, rc.learner) not in per:
+            per[key.task, rc.learner] = estimate_seconds(key, suite=suite, rc=rc)
+            print(f"estimate: {key.task}/{rc.learner}: {per[key.task, rc.learner] / 3600:.2f} h per run "
                   "(training, from a short probe on this machine)", file=sys.stderr)
-    return {rc.key: per[rc.key.task, rc.key.method] for rc in runs}
+    return {rc.key: per[rc.key.task, rc.learner] for rc in runs}
 
 
 def _finished_seconds(runs: list[RunConfig], root: str) -> dict[RunKey, float]:
@@ -674,6 +697,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("ablate", help="the DMADDPG ablation grid (baselines/ablations/dmaddpg.yaml)")
     _add_suite_args(p)
     p.add_argument("--task", choices=list(TASKS), default=None, help="only this task of the grid")
+    p.add_argument("--estimate", action="store_true",
+                   help="only estimate the grid's training time on this machine (runs still to train)")
     _add_override_args(p)
     _add_sweep_args(p)
     p.set_defaults(func=cmd_ablate)
@@ -682,6 +707,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", type=Path, help="a sweep file, e.g. baselines/ablations/dmaddpg.yaml")
     _add_suite_args(p)
     p.add_argument("--tasks", nargs="*", choices=list(TASKS), help="only these of the file's tasks")
+    p.add_argument("--estimate", action="store_true",
+                   help="only estimate the file's training time on this machine (runs still to train)")
     _add_override_args(p)
     _add_sweep_args(p)
     p.set_defaults(func=cmd_sweep)

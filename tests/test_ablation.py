@@ -5,17 +5,21 @@ from __future__ import annotations
 
 import json
 
+import pandas as pd
 import pytest
 import yaml
 
 from rruav_bench.cli import main
-from rruav_bench.plots.ablation import cell_table, make_ablation_figures, markdown_table
+from rruav_bench.plots.ablation import make_ablation_figures
 from rruav_bench.sim import SimConfig
-from rruav_bench.suite.ablation import DEFAULT_ABLATION, expand, load_sweep, read_cells, write_cells
+from rruav_bench.suite.ablation import ABLATIONS_DIR, expand, load_sweep, read_cells, write_cells
+
+#: the first grid, at 60 k transitions (results/archive/ablate-quick)
+EARLY = ABLATIONS_DIR / "dmaddpg_60k.yaml"
 
 
-def test_the_default_grid_has_every_cell_the_issue_asks_for():
-    sweep = load_sweep(DEFAULT_ABLATION)
+def test_the_60k_grid_has_every_cell_its_issue_asked_for():
+    sweep = load_sweep(EARLY)
     groups = {}
     for cell in sweep.cells:
         groups.setdefault(cell.group, []).append(cell.name)
@@ -31,8 +35,9 @@ def test_the_default_grid_has_every_cell_the_issue_asks_for():
 
 
 def test_cells_override_the_one_learner_and_env():
-    sweep = load_sweep(DEFAULT_ABLATION)
-    runs, aliases = expand(sweep, "quick")
+    sweep = load_sweep(EARLY)
+    expansion = expand(sweep, "quick")
+    runs, aliases = expansion.runs, expansion.aliases
     by_cell = {rc.key.method: rc for rc in runs if rc.key.seed == 0}
     assert all(rc.method == "dmaddpg" and rc.key.profile == "ablate-quick" for rc in runs)
     assert by_cell["switch_off"].sim_config.leader_switch is False  # the cell wins over dmaddpg's switch
@@ -131,11 +136,12 @@ def test_a_smoke_sweep_runs_summarises_and_draws(tmp_path, capsys):
                  "--figs", str(figs)]) == 0
     cells = read_cells(tmp_path / "r", "g-smoke")
     assert {c["name"]: c["alias_of"] for c in cells}["k_0.9"] == "corrected"
-    table = cell_table(tmp_path / "r", "g-smoke")
-    assert set(table["cell"]) == {c["name"] for c in cells}
+    diffs = pd.read_csv(tmp_path / "r" / "g-smoke" / "differences.csv")
+    assert set(diffs["cell"]) == {c["name"] for c in cells} - {"corrected"}  # each against the first cell
+    assert set(diffs.loc[diffs["cell"] == "k_0.9", "diff"].dropna()) == {0.0}  # the alias: the same runs
     for name in ("ablation_terms.png", "ablation_lambda.png", "ablation_k.png", "ablation_model.png"):
         assert (figs / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
-    assert "no_pr" in markdown_table(table, "open")
+    assert "no_pr" in (tmp_path / "r" / "g-smoke" / "summary.md").read_text()
     capsys.readouterr()
     # a rerun skips every run
     assert main(["sweep", path, "--profile", "smoke", "--results", str(tmp_path / "r"), "--figs",
@@ -146,9 +152,8 @@ def test_a_smoke_sweep_runs_summarises_and_draws(tmp_path, capsys):
 
 
 def test_write_cells_records_groups_and_aliases(tmp_path):
-    sweep = load_sweep(DEFAULT_ABLATION)
-    _, aliases = expand(sweep, "smoke")
-    write_cells(sweep, "smoke", tmp_path, aliases)
+    sweep = load_sweep(EARLY)
+    write_cells(sweep, "smoke", tmp_path, expand(sweep, "smoke"))
     cells = {c["name"]: c for c in read_cells(tmp_path, "ablate-smoke")}
     assert cells["k_0.9"]["alias_of"] == "corrected" and cells["k_0.9"]["grid"] == {"k": 0.9}
     assert cells["literal"]["base"] == "literal" and cells["no_dr"]["group"] == "terms"

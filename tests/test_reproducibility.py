@@ -147,7 +147,7 @@ def test_every_committed_run_resolves_from_baselines_as_committed():
         elif "variant" in cfg:
             name, _, profile = key.profile.rpartition("-")
             if key.profile not in expanded:
-                expanded[key.profile] = {r.key: r for r in expand(sweeps[name], profile)[0]}
+                expanded[key.profile] = {r.key: r for r in expand(sweeps[name], profile).runs}
             check_folder(path.parent, expanded[key.profile][key].to_dict())  # raises naming the field
         else:
             assert folder == key.profile, f"{path}: outside results/<profile>/, not in ARCHIVED"

@@ -43,7 +43,7 @@ def ray_instance():
 
 
 def test_ray_backend_gives_the_local_backends_eval(ray_instance, tmp_path):
-    runs, _ = expand(load_sweep(grid_file(tmp_path, "dmaddpg", TWO_CELLS)), "smoke")
+    runs = expand(load_sweep(grid_file(tmp_path, "dmaddpg", TWO_CELLS)), "smoke").runs
     local = sweep_runs(runs, tmp_path / "local", jobs=2, status_every=1e9)
     remote = sweep_runs(runs, tmp_path / "ray", jobs=2, status_every=1e9, backend="ray")
     assert local.ok and remote.ok and len(remote.finished) == 2
@@ -78,7 +78,7 @@ def test_a_killed_ray_task_is_retried_and_resumes_to_the_same_result(ray_instanc
            "profiles": {"smoke": {**SMOKE, "n_timesteps": 3000, "checkpoint_every": 1000}},
            "groups": {"cells": [{"name": "corrected"}]}}
     (tmp_path / "k.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
-    runs, _ = expand(load_sweep(tmp_path / "k.yaml"), "smoke")
+    runs = expand(load_sweep(tmp_path / "k.yaml"), "smoke").runs
     assert sweep_runs(runs, tmp_path / "local", status_every=1e9).ok
     folder = runs[0].key.path(tmp_path / "ray")
     killed: list[int] = []

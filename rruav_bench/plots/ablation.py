@@ -1,7 +1,11 @@
 """The ablation figures and table, functions of an ablation's results folder only.
 
-They read ``results/<name>-<profile>/summary.csv`` (:mod:`rruav_bench.suite.stats`,
-one row per task, cell and metric: mean over seeds and 95 % bootstrap CI) and
+A grid whose ``cells.json`` names its run folders (``default``, ``runs``: the grids of
+policies that learned, issue 39) is drawn as each cell's paired difference from the default
+(:mod:`rruav_bench.plots.ablation_differences`). The figures below are those of the grids
+written before (the archived 60 k grid, results/ablate-quick): they read
+``results/<name>-<profile>/summary.csv`` (:mod:`rruav_bench.suite.stats`, one row per
+task, cell and metric: mean over seeds and 95 % bootstrap CI) and
 ``cells.json`` (:func:`rruav_bench.suite.ablation.write_cells`: each cell's group,
 grid point and alias), and write:
 
@@ -14,7 +18,7 @@ grid point and alias), and write:
 - ``ablation_model.png``: the literal model and each DESIGN §1 correction
   reverted alone, and the switch off, against the corrected model.
 
-A figure whose group is not in the file is skipped.
+A figure whose group is not in the file is skipped, in either format.
 """
 
 from __future__ import annotations
@@ -25,10 +29,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from rruav_bench.plots.ablation_differences import difference_figures
 from rruav_bench.plots.canvas import DEFAULT_DPI, new_figure, ordered, save_png
 from rruav_bench.plots.figures import read_summary
 from rruav_bench.sim.layouts import TASKS
 from rruav_bench.suite.ablation import read_cells
+from rruav_bench.suite.ablation_stats import locates_runs, read_grid
 
 BASELINE = "corrected"
 PANELS = (("success", "success rate"), ("obstacle_collision_rate", "obstacle-collision rate (episodes)"),
@@ -131,7 +137,12 @@ FIGURES = {"terms": ablation_terms, "model": ablation_model, "lambda": ablation_
 
 def make_ablation_figures(root: str | Path, results_profile: str, out_dir: str | Path,
                           task: str | None = None, dpi: int = DEFAULT_DPI) -> list[Path]:
-    """Every ablation figure whose group the results hold, for ``task`` (default: the first)."""
+    """Every ablation figure whose group the results hold. A grid that names its run folders:
+    the differences from the default on every task, or ``task`` alone
+    (:func:`~rruav_bench.plots.ablation_differences.difference_figures`); one written before:
+    the figures above, for ``task`` (default: the first)."""
+    if locates_runs(read_grid(root, results_profile)):
+        return difference_figures(root, results_profile, out_dir, task=task, dpi=dpi)
     table = cell_table(root, results_profile)
     if table.empty:
         raise ValueError(f"{Path(root) / results_profile}: no finished runs of its cells")

@@ -14,7 +14,11 @@ RunConfig` objects (one per task, cell and seed) that the runner executes like
 any run; their folders are ``results/<name>-<profile>/<task>/<cell>/seed_<n>/``
 and their ``config.json`` records the cell (``variant``). Cells whose
 configuration is the same as an earlier cell's (the λ grid's default point is
-the corrected model) are run once: the later ones are *aliases*.
+the corrected model) are run once: the later ones are *aliases*. A profile may
+name a suite profile to ``reuse``: a cell whose whole configuration and budget on a
+task equal a run of that suite profile (the default cell and a comparison's
+DMADDPG run, the switch-off cell and its MADDPG run) is not trained again; that run
+is the cell (:attr:`Expansion.reused`).
 :func:`write_cells` saves the expanded cell table as ``cells.json`` beside the
 runs, so that the ablation figures are functions of the results folder alone.
 """
@@ -58,10 +62,34 @@ class SweepProfile(RunSettings):
     """Held-out episodes recorded step by step (none by default: a grid has many cells)."""
     n_timesteps: int | None = None
     """Training budget per run (``None``: the method's profile's)."""
+    budgets: tuple[int, ...] = ()
+    """Training budget per task, one per task of the file in its order, instead of
+    ``n_timesteps`` (empty: ``n_timesteps``)."""
+    method_profiles: tuple[str, ...] = ()
+    """The block of ``baselines/<method>.yaml`` the cells of each task start from,
+    one per task of the file in its order, as the suite's ``method_profiles``
+    (empty: the block of this profile's own name)."""
+    reuse: str | None = None
+    """A profile of ``baselines/suite.yaml`` whose finished runs are cells: where a
+    cell's configuration and budget on a task equal one of its runs' (every field
+    of ``config.json`` but the run's name), that run is the cell and is not trained
+    again (``None``: every cell trains)."""
 
     def _check_ranges(self) -> None:
         super()._check_ranges()
         self.require("n_timesteps", self.n_timesteps is None or self.n_timesteps >= 1, "None or [1, inf)")
+        self.require("budgets", all(b >= 1 for b in self.budgets), "a list of integers >= 1")
+        self.require("budgets", not (self.budgets and self.n_timesteps is not None),
+                     "empty where n_timesteps is given (one or the other)")
+        known = all(p in PROFILES or p in PROFILE_ALIASES for p in self.method_profiles)
+        self.require("method_profiles", known, f"a list of {', '.join(PROFILES)}")
+
+    def per_task(self, field: str, tasks: tuple[str, ...], where: str) -> None:
+        """Refuse a per-task list (``budgets``, ``method_profiles``) that is not one per task."""
+        values = getattr(self, field)
+        if values and len(values) != len(tasks):
+            raise ValueError(f"{where}.{field}: {list(values)!r}; expected one per task of the file "
+                             f"({', '.join(tasks)}), in that order")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,6 +103,8 @@ class Cell:
     method: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     grid: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     """The grid coordinates of a grid cell (field -> value), for the figures."""
+    tasks: tuple[str, ...] = ()
+    """The tasks of the file the cell runs on (empty: all of them)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,10 +127,14 @@ class SweepFile:
         """The profile folder of its runs under ``results/`` (an alias's profile's)."""
         return f"{self.name}-{PROFILE_ALIASES.get(profile, profile)}"
 
+    def cell_tasks(self, cell: Cell) -> tuple[str, ...]:
+        """The tasks ``cell`` runs on, in the file's order."""
+        return tuple(t for t in self.tasks if not cell.tasks or t in cell.tasks)
+
 
 # --- reading --------------------------------------------------------------------------------
 _TOP_KEYS = ("name", "method", "tasks", "profiles", "groups")
-_CELL_KEYS = ("name", "base", "sim", "method", "grid")
+_CELL_KEYS = ("name", "base", "sim", "method", "grid", "tasks")
 
 
 def load_sweep(path: str | Path = DEFAULT_ABLATION) -> SweepFile:
@@ -128,7 +162,12 @@ def load_sweep(path: str | Path = DEFAULT_ABLATION) -> SweepFile:
             raise ValueError(f"{where}.profiles: {prof!r} is an alias; name it {PROFILE_ALIASES[prof]!r}")
         if prof not in PROFILES:
             raise ValueError(f"{where}.profiles: unknown profile {prof!r}; allowed: {', '.join(PROFILES)}")
-        checked_profiles[prof] = SweepProfile.from_dict(values or {}, where=f"{where}.profiles.{prof}")
+        checked = SweepProfile.from_dict(values or {}, where=f"{where}.profiles.{prof}")
+        checked_profiles[prof] = checked
+        for per_task in ("budgets", "method_profiles"):
+            checked.per_task(per_task, tuple(tasks), f"{where}.profiles.{prof}")
+        if checked.reuse is not None:
+            _reused_suite(checked.reuse, f"{where}.profiles.{prof}.reuse")
     groups = data["groups"]
     if not isinstance(groups, dict) or not groups:
         raise ValueError(f"{where}.groups: expected a mapping of group -> list of cells")
@@ -138,6 +177,11 @@ def load_sweep(path: str | Path = DEFAULT_ABLATION) -> SweepFile:
             raise ValueError(f"{where}.groups.{group}: expected a non-empty list of cells")
         for i, entry in enumerate(entries):
             cells += _cells(entry, str(group), f"{where}.groups.{group}[{i}]")
+    for cell in cells:
+        off = [t for t in cell.tasks if t not in tasks]
+        if off:
+            raise ValueError(f"{where}: cell {cell.name!r}: tasks {off!r} not in the file's tasks "
+                             f"({', '.join(tasks)})")
     names = [c.name for c in cells]
     dup = next((n for n in names if names.count(n) > 1), None)
     if dup is not None:
@@ -145,9 +189,18 @@ def load_sweep(path: str | Path = DEFAULT_ABLATION) -> SweepFile:
     sweep = SweepFile(path, name, method, tuple(tasks), checked_profiles, tuple(cells))
     for prof in checked_profiles:  # every cell's configuration is valid on every task, before any run
         for cell in cells:
-            for task in tasks:
+            for task in sweep.cell_tasks(cell):
                 _cell_config(sweep, cell, task, prof, seed=0)
     return sweep
+
+
+def _reused_suite(profile: str, where: str) -> Any:
+    from rruav_bench.suite.runner import load_suite
+
+    try:
+        return load_suite(profile)
+    except ValueError as err:
+        raise ValueError(f"{where}: {err}") from None
 
 
 def _keys(data: Mapping[str, Any], allowed: tuple[str, ...], where: str,
@@ -169,13 +222,16 @@ def _cells(entry: Any, group: str, where: str) -> list[Cell]:
     if base not in BASES:
         raise ValueError(f"{where}.base: {base!r}; allowed: {', '.join(BASES)}")
     sim, method = (entry.get(k) or {} for k in ("sim", "method"))
+    tasks = entry.get("tasks") or []
+    if not isinstance(tasks, list) or any(not isinstance(x, str) for x in tasks):
+        raise ValueError(f"{where}.tasks: {tasks!r}; expected a list of the file's tasks")
     for key, value in (("sim", sim), ("method", method)):
         if not isinstance(value, dict):
             raise ValueError(f"{where}.{key}: expected a mapping of fields")
     grid = entry.get("grid")
     if grid is None:
         name = check_name(entry.get("name"), f"{where}.name")
-        return [Cell(name, group, base, dict(sim), dict(method))]
+        return [Cell(name, group, base, dict(sim), dict(method), tasks=tuple(tasks))]
     if "name" in entry:
         raise ValueError(f"{where}: a grid entry names its cells itself; drop 'name'")
     if not isinstance(grid, dict) or not grid or any(not isinstance(v, list) or not v for v in grid.values()):
@@ -186,7 +242,8 @@ def _cells(entry: Any, group: str, where: str) -> list[Cell]:
         name = "-".join(f"{k}_{v}" for k, v in point.items())
         sim_point = {k: v for k, v in point.items() if k in _SIM_FIELDS}
         method_point = {k: v for k, v in point.items() if k not in _SIM_FIELDS}
-        out.append(Cell(name, group, base, {**sim, **sim_point}, {**method, **method_point}, point))
+        out.append(Cell(name, group, base, {**sim, **sim_point}, {**method, **method_point}, point,
+                        tuple(tasks)))
     return out
 
 
@@ -195,61 +252,139 @@ def _cell_config(sweep: SweepFile, cell: Cell, task: str, profile: str, seed: in
     where = f"{sweep.path.name}: cell {cell.name!r}"
     prof = sweep.profile(profile)
     spec = get_method(sweep.method)
+    index = sweep.tasks.index(task)
+    block = prof.method_profiles[index] if prof.method_profiles else profile
     try:
-        method_cfg, budget = load_profile(sweep.method, profile, overrides=cell.method)
+        method_cfg, budget = load_profile(sweep.method, block, overrides=cell.method)
     except ValueError as err:
         raise ValueError(f"{where}: {err}") from None
     base = SimConfig.paper_literal() if cell.base == "literal" else None
     try:  # the cell's overrides win over the method's fixed fields (a switch-off cell of dmaddpg),
         # which win over the method profile's sim block
         sim_cfg = task_config(task, base=base,
-                              **{**profile_sim(sweep.method, profile), **spec.sim_overrides, **cell.sim})
+                              **{**profile_sim(sweep.method, block), **spec.sim_overrides, **cell.sim})
     except (TypeError, ValueError) as err:
         raise ValueError(f"{where}: {err}") from None
     key = RunKey(sweep.results_profile(profile), task, cell.name, seed)
-    return RunConfig(key, prof.n_timesteps or budget, method_cfg, sim_cfg, prof.eval_spec(task),
+    budget = prof.budgets[index] if prof.budgets else prof.n_timesteps or budget
+    return RunConfig(key, budget, method_cfg, sim_cfg, prof.eval_spec(task),
                      prof.checkpoint_every, method=sweep.method, group=cell.group)
 
 
-def expand(sweep: SweepFile, profile: str, tasks: tuple[str, ...] | None = None) -> tuple[
-        list[RunConfig], dict[str, str]]:
-    """``(runs, aliases)``: the runs of ``profile`` (tasks x distinct cells x seeds),
-    and ``alias -> cell`` for cells whose configuration an earlier cell already has."""
+@dataclasses.dataclass(frozen=True)
+class Expansion:
+    """A sweep file's runs for one profile (:func:`expand`)."""
+
+    runs: list[RunConfig]
+    """The runs to train: tasks x distinct cells x seeds, in the file's order, less the reused."""
+    aliases: dict[str, str]
+    """``alias -> cell`` for cells whose configuration an earlier cell already has."""
+    folders: dict[tuple[str, str], str]
+    """``(cell, task) -> folder`` of the ``seed_<n>/`` runs that are the cell on the task,
+    relative to the results root (an alias's: its cell's)."""
+    reused: frozenset[tuple[str, str]] = frozenset()
+    """The ``(cell, task)`` whose runs are a suite profile's (the profile's ``reuse``)."""
+
+
+#: the fields of ``config.json`` that name a run rather than configure it
+_NAMING_FIELDS = ("profile", "method", "variant", "overrides")
+
+
+def _signature(rc: RunConfig, naming: tuple[str, ...] = ("variant", "group")) -> str:
+    return json.dumps({k: v for k, v in rc.to_dict().items() if k not in naming}, sort_keys=True)
+
+
+def _folder(key: RunKey) -> str:
+    return f"{key.profile}/{key.task}/{key.method}"
+
+
+def expand(sweep: SweepFile, profile: str, tasks: tuple[str, ...] | None = None,
+           overrides: Overrides | None = None) -> Expansion:
+    """The runs of ``profile`` (with the command line's ``overrides`` on every one):
+    tasks x distinct cells x seeds. A cell whose configuration an earlier cell already
+    has is an alias and runs once; a cell equal on a task, seed for seed and field for
+    field, to runs of the profile's ``reuse`` suite profile (with the same overrides)
+    is those runs, not trained again."""
     tasks = tasks or sweep.tasks
     bad = [t for t in tasks if t not in sweep.tasks]
     if bad:
         raise ValueError(f"{sweep.path.name}: task(s) {', '.join(bad)} not in the file's tasks "
                          f"({', '.join(sweep.tasks)})")
     prof = sweep.profile(profile)
+    over = overrides or Overrides()
+    reusable = _reusable_runs(sweep, prof, over)
     runs: list[RunConfig] = []
     aliases: dict[str, str] = {}
+    folders: dict[tuple[str, str], str] = {}
+    reused: set[tuple[str, str]] = set()
     seen: dict[str, str] = {}
     for cell in sweep.cells:
-        first = _cell_config(sweep, cell, sweep.tasks[0], profile, seed=0)
-        signature = json.dumps({k: v for k, v in first.to_dict().items() if k not in ("variant", "group")},
-                               sort_keys=True)
+        cell_tasks = sweep.cell_tasks(cell)
+        signature = json.dumps([_signature(_cell_config(sweep, cell, t, profile, seed=0))
+                                for t in cell_tasks])
         if signature in seen:
             aliases[cell.name] = seen[signature]
+            folders.update({(cell.name, t): folders[seen[signature], t] for t in cell_tasks})
             continue
         seen[signature] = cell.name
-        runs += [_cell_config(sweep, cell, task, profile, seed) for task in tasks for seed in prof.seeds]
-    return runs, aliases
+        for task in cell_tasks:
+            own = [over.apply(_cell_config(sweep, cell, task, profile, seed)) for seed in prof.seeds]
+            keys = [reusable.get(_signature(rc, _NAMING_FIELDS)) for rc in own]
+            if all(keys) and len({_folder(k) for k in keys if k}) == 1:
+                folders[cell.name, task] = _folder(keys[0])  # type: ignore[arg-type]
+                reused.add((cell.name, task))
+                continue
+            folders[cell.name, task] = _folder(own[0].key)
+            if task in tasks:
+                runs += own
+    return Expansion(runs, aliases, folders, frozenset(reused))
 
 
-def write_cells(sweep: SweepFile, profile: str, root: str | Path, aliases: Mapping[str, str],
+def _reusable_runs(sweep: SweepFile, prof: SweepProfile, overrides: Overrides) -> dict[str, RunKey]:
+    """``signature -> key`` of every run of the ``reuse`` suite profile (with ``overrides``)
+    that trains the sweep's learner: the same factory and configuration class (a
+    ``dmaddpg`` grid reuses ``dmaddpg`` and ``maddpg`` runs)."""
+    if prof.reuse is None:
+        return {}
+    from rruav_bench.suite.runner import resolve_config
+
+    suite = _reused_suite(prof.reuse, f"{sweep.path.name}: reuse")
+    spec = get_method(sweep.method)
+    out = {}
+    for key in suite.keys(prof.reuse):
+        other = get_method(key.method)
+        if key.task in sweep.tasks and other.factory is spec.factory and other.config is spec.config:
+            rc = overrides.apply(resolve_config(key, suite))
+            out[_signature(rc, _NAMING_FIELDS)] = rc.key
+    return out
+
+
+def write_cells(sweep: SweepFile, profile: str, root: str | Path, expansion: Expansion,
                 overrides: Overrides | None = None) -> Path:
     """``results/<name>-<profile>/cells.json``: every cell with its group, base,
-    overrides, grid point and (for an alias) the cell whose runs it shares.
-    ``overrides``: the command line's over every cell (``--set``, ``--sim``): the
-    file goes to their folder (:meth:`Overrides.folder`) and records them."""
-    table = [{"name": c.name, "group": c.group, "base": c.base, "sim": dict(c.sim), "method": dict(c.method),
-              "grid": dict(c.grid), "alias_of": aliases.get(c.name)} for c in sweep.cells]
-    doc: dict[str, Any] = {"file": sweep.path.name, "method": sweep.method, "profile": profile,
-                           "cells": table}
+    overrides, grid point, tasks, (for an alias) the cell whose runs it shares and,
+    per task, the folder of its runs relative to ``root`` (``runs``: a reused suite
+    run's folder, or an alias's cell's); the default cell (the file's first), the
+    seeds and each task's budget. ``overrides``: the command line's over every cell
+    (``--set``, ``--sim``): the file goes to their folder (:meth:`Overrides.folder`)
+    and records them."""
     folder = sweep.results_profile(profile)
     if overrides:
-        doc["overrides"] = {k: v for k, v in overrides.to_dict().items() if k != "base"}
         folder = overrides.folder(folder)
+    prof = sweep.profile(profile)
+    table = [{"name": c.name, "group": c.group, "base": c.base, "sim": dict(c.sim), "method": dict(c.method),
+              "grid": dict(c.grid), "alias_of": expansion.aliases.get(c.name),
+              "tasks": list(sweep.cell_tasks(c)),
+              "runs": {t: expansion.folders[c.name, t] for t in sweep.cell_tasks(c)},
+              "reused": sorted(t for t in sweep.cell_tasks(c)
+                               if (expansion.aliases.get(c.name, c.name), t) in expansion.reused)}
+             for c in sweep.cells]
+    budgets = {t: _cell_config(sweep, sweep.cells[0], t, profile, seed=0).n_timesteps for t in sweep.tasks}
+    doc: dict[str, Any] = {"file": sweep.path.name, "method": sweep.method, "profile": profile,
+                           "default": sweep.cells[0].name, "seeds": list(prof.seeds),
+                           "n_timesteps": budgets, "cells": table}
+    if overrides:
+        doc["overrides"] = {k: v for k, v in overrides.to_dict().items() if k != "base"}
     return atomic_write_text(Path(root) / folder / CELLS_FILE,
                              json.dumps(doc, indent=2, allow_nan=False) + "\n")
 
@@ -263,5 +398,5 @@ def read_cells(root: str | Path, results_profile: str) -> list[dict[str, Any]]:
         raise ValueError(f"{path}: no such file (run the sweep first)") from None
 
 
-__all__ = ["DEFAULT_ABLATION", "Cell", "SweepFile", "SweepProfile", "expand", "load_sweep", "read_cells",
-           "write_cells"]
+__all__ = ["DEFAULT_ABLATION", "Cell", "Expansion", "SweepFile", "SweepProfile", "expand", "load_sweep",
+           "read_cells", "write_cells"]

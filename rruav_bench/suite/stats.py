@@ -161,6 +161,12 @@ def _interval(replicates: np.ndarray, confidence: float = CONFIDENCE) -> tuple[f
     return float(low), float(high)
 
 
+def percentile_interval(replicates: np.ndarray, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """The percentile interval of bootstrap ``replicates`` at ``confidence`` (the one every table
+    of this module uses); ``(nan, nan)`` where a replicate is not finite."""
+    return _interval(np.asarray(replicates, dtype=float), confidence)
+
+
 def two_level_interval(samples: Sequence[np.ndarray], confidence: float = CONFIDENCE,
                        n_resamples: int = N_RESAMPLES, seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
     """The two-level bootstrap's percentile interval of the mean over seeds (:func:`bootstrap_means`)."""
@@ -543,6 +549,7 @@ __all__ = ["IMPROVEMENT_METRICS", "IMPROVEMENT_OF", "LATER_COLUMNS", "METRICS", 
            "TABLE", "aggregate", "all_episodes", "bootstrap_counts", "bootstrap_means", "convergence",
            "convergence_episode", "convergence_markdown", "difference", "differences", "differences_markdown",
            "drop_repeated_seeds", "episodes", "failures_markdown", "improvement", "improvement_markdown",
-           "improvements", "markdown", "probability_of_improvement", "repeated_markdown", "repeated_seeds",
-           "seed_samples", "smoothing_window", "split_markdown", "split_sites", "summarize",
-           "summarize_episodes", "two_level_interval", "wall_markdown", "wall_times"]
+           "improvements", "markdown", "percentile_interval", "probability_of_improvement",
+           "repeated_markdown", "repeated_seeds", "seed_samples", "smoothing_window", "split_markdown",
+           "split_sites", "summarize", "summarize_episodes", "two_level_interval", "wall_markdown",
+           "wall_times"]
