@@ -1,6 +1,6 @@
 """The ablation figures (issue 39): one per group of a grid that names its run folders, each
 cell's paired difference from the default; the old figures still drawn for a grid written
-before (results/ablate-quick, copied)."""
+before (results/archive/ablate-quick, copied)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from rruav_bench.plots.ablation_differences import figure_groups, second_metric
 from tests.ablation_grids import PROFILE, cell, flat, write_grid
 
 PNG = b"\x89PNG\r\n\x1a\n"
-OLD_GRID = Path(__file__).resolve().parents[1] / "results" / "ablate-quick"
+OLD_GRID = Path(__file__).resolve().parents[1] / "results" / "archive" / "ablate-quick"
 
 
 def episodes(task: str, name: str, seed: int) -> pd.DataFrame:
@@ -65,7 +65,6 @@ def test_the_figures_groups_and_second_panel():
     assert second_metric("gate") == "split_rejoin" and second_metric("paper") == "formation_ratio"
 
 
-@pytest.mark.skipif(not (OLD_GRID / "cells.json").is_file(), reason="no results/ablate-quick here")
 def test_a_grid_written_before_still_draws_its_figures(tmp_path):
     old = tmp_path / "r" / "ablate-quick"
     old.mkdir(parents=True)

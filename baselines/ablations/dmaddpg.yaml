@@ -54,6 +54,15 @@ profiles:
     validation_episodes: 50
     validation_every: 130000
     checkpoint_every: 200000
+  paper:                 # the paper's schedule on the same setting: 10 M transitions, 5 seeds (a GPU or a cluster)
+    seeds: [0, 1, 2, 3, 4]
+    method_profiles: [assembled_release, assembled]
+    budgets: [10000000, 10000000]
+    eval_episodes: 100
+    trajectory_episodes: 3
+    validation_episodes: 50
+    validation_every: 500000
+    checkpoint_every: 500000
 
 groups:
   mechanism:             # the paper's leader mechanism

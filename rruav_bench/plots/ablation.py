@@ -3,7 +3,7 @@
 A grid whose ``cells.json`` names its run folders (``default``, ``runs``: the grids of
 policies that learned, issue 39) is drawn as each cell's paired difference from the default
 (:mod:`rruav_bench.plots.ablation_differences`). The figures below are those of the grids
-written before (the archived 60 k grid, results/ablate-quick): they read
+written before (the archived 60 k grid, results/archive/ablate-quick): they read
 ``results/<name>-<profile>/summary.csv`` (:mod:`rruav_bench.suite.stats`, one row per
 task, cell and metric: mean over seeds and 95 % bootstrap CI) and
 ``cells.json`` (:func:`rruav_bench.suite.ablation.write_cells`: each cell's group,

@@ -66,7 +66,7 @@ def read_grid(root: str | Path, results_profile: str) -> dict[str, Any]:
 
 def locates_runs(doc: dict[str, Any]) -> bool:
     """Whether ``cells.json`` names each cell's run folders (``default``, and ``runs`` per cell);
-    the grids written before (results/ablate-quick) keep theirs under the profile folder."""
+    the grids written before (results/archive/ablate-quick) keep theirs under the profile folder."""
     return "default" in doc and all(isinstance(c, dict) and "runs" in c for c in doc["cells"])
 
 
