@@ -270,3 +270,21 @@ def test_a_grid_with_nothing_finished_yet_still_writes_its_summary(tmp_path):
     assert set(pd.read_csv(claims_csv)["verdict"]) == {"not testable"}
     text = md.read_text()
     assert "No cell has a finished run" in text and "`paper/lambda1_0.3-no_shield/seed_2`" in text
+
+
+def test_split_and_rejoin_is_counted_on_the_successes_only(tmp_path):
+    """eval.csv scores ``split_rejoin`` 0 on a failed episode; the difference is of the
+    share of the *successes* that split and rejoin (the learning target, claim (a)): the
+    default succeeds on 2 of 4 layouts and splits on both (share 1), the cell succeeds on
+    all 4 and splits on 2 (share 0.5), so −0.5, not the all-episode 0.5 − 0.5 = 0."""
+    def episodes(task: str, name: str, seed: int) -> pd.DataFrame:
+        frame = flat(task, name, seed)
+        if name == "default":
+            frame["success"], frame["split_rejoin"] = [1.0, 1.0, 0.0, 0.0], [1.0, 1.0, 0.0, 0.0]
+        else:
+            frame["success"], frame["split_rejoin"] = [1.0, 1.0, 1.0, 1.0], [1.0, 0.0, 1.0, 0.0]
+        return frame
+
+    write_grid(tmp_path, [cell("default", "mechanism", ["gate"]), cell("no_pr", "terms", ["gate"])], episodes)
+    d = row(cell_differences(cell_episodes(tmp_path, PROFILE)), "gate", "no_pr", "split_rejoin")
+    assert d["diff"] == pytest.approx(-0.5)

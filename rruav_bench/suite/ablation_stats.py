@@ -71,10 +71,14 @@ def locates_runs(doc: dict[str, Any]) -> bool:
 
 
 def _run_episodes(run: Path) -> pd.DataFrame:
+    """A run's ``eval.csv`` with the summary's per-episode rates, and ``split_rejoin`` on its
+    successes only (NaN on the others), so that its mean is the share of the successes that
+    split and rejoin at the wall, as the learning target and claim (a) count it."""
     ev = read_eval(run)
     ev = ev.assign(obstacle_collision_rate=(ev["obstacle_collisions"] > 0).astype(float),
                    module_collision_rate=(ev["module_collisions"] > 0).astype(float))
-    return ev.assign(**{c: np.nan for c in LATER_COLUMNS if c not in ev})  # written before them
+    ev = ev.assign(**{c: np.nan for c in LATER_COLUMNS if c not in ev})  # written before them
+    return ev.assign(split_rejoin=ev["split_rejoin"].where(ev["success"] > 0))
 
 
 def _grid_seeds(doc: dict[str, Any], folder: Path) -> list[int]:
