@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from rruav_bench.suite.stats import failures_markdown
+
 
 def _difference_cell(diff: float, low: float, high: float, bold: bool = True) -> str:
     if not np.isfinite(diff):
@@ -88,12 +90,14 @@ def skipped_markdown(skipped: Sequence[tuple[str, str, int]]) -> str:
 
 
 def ablation_markdown(doc: dict[str, Any], diffs: pd.DataFrame, claims: pd.DataFrame,
-                      skipped: Sequence[tuple[str, str, int]]) -> str:
-    """The whole ``summary.md`` of a grid whose ``cells.json`` is ``doc``."""
+                      skipped: Sequence[tuple[str, str, int]], failed: dict[str, str] | None = None) -> str:
+    """The whole ``summary.md`` of a grid whose ``cells.json`` is ``doc``; ``failed``: the runs
+    whose last attempt failed (``failed.json``), listed last so that no failure hides."""
     head = (f"## Ablation {doc.get('file', '')} ({doc.get('method', '')}, profile "
             f"{doc.get('profile', '')}): each cell against `{doc['default']}`\n")
     parts = (head, verdicts_markdown(diffs) or "No cell has a finished run beside the default's.\n",
-             claims_markdown(claims), differences_markdown(diffs), skipped_markdown(skipped))
+             claims_markdown(claims), differences_markdown(diffs), skipped_markdown(skipped),
+             failures_markdown(failed or {}))
     return "\n".join(part for part in parts if part)
 
 

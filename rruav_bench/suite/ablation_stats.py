@@ -28,7 +28,14 @@ import pandas as pd
 from rruav_bench.io import atomic_write_csv, atomic_write_text
 from rruav_bench.suite.ablation_markdown import ablation_markdown
 from rruav_bench.suite.claims import interval_verdict
-from rruav_bench.suite.results import CLAIMS_CSV, DIFFERENCES_CSV, DONE_FILE, SUMMARY_MD, read_eval
+from rruav_bench.suite.results import (
+    CLAIMS_CSV,
+    DIFFERENCES_CSV,
+    DONE_FILE,
+    SUMMARY_MD,
+    read_eval,
+    read_failures,
+)
 from rruav_bench.suite.stats import (
     BOOTSTRAP_SEED,
     CONFIDENCE,
@@ -335,7 +342,7 @@ def write_ablation_summary(root: str | Path, results_profile: str) -> tuple[Path
     claims = ablation_claims(diffs, eps, default)
     base = Path(root) / results_profile
     paths = (atomic_write_csv(base / DIFFERENCES_CSV, diffs), atomic_write_csv(base / CLAIMS_CSV, claims))
-    text = ablation_markdown(doc, diffs, claims, eps.attrs["skipped"])
+    text = ablation_markdown(doc, diffs, claims, eps.attrs["skipped"], read_failures(root, results_profile))
     return (*paths, atomic_write_text(base / SUMMARY_MD, text))
 
 
