@@ -422,7 +422,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             print(f"wrote {path}")
         figs = args.figs or default_figs_dir(name if overrides else args.profile, name)
         task = args.tasks[0] if args.tasks else None
-        for path in make_ablation_figures(args.results, name, figs, task=task):
+        try:
+            paths = make_ablation_figures(args.results, name, figs, task=task)
+        except ValueError as err:  # nothing to draw yet (only the default finished): the tables stand
+            print(f"note: no ablation figures yet: {err}", file=sys.stderr)
+            paths = []
+        for path in paths:
             print(f"wrote {path}")
 
     return _sweep_outcome(result, name, started, write)
