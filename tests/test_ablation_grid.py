@@ -182,3 +182,14 @@ def test_a_cell_equal_to_a_suite_run_is_that_run_and_an_unequal_one_trains(tmp_p
     doc["profiles"]["smoke"] = {**same, "eval_episodes": suite.eval_episodes + 1}
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     assert len(expand(load_sweep(path), "smoke").runs) == 3 and not expand(load_sweep(path), "smoke").reused
+
+
+def test_a_cell_on_a_task_outside_the_file_is_refused_by_name(tmp_path, capsys):
+    doc = yaml.safe_load(open(_file(tmp_path)).read())
+    doc["groups"]["g"][1]["tasks"] = ["paper"]
+    (tmp_path / "grid.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
+    path = str(tmp_path / "grid.yaml")
+    assert main(["sweep", path, "--profile", "smoke", "--results", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    message = "cell 'no_pr': tasks ['paper'] not in the file's tasks (open, gate)"
+    assert len(err) == 1 and message in err[0], err
