@@ -193,3 +193,12 @@ def test_a_cell_on_a_task_outside_the_file_is_refused_by_name(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     message = "cell 'no_pr': tasks ['paper'] not in the file's tasks (open, gate)"
     assert len(err) == 1 and message in err[0], err
+
+
+def test_cells_json_records_the_budget_an_override_gives(tmp_path):
+    from rruav_bench.suite.runconfig import Overrides
+
+    sweep = load_sweep(_file(tmp_path))
+    over = Overrides(learner={"n_timesteps": 900})
+    path = write_cells(sweep, "smoke", tmp_path / "r", expand(sweep, "smoke", overrides=over), over)
+    assert json.loads(path.read_text())["n_timesteps"] == {"open": 900, "gate": 900}

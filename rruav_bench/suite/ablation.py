@@ -43,12 +43,12 @@ from rruav_bench.algos.registry import (
 )
 from rruav_bench.io import atomic_write_text
 from rruav_bench.sim import TASKS, SimConfig, task_config
+from rruav_bench.suite.ablation_stats import CELLS_FILE, read_grid
 from rruav_bench.suite.results import RunKey
 from rruav_bench.suite.runconfig import Overrides, RunConfig, RunSettings, check_name
 
 ABLATIONS_DIR = BASELINES_DIR / "ablations"
 DEFAULT_ABLATION = ABLATIONS_DIR / "dmaddpg.yaml"
-CELLS_FILE = "cells.json"
 BASES = ("corrected", "literal")
 _SIM_FIELDS = frozenset(f.name for f in dataclasses.fields(SimConfig))
 
@@ -379,7 +379,9 @@ def write_cells(sweep: SweepFile, profile: str, root: str | Path, expansion: Exp
               "reused": sorted(t for t in sweep.cell_tasks(c)
                                if (expansion.aliases.get(c.name, c.name), t) in expansion.reused)}
              for c in sweep.cells]
-    budgets = {t: _cell_config(sweep, sweep.cells[0], t, profile, seed=0).n_timesteps for t in sweep.tasks}
+    over = overrides or Overrides()  # a --set n_timesteps=... changes every cell's budget
+    budgets = {t: over.apply(_cell_config(sweep, sweep.cells[0], t, profile, seed=0)).n_timesteps
+               for t in sweep.tasks}
     doc: dict[str, Any] = {"file": sweep.path.name, "method": sweep.method, "profile": profile,
                            "default": sweep.cells[0].name, "seeds": list(prof.seeds),
                            "n_timesteps": budgets, "cells": table}
@@ -390,12 +392,8 @@ def write_cells(sweep: SweepFile, profile: str, root: str | Path, expansion: Exp
 
 
 def read_cells(root: str | Path, results_profile: str) -> list[dict[str, Any]]:
-    """The cell table :func:`write_cells` saved."""
-    path = Path(root) / results_profile / CELLS_FILE
-    try:
-        return json.loads(path.read_text())["cells"]
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no such file (run the sweep first)") from None
+    """The cell table :func:`write_cells` saved (:func:`~rruav_bench.suite.ablation_stats.read_grid`'s)."""
+    return read_grid(root, results_profile)["cells"]
 
 
 __all__ = ["DEFAULT_ABLATION", "Cell", "Expansion", "SweepFile", "SweepProfile", "expand", "load_sweep",

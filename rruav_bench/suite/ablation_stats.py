@@ -33,18 +33,18 @@ from rruav_bench.suite.results import (
     DIFFERENCES_CSV,
     DONE_FILE,
     SUMMARY_MD,
-    read_eval,
     read_failures,
 )
 from rruav_bench.suite.stats import (
     BOOTSTRAP_SEED,
     CONFIDENCE,
-    LATER_COLUMNS,
     N_RESAMPLES,
     percentile_interval,
+    run_episodes,
 )
 
-CELLS_FILE = "cells.json"  # rruav_bench.suite.ablation writes it
+#: the cell table of a grid, beside its runs (:func:`rruav_bench.suite.ablation.write_cells`)
+CELLS_FILE = "cells.json"
 KEYS: tuple[str, ...] = ("task", "cell", "group", "seed", "layout_seed")
 #: the metrics of ``differences.csv``: obstacle contact is the summary's episode rate
 #: (``obstacle_collisions > 0``: the episode touched an obstacle on some step)
@@ -81,10 +81,7 @@ def _run_episodes(run: Path) -> pd.DataFrame:
     """A run's ``eval.csv`` with the summary's per-episode rates, and ``split_rejoin`` on its
     successes only (NaN on the others), so that its mean is the share of the successes that
     split and rejoin at the wall, as the learning target and claim (a) count it."""
-    ev = read_eval(run)
-    ev = ev.assign(obstacle_collision_rate=(ev["obstacle_collisions"] > 0).astype(float),
-                   module_collision_rate=(ev["module_collisions"] > 0).astype(float))
-    ev = ev.assign(**{c: np.nan for c in LATER_COLUMNS if c not in ev})  # written before them
+    ev = run_episodes(run)
     return ev.assign(split_rejoin=ev["split_rejoin"].where(ev["success"] > 0))
 
 

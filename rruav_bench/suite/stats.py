@@ -73,14 +73,21 @@ def episodes(root: str | Path, profile: str) -> pd.DataFrame:
     return drop_repeated_seeds(eps, repeated_seeds(eps))
 
 
+def run_episodes(run: Path) -> pd.DataFrame:
+    """A finished run's ``eval.csv`` with the summary's per-episode rates
+    (``obstacle_collision_rate``, ``module_collision_rate``: a contact on some step) and
+    :data:`LATER_COLUMNS` as NaN where the run was written before them."""
+    ev = read_eval(run)
+    ev = ev.assign(obstacle_collision_rate=(ev["obstacle_collisions"] > 0).astype(float),
+                   module_collision_rate=(ev["module_collisions"] > 0).astype(float))
+    return ev.assign(**{c: np.nan for c in LATER_COLUMNS if c not in ev})
+
+
 def all_episodes(root: str | Path, profile: str) -> pd.DataFrame:
     """:func:`episodes` with every seed, repeated or not."""
     frames = []
     for key in require_runs(root, profile):
-        ev = read_eval(key.path(root))
-        ev = ev.assign(obstacle_collision_rate=(ev["obstacle_collisions"] > 0).astype(float),
-                       module_collision_rate=(ev["module_collisions"] > 0).astype(float))
-        ev = ev.assign(**{c: np.nan for c in LATER_COLUMNS if c not in ev})  # written before them
+        ev = run_episodes(key.path(root))
         frames.append(ev[[*METRICS, "split_rejoin"]].assign(task=key.task, method=key.method, seed=key.seed))
     return pd.concat(frames, ignore_index=True)[["task", "method", "seed", *METRICS, "split_rejoin"]]
 
@@ -550,6 +557,7 @@ __all__ = ["IMPROVEMENT_METRICS", "IMPROVEMENT_OF", "LATER_COLUMNS", "METRICS", 
            "convergence_episode", "convergence_markdown", "difference", "differences", "differences_markdown",
            "drop_repeated_seeds", "episodes", "failures_markdown", "improvement", "improvement_markdown",
            "improvements", "markdown", "percentile_interval", "probability_of_improvement",
-           "repeated_markdown", "repeated_seeds", "seed_samples", "smoothing_window", "split_markdown",
+           "repeated_markdown", "repeated_seeds", "run_episodes", "seed_samples", "smoothing_window",
+           "split_markdown",
            "split_sites", "summarize", "summarize_episodes", "two_level_interval", "wall_markdown",
            "wall_times"]
