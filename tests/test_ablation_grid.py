@@ -5,6 +5,7 @@ runs are."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -49,8 +50,13 @@ def _by_cell(quick, task):
 
 def test_each_cell_is_the_comparisons_setting_with_one_change(quick):
     """On ``gate`` every cell is the comparison's DMADDPG run (``assembled_release``)
-    but for the fields it names and the budget; the levers each go to the paper's value."""
+    but for the fields it names and the budget; the levers each go to the paper's value.
+    Every cell runs on one torch thread (the profile's ``torch_threads``: how it runs,
+    two at a time, not what it computes)."""
     default = resolve_config(RunKey("quick", "gate", "dmaddpg", 0), load_suite("quick"))
+    assert default.method_config.torch_threads == 2
+    default = dataclasses.replace(default, method_config=dataclasses.replace(default.method_config,
+                                                                             torch_threads=1))
     cells = _by_cell(quick, "gate")
     base_sim, base_learner = default.sim_config.to_dict(), default.method_config.to_dict()
     expected = {
@@ -98,7 +104,7 @@ def test_paper_trains_with_its_block_and_budget_and_reuses_the_comparison(quick)
     assert quick.folders["switch_off", "paper"] == "quick/paper/maddpg"
     assert quick.reused == {("default", "paper"), ("switch_off", "paper")}
     assert quick.folders["default", "gate"] == "ablate-learned-quick/gate/default"  # gate's budget differs
-    cfg, _ = load_profile("dmaddpg", "assembled")
+    cfg, _ = load_profile("dmaddpg", "assembled", overrides={"torch_threads": 1})
     assert paper["no_pr"].n_timesteps == 2_600_000 and paper["no_pr"].method_config == cfg
     assert paper["no_pr"].sim_config.gap_penalty == 0.1
     assert _by_cell(quick, "gate")["no_pr"].sim_config.gap_penalty == 0.3
@@ -139,6 +145,7 @@ def _file(tmp_path, **profile) -> str:
     ({"method_profiles": ["quick"]}, "grid.yaml.profiles.smoke.method_profiles: ['quick']; expected one per"),
     ({"method_profiles": ["huge", "quick"]}, "SweepProfile.method_profiles: ('huge', 'quick')"),
     ({"reuse": "nosuch"}, "grid.yaml.profiles.smoke.reuse: "),
+    ({"torch_threads": -1}, "SweepProfile.torch_threads: -1 is out of range; allowed: None or [0, inf)"),
 ])
 def test_a_bad_per_task_setting_is_refused_by_name(tmp_path, capsys, profile, message):
     path = _file(tmp_path, **profile)
@@ -182,6 +189,37 @@ def test_a_cell_equal_to_a_suite_run_is_that_run_and_an_unequal_one_trains(tmp_p
     doc["profiles"]["smoke"] = {**same, "eval_episodes": suite.eval_episodes + 1}
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     assert len(expand(load_sweep(path), "smoke").runs) == 3 and not expand(load_sweep(path), "smoke").reused
+
+
+def test_a_profiles_torch_threads_is_every_cells_and_leaves_reuse_as_it_is(tmp_path):
+    """``torch_threads`` of a sweep profile goes into every cell's method config (and
+    config.json); a cell that differs from a suite run only in it is still that run:
+    the thread count is how a run executes, not what it computes."""
+    suite = load_suite("smoke")
+    threads = resolve_config(RunKey("smoke", "gate", "dmaddpg", 0), suite).method_config.torch_threads + 1
+    doc = {"name": "g", "method": "dmaddpg", "tasks": ["gate"],
+           "profiles": {"smoke": {"seeds": [0], "eval_episodes": suite.eval_episodes,
+                                  "trajectory_episodes": suite.trajectory_episodes,
+                                  "validation_episodes": suite.validation_episodes,
+                                  "validation_every": suite.validation_every,
+                                  "checkpoint_every": suite.checkpoint_every, "reuse": "smoke",
+                                  "torch_threads": threads}},
+           "groups": {"g": [{"name": "default"}, {"name": "no_pr", "sim": {"w_pr": 0.0}}]}}
+    path = tmp_path / "grid.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    ex = expand(load_sweep(path), "smoke")
+    assert [(rc.key.method, rc.method_config.torch_threads) for rc in ex.runs] == [("no_pr", threads)]
+    assert ex.folders["default", "gate"] == "smoke/gate/dmaddpg" and ex.reused == {("default", "gate")}
+
+
+def test_torch_threads_for_a_method_without_them_is_refused_by_name(tmp_path, capsys):
+    doc = {"name": "g", "method": "iddpg", "tasks": ["gate"],
+           "profiles": {"smoke": {**SMOKE, "torch_threads": 1}}, "groups": {"g": [{"name": "default"}]}}
+    path = tmp_path / "grid.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    assert main(["sweep", str(path), "--profile", "smoke", "--results", str(tmp_path / "r")]) == 2
+    assert ("grid.yaml.profiles.smoke.torch_threads: iddpg (IddpgConfig) has no torch_threads field"
+            in capsys.readouterr().err)
 
 
 def test_a_cell_on_a_task_outside_the_file_is_refused_by_name(tmp_path, capsys):

@@ -6,6 +6,7 @@ import json
 import shutil
 from types import SimpleNamespace
 
+import numba
 import numpy as np
 import pandas as pd
 import pytest
@@ -31,6 +32,9 @@ def test_a_run_writes_its_folder(tmp_path):
     folder = key.path(tmp_path)
     assert done["skipped"] is False and done["finished"] is True
     cfg = read_config(folder)
+    # the threads it computed with: the learner's torch_threads, the simulator's numba count
+    threads = {"torch": cfg["method_config"]["torch_threads"], "numba": numba.get_num_threads()}
+    assert done["threads"] == threads
     assert (cfg["task"], cfg["method"], cfg["seed"], cfg["n_timesteps"]) == ("open", "dmaddpg", 0, 3000)
     assert cfg["sim_config"]["leader_switch"] is True and cfg["method_config"]["hidden"] == [32, 32]
     assert cfg["eval"]["layout_seeds"] == heldout_seeds("open", 3).tolist()
@@ -282,8 +286,6 @@ def test_same_run_twice_and_across_jobs_gives_identical_eval(tmp_path):
 
 
 def test_workers_share_the_cores_out_for_the_simulator(monkeypatch):
-    import numba
-
     from rruav_bench.suite import sweep as sweep_mod
 
     cap = numba.config.NUMBA_NUM_THREADS

@@ -54,6 +54,7 @@ profiles:
     validation_episodes: 50
     validation_every: 130000
     checkpoint_every: 200000
+    torch_threads: 1     # two one-thread runs at once (--jobs 2) finish the grid 1.38x sooner here, with the same numbers (docs/ablations.md, "How the grid runs")
   paper:                 # the paper's schedule on the same setting: 10 M transitions, 5 seeds (a GPU or a cluster)
     seeds: [0, 1, 2, 3, 4]
     method_profiles: [assembled_release, assembled]

@@ -289,17 +289,28 @@ def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any], repor
     else:
         atomic_write_csv(run_dir / PROGRESS_FILE, pd.DataFrame(columns=_progress_columns(sim_cfg)))
     train_s = clock.seconds()
+    threads = _threads()  # as this process trained (a learner sets torch's count when it is built)
     report(1.0, f"evaluation: {rc.eval.episodes} held-out layouts")
     headline = _evaluate_into(model, rc, run_dir)
     done = {
         "run": str(key), "finished": True, "train_seconds": round(train_s, 3),
         "wall_seconds": round(clock.seconds(), 3), "n_timesteps": budget,
-        "resumed_at": resumed_at, "headline": headline,
+        "resumed_at": resumed_at, "headline": headline, "threads": threads,
     }
     if validator is not None and validator.points:
         done["validation_seconds"] = round(validator.seconds, 3)  # inside train_seconds
     atomic_write_text(run_dir / DONE_FILE, json.dumps(done, indent=2, allow_nan=False) + "\n")
     return {**done, "skipped": False}
+
+
+def _threads() -> dict[str, int]:
+    """The threads this process computes with: torch's CPU kernels and the simulator's
+    numba kernels. ``run.json`` records them beside the times they explain (the
+    numbers do not depend on them)."""
+    import numba
+    import torch
+
+    return {"torch": torch.get_num_threads(), "numba": numba.get_num_threads()}
 
 
 def _evaluate_into(model: Any, rc: RunConfig, run_dir: Path) -> dict[str, float]:
