@@ -27,6 +27,7 @@ quick:            # four methods x 5 seeds on gate and paper at the learning wor
   validation_episodes: 50     # the held-out learning curve: 50 validation layouts (none a test layout) ...
   validation_every: 130000    # ... every 130 k joint transitions, 21 points over the 2.6 M of a run
   checkpoint_every: 200000    # about 5 minutes of a run here; each checkpoint writes the replay buffer (GBs)
+  torch_threads: 1            # every MADDPG run on one torch thread, two runs at once (--jobs 2): 1.38x sooner here than one two-thread run at a time, the same numbers (docs/ablations.md, "How the grid runs"); runs trained at two threads are these runs
 
 paper:            # the paper's schedule (hours per run on 2 cores: a GPU or a cluster)
   tasks: [gate, paper]

@@ -5,7 +5,6 @@ runs are."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import pytest
@@ -51,12 +50,10 @@ def _by_cell(quick, task):
 def test_each_cell_is_the_comparisons_setting_with_one_change(quick):
     """On ``gate`` every cell is the comparison's DMADDPG run (``assembled_release``)
     but for the fields it names and the budget; the levers each go to the paper's value.
-    Every cell runs on one torch thread (the profile's ``torch_threads``: how it runs,
-    two at a time, not what it computes)."""
+    Every cell runs on one torch thread, as the comparison's runs (the profiles'
+    ``torch_threads``: how they run, two at a time, not what they compute)."""
     default = resolve_config(RunKey("quick", "gate", "dmaddpg", 0), load_suite("quick"))
-    assert default.method_config.torch_threads == 2
-    default = dataclasses.replace(default, method_config=dataclasses.replace(default.method_config,
-                                                                             torch_threads=1))
+    assert default.method_config.torch_threads == 1
     cells = _by_cell(quick, "gate")
     base_sim, base_learner = default.sim_config.to_dict(), default.method_config.to_dict()
     expected = {

@@ -160,6 +160,11 @@ def test_train_takes_overrides_into_a_folder_of_their_own(tmp_path, capsys):
     (folder / "config.json").write_text(json.dumps(edited))
     assert main(argv) == 2
     assert "holds a run with a different configuration (method_config.tau" in capsys.readouterr().err
+    # another thread count is the same run (it changes no number: EXECUTION_FIELD)
+    edited = json.loads(before)
+    edited["method_config"]["torch_threads"] += 1
+    (folder / "config.json").write_text(json.dumps(edited))
+    assert main(argv) == 0 and "already finished" in capsys.readouterr().out
     (folder / "config.json").write_bytes(before)
     # the commands that read results/ take the overridden folder as the profile
     args = ["--method", "dmaddpg", "--task", "open", "--profile", OVERRIDDEN, "--results", str(tmp_path)]

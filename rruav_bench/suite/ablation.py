@@ -45,21 +45,18 @@ from rruav_bench.io import atomic_write_text
 from rruav_bench.sim import TASKS, SimConfig, task_config
 from rruav_bench.suite.ablation_stats import CELLS_FILE, read_grid
 from rruav_bench.suite.results import RunKey
-from rruav_bench.suite.runconfig import Overrides, RunConfig, RunSettings, check_name
+from rruav_bench.suite.runconfig import (
+    Overrides,
+    RunConfig,
+    RunSettings,
+    check_name,
+    without_execution,
+)
 
 ABLATIONS_DIR = BASELINES_DIR / "ablations"
 DEFAULT_ABLATION = ABLATIONS_DIR / "dmaddpg.yaml"
 BASES = ("corrected", "literal")
 _SIM_FIELDS = frozenset(f.name for f in dataclasses.fields(SimConfig))
-#: the method field that says how a run executes, not what it computes: torch's
-#: thread count, which leaves every number of a run as it is (``bench/sweep_threads.py``
-#: found each file byte-identical at one and two threads), so a cell and a run that
-#: differ only in it are the same configuration (:func:`_signature`)
-EXECUTION_FIELD = "torch_threads"
-
-
-def _fields(cls: type) -> frozenset[str]:
-    return frozenset(f.name for f in dataclasses.fields(cls))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,17 +80,8 @@ class SweepProfile(RunSettings):
     cell's configuration and budget on a task equal one of its runs' (every field
     of ``config.json`` but the run's name), that run is the cell and is not trained
     again (``None``: every cell trains)."""
-    torch_threads: int | None = None
-    """Threads of torch's CPU kernels in every run of the profile (the method's
-    ``torch_threads``, recorded in each ``config.json``; ``None``: the method
-    profile's). An execution setting: two one-thread runs at once (``--jobs 2``)
-    finish a sweep sooner on 2 cores than one two-thread run at a time, with the
-    same numbers (``bench/sweep_threads.py``, docs/ablations.md, "How the grid runs")."""
-
     def _check_ranges(self) -> None:
         super()._check_ranges()
-        self.require("torch_threads", self.torch_threads is None or self.torch_threads >= 0,
-                     "None or [0, inf)")
         self.require("n_timesteps", self.n_timesteps is None or self.n_timesteps >= 1, "None or [1, inf)")
         self.require("budgets", all(b >= 1 for b in self.budgets), "a list of integers >= 1")
         self.require("budgets", not (self.budgets and self.n_timesteps is not None),
@@ -185,7 +173,7 @@ def load_sweep(path: str | Path = DEFAULT_ABLATION) -> SweepFile:
             checked.per_task(per_task, tuple(tasks), f"{where}.profiles.{prof}")
         if checked.reuse is not None:
             _reused_suite(checked.reuse, f"{where}.profiles.{prof}.reuse")
-        if checked.torch_threads is not None and EXECUTION_FIELD not in _fields(spec.config):
+        if checked.torch_threads is not None and not checked.threads_override(spec.config):
             raise ValueError(f"{where}.profiles.{prof}.torch_threads: {method} ({spec.config.__name__}) "
                              "has no torch_threads field; leave it out")
     groups = data["groups"]
@@ -274,7 +262,7 @@ def _cell_config(sweep: SweepFile, cell: Cell, task: str, profile: str, seed: in
     spec = get_method(sweep.method)
     index = sweep.tasks.index(task)
     block = prof.method_profiles[index] if prof.method_profiles else profile
-    threads = {} if prof.torch_threads is None else {EXECUTION_FIELD: prof.torch_threads}
+    threads = prof.threads_override(spec.config)
     try:
         method_cfg, budget = load_profile(sweep.method, block, overrides={**threads, **cell.method})
     except ValueError as err:
@@ -313,10 +301,10 @@ _NAMING_FIELDS = ("profile", "method", "variant", "overrides")
 
 def _signature(rc: RunConfig, naming: tuple[str, ...] = ("variant", "group")) -> str:
     """What a run computes: its configuration less the ``naming`` fields and the
-    :data:`EXECUTION_FIELD` (a cell of one torch thread is a suite run of two)."""
-    data = {k: v for k, v in rc.to_dict().items() if k not in naming}
-    data["method_config"] = {k: v for k, v in data["method_config"].items() if k != EXECUTION_FIELD}
-    return json.dumps(data, sort_keys=True)
+    thread count (:data:`~rruav_bench.suite.runconfig.EXECUTION_FIELD`): a cell of one
+    torch thread is a suite run of two."""
+    return json.dumps(without_execution({k: v for k, v in rc.to_dict().items() if k not in naming}),
+                      sort_keys=True)
 
 
 def _folder(key: RunKey) -> str:

@@ -245,6 +245,22 @@ class EvalSpec(MethodConfig):
         return sorted({*range(0, budget, self.validation_every), budget})
 
 
+#: the method field that says how a run executes, not what it computes: torch's
+#: thread count, which leaves every number of a run as it is (``bench/sweep_threads.py``
+#: found each file of a ``quick`` run byte-identical at one and two threads). A finished
+#: run and a configuration that differ only in it are the same run
+#: (:func:`~rruav_bench.suite.runner.check_folder`; an ablation's reuse)
+EXECUTION_FIELD = "torch_threads"
+
+
+def without_execution(cfg: dict[str, Any]) -> dict[str, Any]:
+    """``config.json``'s content less :data:`EXECUTION_FIELD`: what the run computes."""
+    method_cfg = cfg.get("method_config")
+    if not isinstance(method_cfg, dict) or EXECUTION_FIELD not in method_cfg:
+        return cfg
+    return {**cfg, "method_config": {k: v for k, v in method_cfg.items() if k != EXECUTION_FIELD}}
+
+
 @dataclasses.dataclass(frozen=True)
 class RunSettings(MethodConfig):
     """What every run of a suite or sweep profile shares: seeds, evaluation, checkpoints."""
@@ -266,6 +282,13 @@ class RunSettings(MethodConfig):
     """Joint transitions between two validations (from 0; the budget's end always)."""
     checkpoint_every: int = 50_000
     """Training timesteps between checkpoints (the method's unit)."""
+    torch_threads: int | None = None
+    """Threads of torch's CPU kernels in every run of the profile whose method has
+    the field (the method's ``torch_threads``, recorded in each ``config.json``;
+    ``None``: the method profile's). How a run executes, not what it computes (see
+    :data:`EXECUTION_FIELD`): two one-thread runs at once (``--jobs 2``) finish a
+    sweep 1.38x sooner on 2 cores than one two-thread run at a time
+    (``bench/sweep_threads.py``; docs/ablations.md, "How the grid runs")."""
 
     def _check_ranges(self) -> None:
         self.require("seeds", len(self.seeds) > 0 and len(set(self.seeds)) == len(self.seeds)
@@ -277,6 +300,15 @@ class RunSettings(MethodConfig):
         self.require("validation_episodes", self.validation_episodes >= 0, "[0, inf)")
         self.require("validation_every", self.validation_every >= 1, "[1, inf)")
         self.require("checkpoint_every", self.checkpoint_every >= 1, "[1, inf)")
+        self.require("torch_threads", self.torch_threads is None or self.torch_threads >= 0,
+                     "None or [0, inf)")
+
+    def threads_override(self, config: type) -> dict[str, int]:
+        """``{"torch_threads": n}`` for a method config class with the field when the
+        profile sets it, else ``{}``: the override its runs are built with."""
+        if self.torch_threads is None or EXECUTION_FIELD not in {f.name for f in dataclasses.fields(config)}:
+            return {}
+        return {EXECUTION_FIELD: self.torch_threads}
 
     def eval_spec(self, task: str) -> EvalSpec:
         return EvalSpec.heldout(task, self.eval_episodes, self.trajectory_episodes, self.eval_num_envs,

@@ -65,7 +65,7 @@ from rruav_bench.suite.results import (
     VALIDATION_FILE,
     RunKey,
 )
-from rruav_bench.suite.runconfig import RunConfig, RunSettings, read_run_config
+from rruav_bench.suite.runconfig import RunConfig, RunSettings, read_run_config, without_execution
 
 #: ``report(fraction_done, message)``: progress of one run, for the sweep's display
 Report = Callable[[float, str], None]
@@ -172,7 +172,7 @@ def resolve_config(key: RunKey, suite: SuiteProfile) -> RunConfig:
     if key.task not in TASKS:
         raise ValueError(f"unknown task {key.task!r}; allowed: {', '.join(TASKS)}")
     block = suite.method_profile(key)
-    cfg, budget = load_profile(key.method, block)
+    cfg, budget = load_profile(key.method, block, overrides=suite.threads_override(spec.config))
     return RunConfig(key, budget, cfg, spec.sim_config(key.task, **profile_sim(key.method, block)),
                      suite.eval_spec(key.task),
                      suite.checkpoint_every)
@@ -199,7 +199,9 @@ def _provenance() -> dict[str, Any]:  # read once per process: one `git rev-pars
 
 
 def _comparable(cfg: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in cfg.items() if k != "provenance"}
+    """What must be equal for a folder to hold this run: all but the provenance and
+    the thread count (:data:`~rruav_bench.suite.runconfig.EXECUTION_FIELD`)."""
+    return without_execution({k: v for k, v in cfg.items() if k != "provenance"})
 
 
 def check_folder(run_dir: Path, cfg: dict[str, Any]) -> bool:
