@@ -80,6 +80,7 @@ class SweepProfile(RunSettings):
     cell's configuration and budget on a task equal one of its runs' (every field
     of ``config.json`` but the run's name), that run is the cell and is not trained
     again (``None``: every cell trains)."""
+
     def _check_ranges(self) -> None:
         super()._check_ranges()
         self.require("n_timesteps", self.n_timesteps is None or self.n_timesteps >= 1, "None or [1, inf)")
