@@ -123,7 +123,8 @@ def test_the_levers_profile_trains_with_its_sim_block():
 def test_the_quick_suite_trains_each_task_with_the_learning_works_setting(method):
     """``quick`` names a block per task (``SuiteProfile.method_profiles``): ``gate``
     trains with ``assembled_release`` (gap penalty 0.3), ``paper`` with ``assembled``
-    (0.1); its results stay under ``quick/``."""
+    (0.1), its MADDPG runs on the suite's one torch thread; its results stay under
+    ``quick/``."""
     from rruav_bench.algos.registry import profile_sim
     from rruav_bench.suite.results import RunKey
     from rruav_bench.suite.runner import load_suite, resolve_config
@@ -133,7 +134,8 @@ def test_the_quick_suite_trains_each_task_with_the_learning_works_setting(method
     for task, block, gap in (("gate", "assembled_release", 0.3), ("paper", "assembled", 0.1)):
         key = RunKey("quick", task, method, 2)
         rc = resolve_config(key, suite)
-        cfg, budget = load_profile(method, block)
+        threads = {"torch_threads": 1} if method in ("dmaddpg", "maddpg") else {}  # the suite's, MADDPG only
+        cfg, budget = load_profile(method, block, overrides=threads)
         assert rc.key == key and rc.method_config == cfg and rc.n_timesteps == budget
         assert rc.sim_config == get_method(method).sim_config(task, **profile_sim(method, block))
         assert rc.sim_config.gap_penalty == gap and rc.sim_config.goal_distance == "geodesic"
