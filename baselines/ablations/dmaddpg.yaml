@@ -44,9 +44,9 @@ profiles:
     # at every later point on each of seeds 0-2 of results/quick (validation.csv, 50
     # validation layouts: 0.90 / 0.90 / 0.92 and 0.93 / 0.84 / 0.83 there; 1.69 M met
     # them once, and 1.82 M missed on seed 1). paper: 2.6 M, the comparison's budget,
-    # at which the default met success >= 0.70 on each of 3 seeds on the 100 test
-    # layouts (results/archive/quick-3seeds: 0.77 / 0.80 / 0.77); its retrain's
-    # held-out curves decide whether a smaller one does (docs/ablations.md).
+    # by the same rule (success >= 0.70): seed 1's curve drops to 0.56 at 2.47 M, so
+    # no earlier point holds on each seed; 0.77 / 0.80 / 0.77 on the 100 test layouts
+    # (results/quick; the table in docs/ablations.md).
     budgets: [2080000, 2600000]
     reuse: quick         # paper: the default is quick's dmaddpg runs, switch_off its maddpg runs
     eval_episodes: 100   # every evaluation field as quick's (reuse needs the whole configuration equal)
