@@ -156,3 +156,28 @@ def test_every_committed_run_resolves_from_baselines_as_committed():
             check_folder(path.parent, resolve_config(key, load_suite(key.profile)).to_dict())
         checked += 1
     assert checked > 50
+
+
+def test_the_retrained_quick_runs_give_the_archived_runs_episodes_again():
+    """results/archive/README.md: every run of the archived 3-seed comparison that the
+    5-seed ``results/quick`` has trained again scores the same episodes, value for value,
+    in every column the two ``eval.csv`` share (the new code added columns, the learning
+    curve, kept policies and one torch thread instead of two; none of it changed what a
+    run computes)."""
+    import pandas as pd
+
+    root = Path(__file__).resolve().parents[1] / "results"
+    archived = root / "archive" / "quick-3seeds" / "quick"
+    compared = 0
+    for old_path in sorted(archived.glob("*/*/seed_*/eval.csv")):
+        new_path = root / "quick" / old_path.relative_to(archived)
+        if not new_path.is_file():
+            continue  # not retrained yet
+        old, new = pd.read_csv(old_path), pd.read_csv(new_path)
+        shared = [c for c in old.columns if c in new.columns]
+        assert len(shared) >= 20 and len(old) == len(new) == 100, new_path
+        for column in shared:
+            pd.testing.assert_series_equal(old[column], new[column], check_exact=True,
+                                           obj=f"{new_path}: {column}")
+        compared += 1
+    assert compared >= 15  # the runs landed when this test was written
