@@ -12,6 +12,8 @@ from rruav_bench.cli import main
 from rruav_bench.suite.results import RunKey
 
 KEY = RunKey("smoke", "open", "dmaddpg", 0)
+#: the committed results
+RESULTS = Path(__file__).resolve().parents[1] / "results"
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +111,7 @@ def _committed_run_configs() -> list[Path]:
     ``checkpoints/`` folder a local run leaves, never committed) is the learner's, another format."""
     from rruav_bench.suite.runner import CHECKPOINTS, MODEL_DIR
 
-    root = Path(__file__).resolve().parents[1] / "results"
+    root = RESULTS
     return sorted(p for p in root.rglob("config.json")
                   if not {MODEL_DIR, CHECKPOINTS} & set(p.relative_to(root).parts))
 
@@ -125,7 +127,7 @@ def test_every_committed_run_resolves_from_baselines_as_committed():
     from rruav_bench.suite.ablation import ABLATIONS_DIR, expand, load_sweep
     from rruav_bench.suite.runner import check_folder, load_suite, resolve_config
 
-    root = Path(__file__).resolve().parents[1] / "results"
+    root = RESULTS
     sweeps = {s.name: s for s in map(load_sweep, sorted(ABLATIONS_DIR.glob("*.yaml")))}
     suite = read_yaml(root.parent / "baselines" / "suite.yaml")
     expanded: dict[str, dict] = {}
@@ -166,7 +168,7 @@ def test_the_retrained_quick_runs_give_the_archived_runs_episodes_again():
     run computes)."""
     import pandas as pd
 
-    root = Path(__file__).resolve().parents[1] / "results"
+    root = RESULTS
     archived = root / "archive" / "quick-3seeds" / "quick"
     compared = 0
     for old_path in sorted(archived.glob("*/*/seed_*/eval.csv")):
