@@ -34,7 +34,9 @@ mean over all steps would be that times the fraction of steps that end an
 episode (why :meth:`~rruav_bench.envs.benchmarl_task.RruavClass.log_info`
 replaces BenchMARL's). 0, not NaN, elsewhere keeps any sum or mean over steps
 finite. The same metrics are also appended, one dict per finished episode, to
-:attr:`episode_metrics` (as ``rruav_nav_v1.parallel_env().episode_metrics``).
+:attr:`episode_metrics` (as ``rruav_nav_v1.parallel_env().episode_metrics``), which keeps
+the last ``keep_episodes`` of them (about 2 KB each), so that a long BenchMARL run does not
+grow without bound.
 
 Needs the ``torchrl`` extra (``pip install -e ".[torchrl]"``). Tensors live on
 ``device`` (``"cpu"`` or ``"cuda"``); the simulator runs on the CPU in numpy.
@@ -42,6 +44,7 @@ Needs the ``torchrl`` extra (``pip install -e ".[torchrl]"``). Tensors live on
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -54,10 +57,14 @@ from rruav_bench.sim import Sim, SimConfig
 from rruav_bench.sim.layouts import TASKS
 from rruav_bench.sim.metrics import metric_names
 
-__all__ = ["GROUPS", "RruavTorchEnv"]
+__all__ = ["GROUPS", "KEEP_EPISODES", "RruavTorchEnv"]
 
 GROUPS = ("leader", "aux")
 """The agent groups, in the simulator's order (leader first)."""
+
+KEEP_EPISODES = 10_000
+"""How many finished episodes' metrics :attr:`RruavTorchEnv.episode_metrics` keeps by
+default: about 20 MB, more than a BenchMARL evaluation or a test looks back on."""
 
 
 class RruavTorchEnv(EnvBase):
@@ -71,20 +78,26 @@ class RruavTorchEnv(EnvBase):
         layout_seeds: evaluation mode, episodes on these layouts in order (as
             :class:`~rruav_bench.sim.Sim`).
         device: where the tensors live.
+        keep_episodes: how many finished episodes :attr:`episode_metrics` keeps, the
+            latest (``None``: every one, memory growing with the run).
     """
 
     def __init__(self, task: str = "gate", num_envs: int = 32, cfg: SimConfig | None = None, seed: int = 0,
-                 layout_seeds: Any = None, device: str | torch.device = "cpu") -> None:
+                 layout_seeds: Any = None, device: str | torch.device = "cpu",
+                 keep_episodes: int | None = KEEP_EPISODES) -> None:
         if task not in TASKS:
             raise ValueError(f"RruavTorchEnv.task: {task!r}; allowed: {', '.join(TASKS)}")
+        whole = isinstance(keep_episodes, int) and not isinstance(keep_episodes, bool)
+        if keep_episodes is not None and not (whole and keep_episodes >= 1):
+            raise ValueError(f"RruavTorchEnv.keep_episodes: {keep_episodes!r}; allowed: an int >= 1, or None")
         super().__init__(batch_size=torch.Size([num_envs]), device=device)
         self.sim = Sim(cfg, task=task, num_envs=num_envs, seed=seed, layout_seeds=layout_seeds)
         self.task, self.num_envs = task, num_envs
         self.n_agents = {"leader": 1, "aux": self.sim.cfg.n_modules - 1}
         self.metric_keys: tuple[str, ...] = tuple(metric_names(self.sim.cfg.n_modules))
         """The keys of each group's ``info``: the simulator's metrics columns, in order."""
-        self.episode_metrics: list[dict[str, float]] = []
-        """The metrics of every episode finished so far, in the order they ended."""
+        self.episode_metrics: deque[dict[str, float]] = deque(maxlen=keep_episodes)
+        """The metrics of the last ``keep_episodes`` finished episodes, in the order they ended."""
         self._obs: tuple[np.ndarray, np.ndarray] | None = None  # what the next step acts on
         self._fresh = np.zeros(num_envs, dtype=bool)  # episode not stepped yet: a reset keeps it
         self._pending_seed: int | None = seed
@@ -142,7 +155,7 @@ class RruavTorchEnv(EnvBase):
             shown = (obs[0].copy(), obs[1].copy())
             shown[0][done], shown[1][done] = info["final_obs"]
             m = info["metrics"]
-            self.episode_metrics += [{k: float(v[j]) for k, v in m.items()} for j in range(len(done))]
+            self.episode_metrics.extend({k: float(v[j]) for k, v in m.items()} for j in range(len(done)))
             metrics = np.zeros((self.num_envs, len(self.metric_keys)))
             metrics[done] = np.stack([m[k] for k in self.metric_keys], axis=1)
         self._obs = obs

@@ -115,6 +115,26 @@ def test_info_holds_the_simulators_episode_metrics_at_the_episode_end_and_zero_e
     np.testing.assert_array_equal([[m[k] for k in keys] for m in env.episode_metrics], last)
 
 
+def test_episode_metrics_keeps_the_latest_keep_episodes():
+    cfg = small("gate")
+    acts = actions(2 * MAX_STEPS, cfg.n_modules)
+    envs = {keep: RruavTorchEnv("gate", num_envs=E, cfg=cfg, seed=4, keep_episodes=keep)
+            for keep in (None, E + 1)}
+    for env in envs.values():
+        td = env.reset()
+        for a in acts:  # two episode ends in every env: 2 E episodes
+            _, td = env.step_and_maybe_reset(with_actions(td, a))
+    everything, latest = list(envs[None].episode_metrics), list(envs[E + 1].episode_metrics)
+    assert len(everything) == 2 * E and len(latest) == E + 1
+    np.testing.assert_equal(latest, everything[-(E + 1):])  # the same dicts, oldest dropped (NaN as NaN)
+
+
+@pytest.mark.parametrize("keep", [0, -1, 2.5, True])
+def test_a_bad_keep_episodes_is_refused_with_its_name(keep):
+    with pytest.raises(ValueError, match=r"RruavTorchEnv.keep_episodes: .*allowed: an int >= 1, or None"):
+        RruavTorchEnv("gate", num_envs=E, cfg=small("gate"), keep_episodes=keep)
+
+
 def test_a_reset_mask_restarts_only_those_envs_and_a_seed_repeats_a_rollout():
     cfg = small("gate")
     env = RruavTorchEnv("gate", num_envs=E, cfg=cfg, seed=0)
