@@ -206,6 +206,9 @@ class MethodConfig:
     #: capability flags (BenchMARL style), read by the registry and the tests
     learns: ClassVar[bool] = True
     centralized_critic: ClassVar[bool] = False
+    #: its ``n_timesteps`` count every agent's step (SB3's VecEnv: N per joint transition), not
+    #: joint transitions; what the export reads for a run without ``transitions`` in its files
+    per_agent_timesteps: ClassVar[bool] = False
     #: fields removed since configurations were first written, each with the value
     #: that switched it off and the last commit that had it (docs/learning-log.md,
     #: "Options removed from the learner"), so that older files that left it off still

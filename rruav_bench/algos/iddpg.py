@@ -27,7 +27,7 @@ import pickle
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import torch
@@ -77,6 +77,8 @@ class IddpgConfig(MethodConfig):
     Counts in timesteps are SB3's: one VecEnv step of E envs with N agents is
     ``E * N`` timesteps.
     """
+
+    per_agent_timesteps: ClassVar[bool] = True
 
     # --- network and optimiser ---------------------------------------------------------------
     net_arch: tuple[int, ...] = (256, 512, 256, 64)

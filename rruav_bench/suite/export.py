@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from rruav_bench.algos.registry import get_method
 from rruav_bench.io import atomic_write_text
 from rruav_bench.suite.results import (
     EVAL_FILE,
@@ -42,9 +43,6 @@ EXPORT_METRICS: tuple[str, ...] = (
     "success", "return", "formation_ratio", "obstacle_collision_rate", "module_collision_rate",
     "module_contact_steps", "module_penetration", "path_length", "conflict",
 )
-#: methods whose ``timesteps`` count each agent's transition (SB3: N per joint transition); for a
-#: run without ``validation.csv`` (or one without its ``transitions`` column)
-PER_AGENT_TIMESTEPS = frozenset({"iddpg"})
 
 
 def episode_metrics(frame: pd.DataFrame, where: Path) -> dict[str, list[float]]:
@@ -68,7 +66,8 @@ def episode_metrics(frame: pd.DataFrame, where: Path) -> dict[str, list[float]]:
 def run_entry(run: Path) -> dict[str, Any]:
     """One run's ``{"step_<k>": ..., "absolute_metrics": ...}``."""
     config = read_config(run)
-    per_step = int(config["sim_config"]["n_modules"]) if config["method"] in PER_AGENT_TIMESTEPS else 1
+    per_agent = get_method(config["method"]).config.per_agent_timesteps  # for a run without `transitions`
+    per_step = int(config["sim_config"]["n_modules"]) if per_agent else 1
     final = episode_metrics(read_eval(run), run / EVAL_FILE)
     if not (run / VALIDATION_FILE).is_file():
         return {"step_0": {"step_count": int(config["n_timesteps"]) // per_step, **final},
@@ -130,5 +129,5 @@ def write_marl_eval(root: str | Path, profile: str, out: str | Path | None = Non
     return path, marl_eval_problems(data)
 
 
-__all__ = ["ENV_NAME", "EXPORT_METRICS", "PER_AGENT_TIMESTEPS", "episode_metrics",
+__all__ = ["ENV_NAME", "EXPORT_METRICS", "episode_metrics",
            "marl_eval_data", "marl_eval_problems", "run_entry", "write_marl_eval"]

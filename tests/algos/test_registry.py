@@ -20,6 +20,7 @@ def test_registry_matches_the_design_table():
     assert METHODS["dmaddpg"].config is METHODS["maddpg"].config  # one learner, two entries
     assert METHODS["dmaddpg"].config.centralized_critic and not METHODS["iddpg"].config.centralized_critic
     assert not METHODS["planner"].learns
+    assert [m for m, spec in METHODS.items() if spec.config.per_agent_timesteps] == ["iddpg"]  # SB3's count
 
 
 @pytest.mark.parametrize("method", list(METHODS))
