@@ -111,9 +111,8 @@ def _committed_run_configs() -> list[Path]:
     ``checkpoints/`` folder a local run leaves, never committed) is the learner's, another format."""
     from rruav_bench.suite.runner import CHECKPOINTS, MODEL_DIR
 
-    root = RESULTS
-    return sorted(p for p in root.rglob("config.json")
-                  if not {MODEL_DIR, CHECKPOINTS} & set(p.relative_to(root).parts))
+    return sorted(p for p in RESULTS.rglob("config.json")
+                  if not {MODEL_DIR, CHECKPOINTS} & set(p.relative_to(RESULTS).parts))
 
 
 def test_every_committed_run_resolves_from_baselines_as_committed():
@@ -127,15 +126,14 @@ def test_every_committed_run_resolves_from_baselines_as_committed():
     from rruav_bench.suite.ablation import ABLATIONS_DIR, expand, load_sweep
     from rruav_bench.suite.runner import check_folder, load_suite, resolve_config
 
-    root = RESULTS
     sweeps = {s.name: s for s in map(load_sweep, sorted(ABLATIONS_DIR.glob("*.yaml")))}
-    suite = read_yaml(root.parent / "baselines" / "suite.yaml")
+    suite = read_yaml(RESULTS.parent / "baselines" / "suite.yaml")
     expanded: dict[str, dict] = {}
     checked = 0
     for path in _committed_run_configs():
         cfg = json.loads(path.read_text())
         key = RunKey(cfg["profile"], cfg["task"], path.parent.parent.name, cfg["seed"])
-        folder = path.parent.relative_to(root).parents[2].as_posix()  # <folder>/<task>/<method>/seed_<n>
+        folder = path.parent.relative_to(RESULTS).parents[2].as_posix()  # <folder>/<task>/<method>/seed_<n>
         assert f"seed_{key.seed}" == path.parent.name and key.task == path.parent.parent.parent.name, path
         if folder in ARCHIVED:
             block = ARCHIVED[folder][key.task]
@@ -168,11 +166,10 @@ def test_the_retrained_quick_runs_give_the_archived_runs_episodes_again():
     run computes)."""
     import pandas as pd
 
-    root = RESULTS
-    archived = root / "archive" / "quick-3seeds" / "quick"
+    archived = RESULTS / "archive" / "quick-3seeds" / "quick"
     compared = 0
     for old_path in sorted(archived.glob("*/*/seed_*/eval.csv")):
-        new_path = root / "quick" / old_path.relative_to(archived)
+        new_path = RESULTS / "quick" / old_path.relative_to(archived)
         if not new_path.is_file():
             continue  # not retrained yet
         old, new = pd.read_csv(old_path), pd.read_csv(new_path)
