@@ -122,12 +122,12 @@ def test_every_committed_run_resolves_from_baselines_as_committed():
     ``suite.yaml`` (where it still defines the run's profile), an ablation cell from
     its sweep file; an archived comparison's runs, whose suite profile has moved on,
     in their budget, learner and model, from the blocks :data:`ARCHIVED` names."""
-    from rruav_bench.algos.registry import get_method, load_profile, profile_sim, read_yaml
+    from rruav_bench.algos.registry import BASELINES_DIR, get_method, load_profile, profile_sim, read_yaml
     from rruav_bench.suite.ablation import ABLATIONS_DIR, expand, load_sweep
     from rruav_bench.suite.runner import check_folder, load_suite, resolve_config
 
     sweeps = {s.name: s for s in map(load_sweep, sorted(ABLATIONS_DIR.glob("*.yaml")))}
-    suite = read_yaml(RESULTS.parent / "baselines" / "suite.yaml")
+    suite = read_yaml(BASELINES_DIR / "suite.yaml")
     expanded: dict[str, dict] = {}
     checked = 0
     for path in _committed_run_configs():
