@@ -179,4 +179,4 @@ def test_the_retrained_quick_runs_give_the_archived_runs_episodes_again():
             pd.testing.assert_series_equal(old[column], new[column], check_exact=True,
                                            obj=f"{new_path}: {column}")
         compared += 1
-    assert compared >= 23  # the runs landed when this test was last raised
+    assert compared >= 24  # the runs landed when this test was last raised
