@@ -97,19 +97,42 @@ def test_interrupted_run_resumes_from_its_last_checkpoint(tmp_path):
     ckpts = list((folder / CHECKPOINTS).glob("step_*"))
     assert [p.name for p in ckpts] == ["step_1000"] and not (folder / "run.json").exists()
     timing = ckpts[0] / TIMING_FILE
-    assert json.loads(timing.read_text())["seconds"] > 0
-    timing.write_text(json.dumps({"seconds": 5000.0}))  # as if the first process had run for long
+    spent = json.loads(timing.read_text())
+    assert spent["seconds"] > 0 and spent["cpu_seconds"] > 0
+    # as if the first process had run for long, on more than one core
+    timing.write_text(json.dumps({"seconds": 5000.0, "cpu_seconds": 9000.0}))
     messages: list[str] = []
     done = run(key, tmp_path, SUITE, report=lambda f, m: messages.append(m))
     assert messages[0] == "resumed at 1,000" and done["finished"]
     # the run's seconds count both processes: 5000 s before the resume, a few after
     assert done["resumed_at"] == 1000 and 5000.0 < done["train_seconds"] <= done["wall_seconds"] < 5600.0
+    assert 9000.0 < done["cpu_seconds"] < 9600.0  # its CPU seconds too
     # exactly the run that was never interrupted: same curve, same weights, same evaluation
     whole = key.path(tmp_path / "whole")
     assert run(key, tmp_path / "whole", SUITE)["resumed_at"] is None
     for name in ("progress.csv", "eval.csv", "trajectories.npz"):
         assert (folder / name).read_bytes() == (whole / name).read_bytes(), name
     assert_same_weights(folder / "model", whole / "model")
+
+
+def test_a_checkpoint_without_cpu_seconds_leaves_the_runs_cpu_time_unknown(tmp_path):
+    # a checkpoint written before timing.json held cpu_seconds: the wall seconds still add up,
+    # the CPU seconds of the process before the resume are unknown, so the run's are too
+    key = RunKey("smoke", "open", "dmaddpg", 0)
+
+    def stop_after_first_checkpoint(fraction, message):
+        if list((key.path(tmp_path) / CHECKPOINTS).glob("step_*/complete")):
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        run(key, tmp_path, SUITE, report=stop_after_first_checkpoint)
+    (timing,) = (key.path(tmp_path) / CHECKPOINTS).glob(f"step_*/{TIMING_FILE}")
+    timing.write_text(json.dumps({"seconds": 100.0}))
+    done = run(key, tmp_path, SUITE)
+    assert done["cpu_seconds"] is None and 100.0 < done["wall_seconds"]
+    assert json.loads((key.path(tmp_path) / "run.json").read_text())["cpu_seconds"] is None
+    fresh = run(key, tmp_path / "fresh", SUITE)  # a run from zero knows its CPU time
+    assert 0.0 < fresh["cpu_seconds"]
 
 
 def test_a_kill_inside_the_last_discard_leaves_nothing_behind(tmp_path):

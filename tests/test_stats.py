@@ -147,7 +147,22 @@ def test_the_wall_time_sums_each_finished_runs_run_json(tmp_path):
     text = wall_markdown(times)
     assert "| gate   | dmaddpg  |      2 |                   90   |      45   |" in text
     assert "All 3 runs, summed: 1.50 h" in text  # (3000 + 2400 + 12) s
+    assert "CPU time" not in text  # no run recorded its cpu_seconds
     assert wall_markdown(times.iloc[:0]) == ""
+
+
+def test_the_cpu_time_sums_the_runs_that_recorded_it(tmp_path):
+    for seed, cpu in ((0, 7200.0), (1, 3600.0), (2, None)):  # seed 2: resumed from an older checkpoint
+        run = RunKey("p", "gate", "dmaddpg", seed).path(tmp_path)
+        run.mkdir(parents=True)
+        (run / CONFIG_FILE).write_text("{}")
+        (run / DONE_FILE).write_text(json.dumps({"train_seconds": 3500.0, "wall_seconds": 3600.0,
+                                                 "cpu_seconds": cpu}))
+    times = wall_times(tmp_path, "p")
+    assert list(times["cpu_seconds"].fillna(-1.0)) == [7200.0, 3600.0, -1.0]
+    text = wall_markdown(times)
+    assert "CPU time (the 2 of 3 runs that recorded it): 3.00 h" in text
+    assert "CPU time: 2.00 h" in wall_markdown(times.iloc[:1])
 
 
 

@@ -30,7 +30,7 @@ import platform
 import shutil
 import subprocess
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -294,9 +294,10 @@ def _train_and_evaluate(rc: RunConfig, run_dir: Path, cfg: dict[str, Any], repor
     threads = _threads()  # as this process trained (a learner sets torch's count when it is built)
     report(1.0, f"evaluation: {rc.eval.episodes} held-out layouts")
     headline = _evaluate_into(model, rc, run_dir)
+    timing = clock.timing()
     done = {
         "run": str(key), "finished": True, "train_seconds": round(train_s, 3),
-        "wall_seconds": round(clock.seconds(), 3), "n_timesteps": budget,
+        "wall_seconds": timing["seconds"], "cpu_seconds": timing["cpu_seconds"], "n_timesteps": budget,
         "resumed_at": resumed_at, "headline": headline, "threads": threads,
     }
     if validator is not None and validator.points:
@@ -452,13 +453,29 @@ def run_model(run_dir: Path, rc: RunConfig, sim_cfg: SimConfig) -> Any:
 
 class _RunClock:
     """A run's seconds over all the processes that worked on it: this one's, plus
-    those a resumed checkpoint had spent (its :data:`TIMING_FILE`)."""
+    those a resumed checkpoint had spent (its :data:`TIMING_FILE`). Wall seconds, and
+    CPU seconds (:func:`time.process_time`: every thread of the process, torch's and
+    numba's, user and system), so that a sweep states the CPU hours it took however
+    many runs shared the cores."""
 
     def __init__(self) -> None:
         self.t0, self.before = time.perf_counter(), 0.0
+        self.cpu_t0, self.cpu_before = time.process_time(), 0.0
 
     def seconds(self) -> float:
         return self.before + time.perf_counter() - self.t0
+
+    def cpu_seconds(self) -> float | None:
+        """None when a resumed checkpoint did not record its CPU time (written before
+        ``cpu_seconds`` was): the run's total is then unknown, not the part seen here."""
+        if self.cpu_before is None:
+            return None
+        return self.cpu_before + time.process_time() - self.cpu_t0
+
+    def timing(self) -> dict[str, float | None]:
+        """What a checkpoint's :data:`TIMING_FILE` holds."""
+        cpu = self.cpu_seconds()
+        return {"seconds": round(self.seconds(), 3), "cpu_seconds": None if cpu is None else round(cpu, 3)}
 
     def resume(self, ckpt: Path) -> None:
         """Add what ``ckpt`` had spent (nothing for a checkpoint written before
@@ -467,12 +484,16 @@ class _RunClock:
         if not path.is_file():
             return
         try:
-            seconds = json.loads(path.read_text())["seconds"]
-            if not isinstance(seconds, (int, float)) or not 0 <= seconds < float("inf"):
-                raise ValueError(f"seconds {seconds!r} is not a time")
-        except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError) as err:
+            timing = json.loads(path.read_text())
+            seconds, cpu = timing["seconds"], timing.get("cpu_seconds")
+            for name, value in (("seconds", seconds), ("cpu_seconds", cpu)):
+                if value is not None or name == "seconds":
+                    if not isinstance(value, (int, float)) or not 0 <= value < float("inf"):
+                        raise ValueError(f"{name} {value!r} is not a time")
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, UnicodeDecodeError) as err:
             raise ValueError(f"{path}: cannot resume from this checkpoint ({err})") from None
         self.before = float(seconds)
+        self.cpu_before = None if cpu is None else float(cpu)
 
 
 def _train(model: Learner, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: int, every: int,
@@ -507,7 +528,7 @@ def _train(model: Learner, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budge
             # the last one guards the evaluation; it needs no replay buffer
             ticker.enter("checkpoint", f"step_{model.num_timesteps}")
             _write_checkpoint(model, ckpt_root, collector.rows, sim_cfg, final=model.num_timesteps >= budget,
-                              seconds=clock.seconds(), validation=validator.frame())
+                              timing=clock.timing(), validation=validator.frame())
     model.on_phase = None
     atomic_write_csv(run_dir / PROGRESS_FILE, collector.frame(sim_cfg))
     if validator.points:
@@ -707,14 +728,15 @@ def _latest_checkpoint(root: Path) -> Path | None:
 
 
 def _write_checkpoint(model: Learner, root: Path, rows: list[dict[str, float]], sim_cfg: SimConfig,
-                      final: bool, seconds: float, validation: pd.DataFrame | None = None) -> None:
+                      final: bool, timing: Mapping[str, float | None],
+                      validation: pd.DataFrame | None = None) -> None:
     path = root / f"step_{model.num_timesteps}"
     _discard(path)  # an incomplete one a kill left behind
     model.save_checkpoint(path, include_buffer=not final)
     atomic_write_csv(path / PROGRESS_FILE, pd.DataFrame(rows, columns=_progress_columns(sim_cfg)))
     if validation is not None:
         atomic_write_csv(path / VALIDATION_FILE, validation)
-    atomic_write_text(path / TIMING_FILE, json.dumps({"seconds": round(seconds, 3)}) + "\n")
+    atomic_write_text(path / TIMING_FILE, json.dumps(dict(timing)) + "\n")
     atomic_write_text(path / "complete", f"{model.num_timesteps}\n{len(rows)}\n")  # step, curve rows
     for old in root.glob("step_*"):
         if old != path:

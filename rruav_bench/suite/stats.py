@@ -517,15 +517,16 @@ def split_markdown(sites: pd.DataFrame) -> str:
 
 
 def wall_times(root: str | Path, profile: str) -> pd.DataFrame:
-    """Per finished run: ``train_seconds`` and ``wall_seconds`` (training, evaluation and
-    writing) of its ``run.json``."""
+    """Per finished run: ``train_seconds``, ``wall_seconds`` (training, evaluation and
+    writing) and ``cpu_seconds`` (every thread of its processes; NaN for a run written
+    before ``run.json`` recorded it, or resumed from such a checkpoint) of its ``run.json``."""
+    columns = ["train_seconds", "wall_seconds", "cpu_seconds"]
     rows = []
     for key in require_runs(root, profile):
         done = read_done(key.path(root))
         rows.append({"task": key.task, "method": key.method, "seed": key.seed,
-                     "train_seconds": float(done.get("train_seconds", np.nan)),
-                     "wall_seconds": float(done.get("wall_seconds", np.nan))})
-    return pd.DataFrame(rows, columns=["task", "method", "seed", "train_seconds", "wall_seconds"])
+                     **{c: np.nan if done.get(c) is None else float(done[c]) for c in columns}})
+    return pd.DataFrame(rows, columns=["task", "method", "seed", *columns])
 
 
 def wall_markdown(times: pd.DataFrame) -> str:
@@ -538,10 +539,16 @@ def wall_markdown(times: pd.DataFrame) -> str:
                           "wall minutes, summed": (g["wall_seconds"].sum() / 60).round(1),
                           "per run": (g["wall_seconds"].mean() / 60).round(1)}).reset_index()
     total = times["wall_seconds"].sum() / 3600
+    cpu = times["cpu_seconds"].dropna() if "cpu_seconds" in times else pd.Series(dtype=float)
+    cpu_line = ""
+    if len(cpu):  # runs written before run.json had cpu_seconds leave the line out
+        known = "" if len(cpu) == len(times) else f" (the {len(cpu)} of {len(times)} runs that recorded it)"
+        cpu_line = (f" CPU time{known}: {cpu.sum() / 3600:.2f} h (run.json's `cpu_seconds`: every thread "
+                    "of each run's processes), whatever the number of runs at once.")
     return ("### Wall time (run.json: training, evaluation and writing; each run on the host that ran it)\n\n"
             + table.to_markdown(index=False)
             + f"\n\nAll {len(times)} runs, summed: {total:.2f} h "
-            "(the sweep's time where they ran one at a time).\n")
+            f"(the sweep's time where they ran one at a time).{cpu_line}\n")
 
 
 def failures_markdown(failed: dict[str, str]) -> str:
