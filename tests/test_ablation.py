@@ -141,7 +141,10 @@ def test_a_smoke_sweep_runs_summarises_and_draws(tmp_path, capsys):
     assert set(diffs.loc[diffs["cell"] == "k_0.9", "diff"].dropna()) == {0.0}  # the alias: the same runs
     for name in ("ablation_terms.png", "ablation_lambda.png", "ablation_k.png", "ablation_model.png"):
         assert (figs / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
-    assert "no_pr" in (tmp_path / "r" / "g-smoke" / "summary.md").read_text()
+    summary = (tmp_path / "r" / "g-smoke" / "summary.md").read_text()
+    assert "no_pr" in summary
+    # the grid's own runs, timed per cell, with the CPU hours they measured
+    assert "| task   | cell " in summary and "CPU time:" in summary
     capsys.readouterr()
     # a rerun skips every run
     assert main(["sweep", path, "--profile", "smoke", "--results", str(tmp_path / "r"), "--figs",

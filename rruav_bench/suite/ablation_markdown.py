@@ -90,13 +90,15 @@ def skipped_markdown(skipped: Sequence[tuple[str, str, int]]) -> str:
 
 
 def ablation_markdown(doc: dict[str, Any], diffs: pd.DataFrame, claims: pd.DataFrame,
-                      skipped: Sequence[tuple[str, str, int]], failed: dict[str, str] | None = None) -> str:
-    """The whole ``summary.md`` of a grid whose ``cells.json`` is ``doc``; ``failed``: the runs
-    whose last attempt failed (``failed.json``), listed last so that no failure hides."""
+                      skipped: Sequence[tuple[str, str, int]], failed: dict[str, str] | None = None,
+                      times: str = "") -> str:
+    """The whole ``summary.md`` of a grid whose ``cells.json`` is ``doc``; ``times``: the wall
+    and CPU time of its runs (:func:`~rruav_bench.suite.stats.wall_markdown`); ``failed``: the
+    runs whose last attempt failed (``failed.json``), listed last so that no failure hides."""
     head = (f"## Ablation {doc.get('file', '')} ({doc.get('method', '')}, profile "
             f"{doc.get('profile', '')}): each cell against `{doc['default']}`\n")
     parts = (head, verdicts_markdown(diffs) or "No cell has a finished run beside the default's.\n",
-             claims_markdown(claims), differences_markdown(diffs), skipped_markdown(skipped),
+             claims_markdown(claims), differences_markdown(diffs), times, skipped_markdown(skipped),
              failures_markdown(failed or {}))
     return "\n".join(part for part in parts if part)
 

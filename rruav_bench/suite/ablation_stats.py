@@ -41,6 +41,8 @@ from rruav_bench.suite.stats import (
     N_RESAMPLES,
     percentile_interval,
     run_episodes,
+    wall_markdown,
+    wall_times,
 )
 
 #: the cell table of a grid, beside its runs (:func:`rruav_bench.suite.ablation.write_cells`)
@@ -339,7 +341,10 @@ def write_ablation_summary(root: str | Path, results_profile: str) -> tuple[Path
     claims = ablation_claims(diffs, eps, default)
     base = Path(root) / results_profile
     paths = (atomic_write_csv(base / DIFFERENCES_CSV, diffs), atomic_write_csv(base / CLAIMS_CSV, claims))
-    text = ablation_markdown(doc, diffs, claims, eps.attrs["skipped"], read_failures(root, results_profile))
+    # the runs this grid trained (a cell reusing another profile's runs is timed there)
+    times = wall_markdown(wall_times(root, results_profile), by="cell")
+    text = ablation_markdown(doc, diffs, claims, eps.attrs["skipped"], read_failures(root, results_profile),
+                             times=times)
     return (*paths, atomic_write_text(base / SUMMARY_MD, text))
 
 

@@ -33,6 +33,7 @@ from scipy import stats as sps
 
 from rruav_bench.suite.results import (
     TRAJECTORIES_FILE,
+    find_runs,
     read_config,
     read_done,
     read_eval,
@@ -522,19 +523,21 @@ def wall_times(root: str | Path, profile: str) -> pd.DataFrame:
     before ``run.json`` recorded it, or resumed from such a checkpoint) of its ``run.json``."""
     columns = ["train_seconds", "wall_seconds", "cpu_seconds"]
     rows = []
-    for key in require_runs(root, profile):
+    for key in find_runs(root, profile):  # none: an empty table
         done = read_done(key.path(root))
         rows.append({"task": key.task, "method": key.method, "seed": key.seed,
                      **{c: np.nan if done.get(c) is None else float(done[c]) for c in columns}})
     return pd.DataFrame(rows, columns=["task", "method", "seed", *columns])
 
 
-def wall_markdown(times: pd.DataFrame) -> str:
-    """Per (task, method): the runs and their summed wall time; the sum over every run, which
-    is the sweep's time on one machine at ``--jobs 1`` however many sittings it took."""
+def wall_markdown(times: pd.DataFrame, by: str = "method") -> str:
+    """Per (task, ``by``: the method, or an ablation's cell): the runs and their summed wall
+    time; the sum over every run, which is the sweep's time on one machine at ``--jobs 1``
+    however many sittings it took; and the CPU hours of the runs that recorded them."""
     if times.empty:
         return ""
-    g = times.groupby(["task", "method"], sort=True)
+    times = times.rename(columns={"method": by})
+    g = times.groupby(["task", by], sort=True)
     table = pd.DataFrame({"runs": g["seed"].count(),
                           "wall minutes, summed": (g["wall_seconds"].sum() / 60).round(1),
                           "per run": (g["wall_seconds"].mean() / 60).round(1)}).reset_index()
