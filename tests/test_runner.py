@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 from types import SimpleNamespace
 
 import numba
@@ -82,17 +83,20 @@ def test_finished_run_is_skipped_and_another_configuration_refused(tmp_path):
     assert {p.name: p.read_bytes() for p in key.path(tmp_path).iterdir()} == before
 
 
-def test_interrupted_run_resumes_from_its_last_checkpoint(tmp_path):
-    key = RunKey("smoke", "open", "dmaddpg", 0)
-    seen: list[str] = []
+def cut_after_first_checkpoint(key: RunKey, root: Path) -> None:
+    """Run ``key`` and interrupt it as soon as its first checkpoint is complete."""
 
     def stop_after_first_checkpoint(fraction, message):
-        seen.append(message)
-        if list((key.path(tmp_path) / CHECKPOINTS).glob("step_*/complete")):
+        if list((key.path(root) / CHECKPOINTS).glob("step_*/complete")):
             raise Interrupt
 
     with pytest.raises(Interrupt):
-        run(key, tmp_path, SUITE, report=stop_after_first_checkpoint)
+        run(key, root, SUITE, report=stop_after_first_checkpoint)
+
+
+def test_interrupted_run_resumes_from_its_last_checkpoint(tmp_path):
+    key = RunKey("smoke", "open", "dmaddpg", 0)
+    cut_after_first_checkpoint(key, tmp_path)
     folder = key.path(tmp_path)
     ckpts = list((folder / CHECKPOINTS).glob("step_*"))
     assert [p.name for p in ckpts] == ["step_1000"] and not (folder / "run.json").exists()
@@ -119,13 +123,7 @@ def test_a_checkpoint_without_cpu_seconds_leaves_the_runs_cpu_time_unknown(tmp_p
     # a checkpoint written before timing.json held cpu_seconds: the wall seconds still add up,
     # the CPU seconds of the process before the resume are unknown, so the run's are too
     key = RunKey("smoke", "open", "dmaddpg", 0)
-
-    def stop_after_first_checkpoint(fraction, message):
-        if list((key.path(tmp_path) / CHECKPOINTS).glob("step_*/complete")):
-            raise Interrupt
-
-    with pytest.raises(Interrupt):
-        run(key, tmp_path, SUITE, report=stop_after_first_checkpoint)
+    cut_after_first_checkpoint(key, tmp_path)
     (timing,) = (key.path(tmp_path) / CHECKPOINTS).glob(f"step_*/{TIMING_FILE}")
     timing.write_text(json.dumps({"seconds": 100.0}))
     done = run(key, tmp_path, SUITE)

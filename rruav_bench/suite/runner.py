@@ -485,15 +485,18 @@ class _RunClock:
             return
         try:
             timing = json.loads(path.read_text())
-            seconds, cpu = timing["seconds"], timing.get("cpu_seconds")
-            for name, value in (("seconds", seconds), ("cpu_seconds", cpu)):
-                if value is not None or name == "seconds":
-                    if not isinstance(value, (int, float)) or not 0 <= value < float("inf"):
-                        raise ValueError(f"{name} {value!r} is not a time")
+            seconds, cpu = _a_time("seconds", timing["seconds"]), timing.get("cpu_seconds")
+            cpu = None if cpu is None else _a_time("cpu_seconds", cpu)
         except (OSError, ValueError, KeyError, TypeError, AttributeError, UnicodeDecodeError) as err:
             raise ValueError(f"{path}: cannot resume from this checkpoint ({err})") from None
-        self.before = float(seconds)
-        self.cpu_before = None if cpu is None else float(cpu)
+        self.before, self.cpu_before = seconds, cpu
+
+
+def _a_time(name: str, value: Any) -> float:
+    """``value`` as seconds, or a ValueError naming ``name``."""
+    if not isinstance(value, (int, float)) or not 0 <= value < float("inf"):
+        raise ValueError(f"{name} {value!r} is not a time")
+    return float(value)
 
 
 def _train(model: Learner, key: RunKey, run_dir: Path, sim_cfg: SimConfig, budget: int, every: int,

@@ -542,7 +542,7 @@ def wall_markdown(times: pd.DataFrame, by: str = "method") -> str:
                           "wall minutes, summed": (g["wall_seconds"].sum() / 60).round(1),
                           "per run": (g["wall_seconds"].mean() / 60).round(1)}).reset_index()
     total = times["wall_seconds"].sum() / 3600
-    cpu = times["cpu_seconds"].dropna() if "cpu_seconds" in times else pd.Series(dtype=float)
+    cpu = times["cpu_seconds"].dropna()
     cpu_line = ""
     if len(cpu):  # runs written before run.json had cpu_seconds leave the line out
         known = "" if len(cpu) == len(times) else f" (the {len(cpu)} of {len(times)} runs that recorded it)"
