@@ -409,9 +409,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         priors = _estimate(runs, None)
         print(_estimate_line(name, priors, args.jobs, _finished_seconds(runs, args.results)), file=sys.stderr)
         return 0
-    started = time.perf_counter()
-    result = sweep_runs(runs, args.results, jobs=args.jobs, backend=args.backend,
-                        ray_address=args.ray_address, tensorboard=args.tensorboard)
 
     def write() -> None:
         from rruav_bench.plots.ablation import make_ablation_figures
@@ -430,6 +427,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         for path in paths:
             print(f"wrote {path}")
 
+    if args.report:  # a grid run in parts: where it stands, from the runs finished so far
+        write()
+        return 0
+    started = time.perf_counter()
+    result = sweep_runs(runs, args.results, jobs=args.jobs, backend=args.backend,
+                        ray_address=args.ray_address, tensorboard=args.tensorboard)
     return _sweep_outcome(result, name, started, write)
 
 
@@ -622,6 +625,12 @@ def _add_backend_args(p: argparse.ArgumentParser) -> None:
                    help="join this Ray cluster (default: start a local instance of --jobs CPUs)")
 
 
+def _add_report_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--report", action="store_true",
+                   help="train nothing: write cells.json, the tables (summary.md, differences.csv, "
+                   "claims.csv, scores.csv) and the figures from the runs finished so far (a grid in parts)")
+
+
 def _add_sweep_args(p: argparse.ArgumentParser, figs_folder: str = "<name>-<profile>") -> None:
     """``--jobs``, ``--figs`` and the backend options of every command that runs a sweep."""
     p.add_argument("--tensorboard", type=Path, default=None, metavar="DIR",
@@ -704,6 +713,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--task", choices=list(TASKS), default=None, help="only this task of the grid")
     p.add_argument("--estimate", action="store_true",
                    help="only estimate the grid's training time on this machine (runs still to train)")
+    _add_report_arg(p)
     _add_override_args(p)
     _add_sweep_args(p)
     p.set_defaults(func=cmd_ablate)
@@ -714,6 +724,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tasks", nargs="*", choices=list(TASKS), help="only these of the file's tasks")
     p.add_argument("--estimate", action="store_true",
                    help="only estimate the file's training time on this machine (runs still to train)")
+    _add_report_arg(p)
     _add_override_args(p)
     _add_sweep_args(p)
     p.set_defaults(func=cmd_sweep)

@@ -33,11 +33,13 @@ def flat(task: str, name: str, seed: int, layouts: Sequence[int] = LAYOUTS, **va
 
 
 def write_grid(root: Path, cells: Sequence[dict[str, object]], episodes: Episodes,
-               seeds: Sequence[int] = SEEDS, default: str = "default") -> Path:
+               seeds: Sequence[int] = SEEDS, default: str = "default",
+               targets: dict[str, dict[str, float]] | None = None) -> Path:
     """``root/<PROFILE>/cells.json`` and a finished run per cell, task and seed (an alias's
-    folder, already written, is not written again)."""
+    folder, already written, is not written again); ``targets``: the default's learning targets."""
     doc = {"file": "dmaddpg_learned.yaml", "method": "dmaddpg", "profile": "quick", "default": default,
-           "seeds": list(seeds), "n_timesteps": {"gate": 2080000, "paper": 2600000}, "cells": list(cells)}
+           "seeds": list(seeds), "n_timesteps": {"gate": 2080000, "paper": 2600000},
+           "targets": targets or {}, "cells": list(cells)}
     (root / PROFILE).mkdir(parents=True, exist_ok=True)
     (root / PROFILE / "cells.json").write_text(json.dumps(doc))
     for c in cells:

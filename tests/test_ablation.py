@@ -132,6 +132,11 @@ def test_a_smoke_sweep_runs_summarises_and_draws(tmp_path, capsys):
     doc["groups"]["model"] = [{"name": "literal", "base": "literal"}]
     path = write(tmp_path, doc)
     figs = tmp_path / "figs"
+    # --report before any run: the tables say nothing has finished, and nothing trains
+    assert main(["sweep", path, "--profile", "smoke", "--results", str(tmp_path / "r"), "--report",
+                 "--figs", str(figs)]) == 0
+    assert "No cell has a finished run" in (tmp_path / "r" / "g-smoke" / "summary.md").read_text()
+    assert not list((tmp_path / "r").glob("g-smoke/*/*/seed_*")) and not figs.exists()
     assert main(["sweep", path, "--profile", "smoke", "--results", str(tmp_path / "r"), "--jobs", "2",
                  "--figs", str(figs)]) == 0
     cells = read_cells(tmp_path / "r", "g-smoke")
@@ -151,6 +156,12 @@ def test_a_smoke_sweep_runs_summarises_and_draws(tmp_path, capsys):
                  str(figs)]) == 0
     rerun = capsys.readouterr().err
     assert "skip  g-smoke/open/no_pr/seed_0  (finished)" in rerun and "run(s) to do" not in rerun
+    # --report on the finished grid writes the end-of-sweep tables again, value for value
+    written = {name: (tmp_path / "r" / "g-smoke" / name).read_bytes()
+               for name in ("summary.md", "differences.csv", "claims.csv", "scores.csv", "cells.json")}
+    assert main(["sweep", path, "--profile", "smoke", "--results", str(tmp_path / "r"), "--report",
+                 "--figs", str(figs)]) == 0
+    assert {name: (tmp_path / "r" / "g-smoke" / name).read_bytes() for name in written} == written
     assert make_ablation_figures(tmp_path / "r", "g-smoke", figs)
 
 

@@ -115,6 +115,8 @@ def test_cells_json_says_where_each_cells_runs_are(grid, quick, tmp_path):
     doc = json.loads((tmp_path / "ablate-learned-quick" / "cells.json").read_text())
     assert doc["default"] == "default" and doc["seeds"] == [0, 1, 2]
     assert doc["n_timesteps"] == {"gate": 2_080_000, "paper": 2_600_000}
+    # the rule the budgets were chosen by (docs/ablations.md), which summary.md checks
+    assert doc["targets"] == {"gate": {"success": 0.8, "split_rejoin": 0.7}, "paper": {"success": 0.7}}
     cells = {c["name"]: c for c in read_cells(tmp_path, "ablate-learned-quick")}
     assert cells["default"]["runs"] == {"gate": "ablate-learned-quick/gate/default",
                                         "paper": "quick/paper/dmaddpg"}
@@ -143,6 +145,10 @@ def _file(tmp_path, **profile) -> str:
     ({"method_profiles": ["huge", "quick"]}, "SweepProfile.method_profiles: ('huge', 'quick')"),
     ({"reuse": "nosuch"}, "grid.yaml.profiles.smoke.reuse: "),
     ({"torch_threads": -1}, "SweepProfile.torch_threads: -1 is out of range; allowed: None or [0, inf)"),
+    ({"target_success": [0.8]},
+     "grid.yaml.profiles.smoke.target_success: [0.8]; expected one per task of the file (open, gate)"),
+    ({"target_split_rejoin": [0.7, 1.5]},
+     "SweepProfile.target_split_rejoin: (0.7, 1.5) is out of range; allowed: a list of numbers in [0, 1]"),
 ])
 def test_a_bad_per_task_setting_is_refused_by_name(tmp_path, capsys, profile, message):
     path = _file(tmp_path, **profile)

@@ -3,6 +3,8 @@ layout, on hand-built grids whose differences are known exactly."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -14,7 +16,9 @@ from rruav_bench.suite.ablation_stats import (
     cell_differences,
     cell_episodes,
     paired_difference,
+    seed_scores,
     success_verdict,
+    target_check,
     write_ablation_summary,
 )
 from rruav_bench.suite.stats import difference
@@ -126,7 +130,7 @@ def test_an_unfinished_or_missing_seed_is_skipped_and_reported(tmp_path):
     assert list(eps.columns[:5]) == ["task", "cell", "group", "seed", "layout_seed"]
     assert len(eps) == 5 * len(LAYOUTS)
     assert row(cell_differences(eps), "gate", "no_pr", "success")["n_seeds"] == 2
-    _, _, md = write_ablation_summary(tmp_path, PROFILE)
+    md = write_ablation_summary(tmp_path, PROFILE)[-1]
     assert "`gate/no_pr/seed_2`" in md.read_text().splitlines()[-1]
 
 
@@ -195,8 +199,8 @@ def test_the_rule_for_statements_that_must_all_hold():
 
 def test_the_summary_files(tmp_path):
     claim_grid(tmp_path)
-    diffs_csv, claims_csv, md = write_ablation_summary(tmp_path, PROFILE)
-    assert {p.parent for p in (diffs_csv, claims_csv, md)} == {tmp_path / PROFILE}
+    diffs_csv, claims_csv, scores_csv, md = write_ablation_summary(tmp_path, PROFILE)
+    assert {p.parent for p in (diffs_csv, claims_csv, scores_csv, md)} == {tmp_path / PROFILE}
     diffs = pd.read_csv(diffs_csv)
     assert set(diffs["metric"]) == {"success", "split_rejoin", "formation_ratio", "obstacle_collision_rate",
                                     "module_contact_steps", "conflict", "time_to_goal"}
@@ -204,7 +208,8 @@ def test_the_summary_files(tmp_path):
     assert set(pd.read_csv(claims_csv)["claim"]) == {"lambda1", "lambda3"}
     text = md.read_text()
     order = [text.index(s) for s in ("### paper: each cell against `default` on success",
-                                     "### The paper's claims", "### Every metric", "All runs of the grid")]
+                                     "### The paper's claims", "### Each cell's own scores",
+                                     "### Every metric", "All runs of the grid")]
     assert order == sorted(order)
     assert "| lambda3_2.0 " in text and "**+1 [1, 1]**" in text  # the λ3 cell's splits, bold
 
@@ -265,8 +270,8 @@ def test_a_grid_with_nothing_finished_yet_still_writes_its_summary(tmp_path):
     claim_grid(tmp_path)
     for done in tmp_path.glob("*/*/*/seed_*/run.json"):
         done.unlink()
-    diffs_csv, claims_csv, md = write_ablation_summary(tmp_path, PROFILE)
-    assert md.parent == tmp_path / PROFILE and pd.read_csv(diffs_csv).empty
+    diffs_csv, claims_csv, scores_csv, md = write_ablation_summary(tmp_path, PROFILE)
+    assert md.parent == tmp_path / PROFILE and pd.read_csv(diffs_csv).empty and pd.read_csv(scores_csv).empty
     assert set(pd.read_csv(claims_csv)["verdict"]) == {"not testable"}
     text = md.read_text()
     assert "No cell has a finished run" in text and "`paper/lambda1_0.3-no_shield/seed_2`" in text
@@ -288,3 +293,66 @@ def test_split_and_rejoin_is_counted_on_the_successes_only(tmp_path):
     write_grid(tmp_path, [cell("default", "mechanism", ["gate"]), cell("no_pr", "terms", ["gate"])], episodes)
     d = row(cell_differences(cell_episodes(tmp_path, PROFILE)), "gate", "no_pr", "split_rejoin")
     assert d["diff"] == pytest.approx(-0.5)
+
+
+def table_rows(markdown: str) -> list[list[str]]:
+    """The rows of every table in ``markdown``, each a list of its stripped cells."""
+    return [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in markdown.splitlines() if line.startswith("|")]
+
+
+def target_grid(tmp_path):
+    """The default on `gate`: seed 0 succeeds on 4 of 4 layouts and splits on all 4; seed 1
+    succeeds on 3 (0.75 < 0.80) and splits on 2 of them (2/3); seed 2 has not finished.
+    `paper`'s target is met by every seed (success 1 against 0.70)."""
+    def episodes(task: str, name: str, seed: int) -> pd.DataFrame:
+        frame = flat(task, name, seed, success=1.0)
+        frame["split_rejoin"] = 1.0
+        if (task, name, seed) == ("gate", "default", 1):
+            frame["success"], frame["split_rejoin"] = [1.0, 1.0, 1.0, 0.0], [1.0, 1.0, 0.0, 0.0]
+        return frame
+
+    targets = {"gate": {"success": 0.8, "split_rejoin": 0.7}, "paper": {"success": 0.7}}
+    write_grid(tmp_path, [cell("default", "mechanism", ["gate", "paper"]), cell("no_pr", "terms", ["gate"])],
+               episodes, targets=targets)
+    (tmp_path / PROFILE / "gate" / "default" / "seed_2" / "run.json").unlink()
+
+
+def test_each_seeds_own_scores_and_the_defaults_targets_by_hand(tmp_path):
+    target_grid(tmp_path)
+    scores = seed_scores(cell_episodes(tmp_path, PROFILE))
+    gate = scores[(scores["task"] == "gate") & (scores["cell"] == "default")].set_index("seed")
+    assert list(gate.index) == [0, 1]  # seed 2 is not finished
+    assert gate.loc[1, "success"] == 0.75 and gate.loc[1, "split_rejoin"] == pytest.approx(2 / 3)
+    assert list(scores.loc[scores["cell"] == "no_pr", "group"]) == ["terms"] * 3
+    doc = json.loads((tmp_path / PROFILE / CELLS_FILE).read_text())
+    check = target_check(scores, doc).set_index(["task", "seed", "metric"])
+    assert check.loc[("gate", 0, "success"), "met"] == "yes"
+    assert check.loc[("gate", 1, "success"), ["value", "target", "met"]].tolist() == [0.75, 0.8, "no"]
+    assert check.loc[("gate", 1, "split_rejoin"), "met"] == "no"
+    unfinished = check.loc[("gate", 2, "success")]
+    assert unfinished["met"] == "" and np.isnan(unfinished["value"])
+    assert set(check.loc["paper", "met"]) == {"yes"} and ("paper", 0, "split_rejoin") not in check.index
+
+
+def test_the_summary_says_first_whether_the_default_meets_its_targets(tmp_path):
+    target_grid(tmp_path)
+    text = write_ablation_summary(tmp_path, PROFILE)[-1].read_text()
+    assert text.index("### The default against its learning targets") < text.index("### gate: each cell")
+    assert ("`gate`: **missed** on seed(s) 1: the cells' differences on `gate` are measured from a default "
+            "that does not learn at this budget.") in text
+    assert "`paper`: met on each of the 3 seeds." in text
+    rows = table_rows(text)
+    assert ["0", "1", "1", "yes"] in rows and ["1", "0.75", "0.667", "no"] in rows
+    assert ["2", "–", "–", "not finished"] in rows
+    # each cell's own scores: gate's default over its 2 finished seeds (split_rejoin 1 and 2/3)
+    assert ["default", "2", "0.875", "0.833", "0", "0", "1 / 0.75"] in rows
+    assert ["no_pr", "3", "1", "1", "0", "0", "1 / 1 / 1"] in rows
+
+
+def test_a_grid_whose_finished_seeds_meet_the_targets_says_which_are_still_open(tmp_path):
+    target_grid(tmp_path)
+    bad = tmp_path / PROFILE / "gate" / "default" / "seed_1" / "run.json"
+    bad.unlink()
+    text = write_ablation_summary(tmp_path, PROFILE)[-1].read_text()
+    assert "`gate`: met on 1 of 3 seeds so far; not finished: seed(s) 1, 2." in text

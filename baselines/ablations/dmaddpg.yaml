@@ -17,7 +17,9 @@
 #             default: the block of the profile's own name); reuse: a profile of
 #             baselines/suite.yaml whose runs are the cells they equal, field for
 #             field and budget included (then that run is the cell: nothing is
-#             trained twice; cells.json says where each cell's runs are)
+#             trained twice; cells.json says where each cell's runs are);
+#             target_success, target_split_rejoin: the default cell's learning
+#             targets, one per task (0: none), which summary.md checks on each seed
 #   groups    group name -> list of cells. A cell is
 #               {name: N, base: corrected|literal, sim: {SimConfig fields},
 #                method: {method fields}, tasks: [a subset of the file's tasks]}
@@ -48,6 +50,8 @@ profiles:
     # no earlier point holds on each seed; 0.77 / 0.80 / 0.77 on the 100 test layouts
     # (results/quick; the table in docs/ablations.md).
     budgets: [2080000, 2600000]
+    target_success: [0.80, 0.70]        # the budgets' rule: the default meets these on each seed,
+    target_split_rejoin: [0.70, 0.0]    # on the 100 test layouts (issue 39; split and rejoin: of the successes)
     reuse: quick         # paper: the default is quick's dmaddpg runs, switch_off its maddpg runs
     eval_episodes: 100   # every evaluation field as quick's (reuse needs the whole configuration equal)
     trajectory_episodes: 2

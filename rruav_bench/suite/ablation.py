@@ -57,6 +57,8 @@ ABLATIONS_DIR = BASELINES_DIR / "ablations"
 DEFAULT_ABLATION = ABLATIONS_DIR / "dmaddpg.yaml"
 BASES = ("corrected", "literal")
 _SIM_FIELDS = frozenset(f.name for f in dataclasses.fields(SimConfig))
+#: the metrics a profile's learning targets name -> the profile field that sets them
+TARGET_FIELDS = {"success": "target_success", "split_rejoin": "target_split_rejoin"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,9 +82,20 @@ class SweepProfile(RunSettings):
     cell's configuration and budget on a task equal one of its runs' (every field
     of ``config.json`` but the run's name), that run is the cell and is not trained
     again (``None``: every cell trains)."""
+    target_success: tuple[float, ...] = ()
+    """The default cell's learning target on each task, one per task of the file in its
+    order: the success it must reach on the held-out test layouts on every seed for the
+    budget to be one where the default learns (0: none on that task; empty: none).
+    ``cells.json`` records it and ``summary.md`` checks each seed against it."""
+    target_split_rejoin: tuple[float, ...] = ()
+    """The same for the share of the default's successes that split and rejoin at the
+    wall (``differences.csv``'s ``split_rejoin``)."""
 
     def _check_ranges(self) -> None:
         super()._check_ranges()
+        for name in TARGET_FIELDS.values():
+            self.require(name, all(0.0 <= t <= 1.0 for t in getattr(self, name)),
+                         "a list of numbers in [0, 1]")
         self.require("n_timesteps", self.n_timesteps is None or self.n_timesteps >= 1, "None or [1, inf)")
         self.require("budgets", all(b >= 1 for b in self.budgets), "a list of integers >= 1")
         self.require("budgets", not (self.budgets and self.n_timesteps is not None),
@@ -90,8 +103,18 @@ class SweepProfile(RunSettings):
         known = all(p in PROFILES or p in PROFILE_ALIASES for p in self.method_profiles)
         self.require("method_profiles", known, f"a list of {', '.join(PROFILES)}")
 
+    def targets(self, tasks: tuple[str, ...]) -> dict[str, dict[str, float]]:
+        """``task -> {metric: target}`` of the targets it sets (``cells.json``'s ``targets``)."""
+        out: dict[str, dict[str, float]] = {}
+        for metric, name in TARGET_FIELDS.items():
+            for task, target in zip(tasks, getattr(self, name), strict=False):
+                if target > 0:
+                    out.setdefault(task, {})[metric] = float(target)
+        return out
+
     def per_task(self, field: str, tasks: tuple[str, ...], where: str) -> None:
-        """Refuse a per-task list (``budgets``, ``method_profiles``) that is not one per task."""
+        """Refuse a per-task list (``budgets``, ``method_profiles``, the targets) that is not
+        one per task."""
         values = getattr(self, field)
         if values and len(values) != len(tasks):
             raise ValueError(f"{where}.{field}: {list(values)!r}; expected one per task of the file "
@@ -170,7 +193,7 @@ def load_sweep(path: str | Path = DEFAULT_ABLATION) -> SweepFile:
             raise ValueError(f"{where}.profiles: unknown profile {prof!r}; allowed: {', '.join(PROFILES)}")
         checked = SweepProfile.from_dict(values or {}, where=f"{where}.profiles.{prof}")
         checked_profiles[prof] = checked
-        for per_task in ("budgets", "method_profiles"):
+        for per_task in ("budgets", "method_profiles", *TARGET_FIELDS.values()):
             checked.per_task(per_task, tuple(tasks), f"{where}.profiles.{prof}")
         if checked.reuse is not None:
             _reused_suite(checked.reuse, f"{where}.profiles.{prof}.reuse")
@@ -379,7 +402,8 @@ def write_cells(sweep: SweepFile, profile: str, root: str | Path, expansion: Exp
     overrides, grid point, tasks, (for an alias) the cell whose runs it shares and,
     per task, the folder of its runs relative to ``root`` (``runs``: a reused suite
     run's folder, or an alias's cell's); the default cell (the file's first), the
-    seeds and each task's budget. ``overrides``: the command line's over every cell
+    seeds, each task's budget and the default's learning targets (``task -> {metric:
+    target}``: :meth:`SweepProfile.targets`). ``overrides``: the command line's over every cell
     (``--set``, ``--sim``): the file goes to their folder (:meth:`Overrides.folder`)
     and records them."""
     folder = sweep.results_profile(profile)
@@ -398,7 +422,7 @@ def write_cells(sweep: SweepFile, profile: str, root: str | Path, expansion: Exp
                for t in sweep.tasks}
     doc: dict[str, Any] = {"file": sweep.path.name, "method": sweep.method, "profile": profile,
                            "default": sweep.cells[0].name, "seeds": list(prof.seeds),
-                           "n_timesteps": budgets, "cells": table}
+                           "n_timesteps": budgets, "targets": prof.targets(sweep.tasks), "cells": table}
     if overrides:
         doc["overrides"] = {k: v for k, v in overrides.to_dict().items() if k != "base"}
     return atomic_write_text(Path(root) / folder / CELLS_FILE,
@@ -410,5 +434,5 @@ def read_cells(root: str | Path, results_profile: str) -> list[dict[str, Any]]:
     return read_grid(root, results_profile)["cells"]
 
 
-__all__ = ["DEFAULT_ABLATION", "Cell", "Expansion", "SweepFile", "SweepProfile", "expand", "load_sweep",
-           "read_cells", "write_cells"]
+__all__ = ["DEFAULT_ABLATION", "TARGET_FIELDS", "Cell", "Expansion", "SweepFile", "SweepProfile", "expand",
+           "load_sweep", "read_cells", "write_cells"]

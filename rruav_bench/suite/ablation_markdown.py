@@ -1,5 +1,6 @@
-"""The ablation grid's ``summary.md``: the success verdicts per task, the claims, every metric's
-differences, and the runs left out (:func:`rruav_bench.suite.ablation_stats.write_ablation_summary`).
+"""The ablation grid's ``summary.md``: the default against its learning targets, the success
+verdicts per task, the claims, each cell's own scores, every metric's differences, and the runs
+left out (:func:`rruav_bench.suite.ablation_stats.write_ablation_summary`).
 
 Numbers as the comparison's ``summary.md`` has them (:mod:`rruav_bench.suite.stats`):
 three significant digits, a difference signed, ``diff [ci_low, ci_high]``, **bold** where
@@ -80,6 +81,56 @@ def differences_markdown(diffs: pd.DataFrame) -> str:
     return "\n".join(out)
 
 
+def _score(x: float) -> str:
+    return f"{x:.3g}" if np.isfinite(x) else "–"
+
+
+def targets_markdown(check: pd.DataFrame) -> str:
+    """The default against its learning targets (:func:`~rruav_bench.suite.ablation_stats.
+    target_check`): per task, a line saying whether every seed meets them, then one row per seed."""
+    if check.empty:
+        return ""
+    out = ["### The default against its learning targets (each seed, on the held-out test layouts)\n"]
+    for task, sub in check.groupby("task", sort=True):
+        seeds = list(pd.unique(sub["seed"]))
+        missed = sorted({int(s) for s in sub.loc[sub["met"] == "no", "seed"]})
+        open_ = sorted({int(s) for s in sub.loc[sub["met"] == "", "seed"]})
+        if missed:
+            line = (f"`{task}`: **missed** on seed(s) {', '.join(map(str, missed))}: the cells' differences "
+                    f"on `{task}` are measured from a default that does not learn at this budget.")
+        elif open_:
+            line = (f"`{task}`: met on {len(seeds) - len(open_)} of {len(seeds)} seeds so far; not finished: "
+                    f"seed(s) {', '.join(map(str, open_))}.")
+        else:
+            line = f"`{task}`: met on each of the {len(seeds)} seeds."
+        table = pd.DataFrame({"seed": seeds})
+        for metric, part in sub.groupby("metric", sort=False):
+            target = float(part["target"].iloc[0])
+            table[f"{metric} (≥ {target:.3g})"] = [_score(v) for v in part["value"]]
+        met = [set(sub.loc[sub["seed"] == s, "met"]) for s in seeds]
+        table["met"] = ["not finished" if m == {""} else "no" if "no" in m else "yes" for m in met]
+        out.append(line + "\n\n" + table.to_markdown(index=False) + "\n")
+    return "\n".join(out)
+
+
+def scores_markdown(scores: pd.DataFrame, metrics: Sequence[str] = ("success", "split_rejoin",
+                    "obstacle_collision_rate", "module_contact_steps")) -> str:
+    """Per task, one row per cell: its finished seeds and its own score on ``metrics``, the mean
+    over the seeds of each seed's mean, success also per seed (``scores.csv``)."""
+    if scores.empty:
+        return ""
+    out = ["### Each cell's own scores (mean over its finished seeds; split_rejoin: of the successes)\n"]
+    for task, sub in scores.groupby("task", sort=True):
+        rows = []
+        for cell, mine in sub.groupby("cell", sort=False):
+            row: dict[str, object] = {task: cell, "seeds": len(mine)}
+            row.update({m: _score(float(mine[m].mean())) for m in metrics})
+            row["success per seed"] = " / ".join(_score(float(v)) for v in mine["success"])
+            rows.append(row)
+        out.append(pd.DataFrame(rows).to_markdown(index=False) + "\n")
+    return "\n".join(out)
+
+
 def skipped_markdown(skipped: Sequence[tuple[str, str, int]]) -> str:
     """The line naming the runs left out (missing, or without ``run.json``)."""
     if not skipped:
@@ -91,17 +142,22 @@ def skipped_markdown(skipped: Sequence[tuple[str, str, int]]) -> str:
 
 def ablation_markdown(doc: dict[str, Any], diffs: pd.DataFrame, claims: pd.DataFrame,
                       skipped: Sequence[tuple[str, str, int]], failed: dict[str, str] | None = None,
-                      times: str = "") -> str:
-    """The whole ``summary.md`` of a grid whose ``cells.json`` is ``doc``; ``times``: the wall
-    and CPU time of its runs (:func:`~rruav_bench.suite.stats.wall_markdown`); ``failed``: the
-    runs whose last attempt failed (``failed.json``), listed last so that no failure hides."""
+                      times: str = "", scores: pd.DataFrame | None = None,
+                      targets: pd.DataFrame | None = None) -> str:
+    """The whole ``summary.md`` of a grid whose ``cells.json`` is ``doc``: the default against
+    its learning ``targets`` (whether the verdicts below it mean anything), the verdicts, the
+    claims, each cell's own ``scores``, every metric's differences; ``times``: the wall and CPU
+    time of its runs (:func:`~rruav_bench.suite.stats.wall_markdown`); ``failed``: the runs
+    whose last attempt failed (``failed.json``), listed last so that no failure hides."""
     head = (f"## Ablation {doc.get('file', '')} ({doc.get('method', '')}, profile "
             f"{doc.get('profile', '')}): each cell against `{doc['default']}`\n")
-    parts = (head, verdicts_markdown(diffs) or "No cell has a finished run beside the default's.\n",
-             claims_markdown(claims), differences_markdown(diffs), times, skipped_markdown(skipped),
-             failures_markdown(failed or {}))
+    none = pd.DataFrame()
+    parts = (head, targets_markdown(none if targets is None else targets),
+             verdicts_markdown(diffs) or "No cell has a finished run beside the default's.\n",
+             claims_markdown(claims), scores_markdown(none if scores is None else scores),
+             differences_markdown(diffs), times, skipped_markdown(skipped), failures_markdown(failed or {}))
     return "\n".join(part for part in parts if part)
 
 
-__all__ = ["ablation_markdown", "claims_markdown", "differences_markdown", "skipped_markdown",
-           "verdicts_markdown"]
+__all__ = ["ablation_markdown", "claims_markdown", "differences_markdown", "scores_markdown",
+           "skipped_markdown", "targets_markdown", "verdicts_markdown"]

@@ -11,7 +11,9 @@ independently.
 :func:`cell_episodes` reads the runs through ``cells.json``'s ``runs`` (a cell's folder
 on each of its tasks; a reused comparison run or an alias's cell lives elsewhere);
 :func:`cell_differences` is ``differences.csv``; :func:`ablation_claims` is ``claims.csv``;
-:func:`write_ablation_summary` writes both and ``summary.md``.
+:func:`seed_scores` is ``scores.csv``, each seed's own score, which :func:`target_check`
+holds against the default's learning targets; :func:`write_ablation_summary` writes the
+three and ``summary.md``.
 """
 
 from __future__ import annotations
@@ -56,6 +58,10 @@ DIFFERENCE_COLUMNS: tuple[str, ...] = ("task", "cell", "group", "against", "metr
                                        "ci_low", "ci_high", "per_seed", "verdict")
 CLAIM_COLUMNS: tuple[str, ...] = ("claim", "task", "cell", "against", "statement", "metric", "n", "value",
                                   "ci_low", "ci_high", "per_seed", "verdict")
+#: each finished seed's own scores, beside the differences (:func:`seed_scores`)
+SCORES_CSV = "scores.csv"
+SCORE_COLUMNS: tuple[str, ...] = ("task", "cell", "group", "seed", *ABLATION_METRICS)
+TARGET_COLUMNS: tuple[str, ...] = ("task", "seed", "metric", "value", "target", "met")
 
 
 # --- reading ---------------------------------------------------------------------------------
@@ -264,6 +270,36 @@ def cell_differences(eps: pd.DataFrame, default: str = "default",
     return pd.DataFrame(rows, columns=list(DIFFERENCE_COLUMNS))
 
 
+# --- each cell's own scores, and the default's targets ----------------------------------------
+def seed_scores(eps: pd.DataFrame) -> pd.DataFrame:
+    """``scores.csv`` (:data:`SCORE_COLUMNS`): one row per task, cell and finished seed, in
+    ``eps``' order, with each metric of :data:`ABLATION_METRICS` averaged over its held-out
+    layouts (``split_rejoin`` over its successes: NaN where it has none)."""
+    if eps.empty:
+        return pd.DataFrame(columns=list(SCORE_COLUMNS))
+    keys = ["task", "cell", "group", "seed"]
+    return eps.groupby(keys, sort=False)[list(ABLATION_METRICS)].mean().reset_index()[list(SCORE_COLUMNS)]
+
+
+def target_check(scores: pd.DataFrame, doc: dict[str, Any]) -> pd.DataFrame:
+    """The default's learning targets (``cells.json``'s ``targets``: the rule the budget was
+    chosen by) on each seed of the grid (:data:`TARGET_COLUMNS`): the seed's score, the
+    target and ``met``, ``yes`` where the score reaches it, ``no`` where it does not (a
+    split-and-rejoin share without a success does not), ``""`` where the seed has not finished."""
+    rows = []
+    default = str(doc["default"])
+    for task, targets in doc.get("targets", {}).items():
+        mine = scores[(scores["task"] == task) & (scores["cell"] == default)].set_index("seed")
+        for seed in doc.get("seeds", sorted(mine.index)):
+            for metric, target in targets.items():
+                done = seed in mine.index
+                value = float(mine.at[seed, metric]) if done else np.nan
+                met = ("yes" if value >= target else "no") if done else ""
+                rows.append({"task": task, "seed": seed, "metric": metric, "value": value,
+                             "target": float(target), "met": met})
+    return pd.DataFrame(rows, columns=list(TARGET_COLUMNS))
+
+
 # --- the paper's claims ----------------------------------------------------------------------
 def _claim_row(claim: str, task: str, a: str, b: str, metric: str, above: bool, statement: str,
                diffs: pd.DataFrame, eps: pd.DataFrame) -> dict[str, Any]:
@@ -331,23 +367,26 @@ def ablation_claims(diffs: pd.DataFrame, eps: pd.DataFrame, default: str = "defa
 
 
 # --- the files -------------------------------------------------------------------------------
-def write_ablation_summary(root: str | Path, results_profile: str) -> tuple[Path, Path, Path]:
-    """Write ``differences.csv``, ``claims.csv`` and ``summary.md`` into
+def write_ablation_summary(root: str | Path, results_profile: str) -> tuple[Path, Path, Path, Path]:
+    """Write ``differences.csv``, ``claims.csv``, ``scores.csv`` and ``summary.md`` into
     ``<root>/<results_profile>/`` (atomically) and return their paths."""
     doc = read_grid(root, results_profile)
     eps = cell_episodes(root, results_profile)
     default = str(doc["default"])
     diffs = cell_differences(eps, default)
     claims = ablation_claims(diffs, eps, default)
+    scores = seed_scores(eps)
     base = Path(root) / results_profile
-    paths = (atomic_write_csv(base / DIFFERENCES_CSV, diffs), atomic_write_csv(base / CLAIMS_CSV, claims))
+    paths = (atomic_write_csv(base / DIFFERENCES_CSV, diffs), atomic_write_csv(base / CLAIMS_CSV, claims),
+             atomic_write_csv(base / SCORES_CSV, scores))
     # the runs this grid trained (a cell reusing another profile's runs is timed there)
     times = wall_markdown(wall_times(root, results_profile), by="cell")
     text = ablation_markdown(doc, diffs, claims, eps.attrs["skipped"], read_failures(root, results_profile),
-                             times=times)
+                             times=times, scores=scores, targets=target_check(scores, doc))
     return (*paths, atomic_write_text(base / SUMMARY_MD, text))
 
 
-__all__ = ["ABLATION_METRICS", "CLAIM_COLUMNS", "DIFFERENCE_COLUMNS", "KEYS", "ablation_claims",
-           "all_verdict", "cell_differences", "cell_episodes", "locates_runs", "pair_metric",
-           "paired_difference", "paired_runs", "read_grid", "success_verdict", "write_ablation_summary"]
+__all__ = ["ABLATION_METRICS", "CLAIM_COLUMNS", "DIFFERENCE_COLUMNS", "KEYS", "SCORES_CSV", "SCORE_COLUMNS",
+           "TARGET_COLUMNS", "ablation_claims", "all_verdict", "cell_differences", "cell_episodes",
+           "locates_runs", "pair_metric", "paired_difference", "paired_runs", "read_grid", "seed_scores",
+           "success_verdict", "target_check", "write_ablation_summary"]
