@@ -131,7 +131,7 @@ def test_an_unfinished_or_missing_seed_is_skipped_and_reported(tmp_path):
     assert len(eps) == 5 * len(LAYOUTS)
     assert row(cell_differences(eps), "gate", "no_pr", "success")["n_seeds"] == 2
     md = write_ablation_summary(tmp_path, PROFILE)[-1]
-    assert "`gate/no_pr/seed_2`" in md.read_text().splitlines()[-1]
+    assert "Some seeds not finished: `gate/no_pr` (seed 2)." in md.read_text().splitlines()[-1]
 
 
 def test_runs_are_read_where_cells_json_points_and_only_on_its_tasks(tmp_path):
@@ -274,7 +274,10 @@ def test_a_grid_with_nothing_finished_yet_still_writes_its_summary(tmp_path):
     assert md.parent == tmp_path / PROFILE and pd.read_csv(diffs_csv).empty and pd.read_csv(scores_csv).empty
     assert set(pd.read_csv(claims_csv)["verdict"]) == {"not testable"}
     text = md.read_text()
-    assert "No cell has a finished run" in text and "`paper/lambda1_0.3-no_shield/seed_2`" in text
+    assert "No cell has a finished run" in text
+    assert "Left out, not finished (no run.json) or missing: 18 run(s)." in text
+    assert "No seed finished (6): `gate/default`, `paper/default`, " in text
+    assert "`paper/lambda1_0.3-no_shield`." in text and "Some seeds" not in text
 
 
 def test_split_and_rejoin_is_counted_on_the_successes_only(tmp_path):
@@ -356,3 +359,4 @@ def test_a_grid_whose_finished_seeds_meet_the_targets_says_which_are_still_open(
     bad.unlink()
     text = write_ablation_summary(tmp_path, PROFILE)[-1].read_text()
     assert "`gate`: met on 1 of 3 seeds so far; not finished: seed(s) 1, 2." in text
+    assert "missing: 2 run(s). Some seeds not finished: `gate/default` (seed 1, 2).\n" in text

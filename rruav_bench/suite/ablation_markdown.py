@@ -131,13 +131,23 @@ def scores_markdown(scores: pd.DataFrame, metrics: Sequence[str] = ("success", "
     return "\n".join(out)
 
 
-def skipped_markdown(skipped: Sequence[tuple[str, str, int]]) -> str:
-    """The line naming the runs left out (missing, or without ``run.json``)."""
+def skipped_markdown(skipped: Sequence[tuple[str, str, int]], seeds: Sequence[int] = ()) -> str:
+    """The runs left out (missing, or without ``run.json``), by cell: those with none of the
+    grid's ``seeds`` finished in one list, then each cell with some finished and the seeds it lacks."""
     if not skipped:
         return "All runs of the grid are finished.\n"
-    items = [f"{task}/{cell}/seed_{seed}" for task, cell, seed in skipped]
-    return (f"Left out, not finished (no run.json) or missing ({len(items)}): "
-            + ", ".join(f"`{i}`" for i in items) + ".\n")
+    missing: dict[str, list[int]] = {}
+    for task, cell, seed in skipped:
+        missing.setdefault(f"{task}/{cell}", []).append(seed)
+    every = set(seeds)
+    none = [c for c, s in missing.items() if every and set(s) >= every]
+    some = [f"`{c}` (seed {', '.join(map(str, sorted(s)))})" for c, s in missing.items() if c not in none]
+    parts = [f"Left out, not finished (no run.json) or missing: {len(skipped)} run(s)."]
+    if none:
+        parts.append(f"No seed finished ({len(none)}): " + ", ".join(f"`{c}`" for c in none) + ".")
+    if some:
+        parts.append("Some seeds not finished: " + ", ".join(some) + ".")
+    return " ".join(parts) + "\n"
 
 
 def ablation_markdown(doc: dict[str, Any], diffs: pd.DataFrame, claims: pd.DataFrame,
@@ -155,7 +165,8 @@ def ablation_markdown(doc: dict[str, Any], diffs: pd.DataFrame, claims: pd.DataF
     parts = (head, targets_markdown(none if targets is None else targets),
              verdicts_markdown(diffs) or "No cell has a finished run beside the default's.\n",
              claims_markdown(claims), scores_markdown(none if scores is None else scores),
-             differences_markdown(diffs), times, skipped_markdown(skipped), failures_markdown(failed or {}))
+             differences_markdown(diffs), times, skipped_markdown(skipped, doc.get("seeds", ())),
+             failures_markdown(failed or {}))
     return "\n".join(part for part in parts if part)
 
 
