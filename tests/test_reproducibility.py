@@ -180,3 +180,27 @@ def test_the_retrained_quick_runs_give_the_archived_runs_episodes_again():
                                            obj=f"{new_path}: {column}")
         compared += 1
     assert compared >= 24  # the runs landed when this test was last raised
+
+
+def test_the_grids_gate_default_and_switch_off_are_the_comparisons_runs_cut_at_its_budget():
+    """docs/ablations.md, "Status": on `gate` the grid's default and switch-off cells differ
+    from results/quick's DMADDPG and MADDPG runs by the budget alone (2.08 M against 2.6 M)
+    and by the thread count (one against two for the comparison's DMADDPG), so their
+    held-out learning curves are the comparison runs' to 2.08 M, point for point and layout
+    for layout, in every column both have; only what follows the budget differs."""
+    import pandas as pd
+
+    grid = RESULTS / "ablate-learned-quick" / "gate"
+    compared = 0
+    for cell, method in (("default", "dmaddpg"), ("switch_off", "maddpg")):
+        for path in sorted((grid / cell).glob("seed_*/validation.csv")):
+            if not (path.parent / "run.json").is_file():
+                continue  # still training
+            mine = pd.read_csv(path)
+            theirs = pd.read_csv(RESULTS / "quick" / "gate" / method / path.parent.name / "validation.csv")
+            theirs = theirs[theirs["transitions"] <= mine["transitions"].max()].reset_index(drop=True)
+            shared = [c for c in mine.columns if c in theirs.columns]
+            assert mine["transitions"].max() == 2_080_000 and len(shared) >= 20, path
+            pd.testing.assert_frame_equal(mine[shared], theirs[shared], check_exact=True, obj=str(path))
+            compared += 1
+    assert compared >= 4  # the runs landed when this test was written
