@@ -203,4 +203,4 @@ def test_the_grids_gate_default_and_switch_off_are_the_comparisons_runs_cut_at_i
             assert mine["transitions"].max() == 2_080_000 and len(shared) >= 20, path
             pd.testing.assert_frame_equal(mine[shared], theirs[shared], check_exact=True, obj=str(path))
             compared += 1
-    assert compared >= 4  # the runs landed when this test was written
+    assert compared >= 6  # the runs landed when this test was written
