@@ -92,23 +92,24 @@ def targets_markdown(check: pd.DataFrame) -> str:
         return ""
     out = ["### The default against its learning targets (each seed, on the held-out test layouts)\n"]
     for task, sub in check.groupby("task", sort=True):
-        seeds = list(pd.unique(sub["seed"]))
-        missed = sorted({int(s) for s in sub.loc[sub["met"] == "no", "seed"]})
-        open_ = sorted({int(s) for s in sub.loc[sub["met"] == "", "seed"]})
+        # a seed's verdict over all its targets: not finished, no where one is missed, else yes
+        met = {int(s): "not finished" if set(m) == {""} else "no" if "no" in set(m) else "yes"
+               for s, m in sub.groupby("seed", sort=False)["met"]}
+        missed = [s for s, m in met.items() if m == "no"]
+        open_ = [s for s, m in met.items() if m == "not finished"]
         if missed:
             line = (f"`{task}`: **missed** on seed(s) {', '.join(map(str, missed))}: the cells' differences "
                     f"on `{task}` are measured from a default that does not learn at this budget.")
         elif open_:
-            line = (f"`{task}`: met on {len(seeds) - len(open_)} of {len(seeds)} seeds so far; not finished: "
+            line = (f"`{task}`: met on {len(met) - len(open_)} of {len(met)} seeds so far; not finished: "
                     f"seed(s) {', '.join(map(str, open_))}.")
         else:
-            line = f"`{task}`: met on each of the {len(seeds)} seeds."
-        table = pd.DataFrame({"seed": seeds})
+            line = f"`{task}`: met on each of the {len(met)} seeds."
+        table = pd.DataFrame({"seed": list(met)})
         for metric, part in sub.groupby("metric", sort=False):
             target = float(part["target"].iloc[0])
             table[f"{metric} (≥ {target:.3g})"] = [_score(v) for v in part["value"]]
-        met = [set(sub.loc[sub["seed"] == s, "met"]) for s in seeds]
-        table["met"] = ["not finished" if m == {""} else "no" if "no" in m else "yes" for m in met]
+        table["met"] = list(met.values())
         out.append(line + "\n\n" + table.to_markdown(index=False) + "\n")
     return "\n".join(out)
 

@@ -291,8 +291,8 @@ def target_check(scores: pd.DataFrame, doc: dict[str, Any]) -> pd.DataFrame:
     for task, targets in doc.get("targets", {}).items():
         mine = scores[(scores["task"] == task) & (scores["cell"] == default)].set_index("seed")
         for seed in doc.get("seeds", sorted(mine.index)):
+            done = seed in mine.index
             for metric, target in targets.items():
-                done = seed in mine.index
                 value = float(mine.at[seed, metric]) if done else np.nan
                 met = ("yes" if value >= target else "no") if done else ""
                 rows.append({"task": task, "seed": seed, "metric": metric, "value": value,
